@@ -1,0 +1,45 @@
+"""Domain errors of mc-sim."""
+
+from __future__ import annotations
+
+
+class McSimError(Exception):
+    """Base class of all mc-sim errors."""
+
+
+class ConfigError(McSimError):
+    """Invalid configuration: names the file, the key path and what is allowed.
+
+    Args:
+        source: file (or other origin) the value came from.
+        key: dotted key path inside that file, e.g. ``main_drive.R_A``.
+        message: what is wrong and what is allowed (range, unit, type).
+    """
+
+    def __init__(self, source: str, key: str, message: str) -> None:
+        self.source = str(source)
+        self.key = key
+        self.message = message
+        where = f"{self.source}: {key}" if key else self.source
+        super().__init__(f"{where}: {message}")
+
+
+class SimulationError(McSimError):
+    """A model became numerically invalid (NaN or inf) during a run.
+
+    Args:
+        model: model name, e.g. ``main_drive``.
+        state: name of the first non-finite state variable.
+        t: simulated time of detection in s.
+        value: the offending value.
+    """
+
+    def __init__(self, model: str, state: str, t: float, value: float) -> None:
+        self.model = model
+        self.state = state
+        self.t = t
+        self.value = value
+        super().__init__(
+            f"numerical blow-up in model '{model}': state '{state}' = {value} at t = {t:.6f} s "
+            "(reduce the step 'dt' or check the parameters)"
+        )
