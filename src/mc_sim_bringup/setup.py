@@ -1,0 +1,26 @@
+"""setup.py of mc_sim_bringup; the shared logic is in ../setup_common.py."""
+import glob
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from setup_common import ament_python_setup  # noqa: E402
+
+# The repository's config/ (scenarios, machines, materials) is installed to
+# share/mc_sim_bringup/config, so `mc-sim run example1` works outside a checkout.
+CONFIG = os.path.join("..", "..", "config")
+config_files = [
+    (os.path.join("share", "mc_sim_bringup", "config", os.path.relpath(d, CONFIG)).rstrip("/."),
+     sorted(glob.glob(os.path.join(d, "*.yaml"))))
+    for d in [CONFIG, *sorted(glob.glob(os.path.join(CONFIG, "*", "")))]
+]
+
+ament_python_setup(
+    "mc_sim_bringup",
+    # Executable name -> "module:function": installs bin/<name> and the
+    # `ros2 run mc_sim_bringup <name>` forwarder lib/mc_sim_bringup/<name>.
+    executables={
+        "mc-sim": "mc_sim_bringup.cli:main",
+    },
+    data_files=[entry for entry in config_files if entry[1]],
+)

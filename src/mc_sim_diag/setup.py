@@ -1,0 +1,15 @@
+"""setup.py of mc_sim_diag; the shared logic is in ../setup_common.py."""
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from setup_common import ament_python_setup  # noqa: E402
+
+ament_python_setup(
+    "mc_sim_diag",
+    # Executable name -> "module:function": installs bin/<name> and the
+    # `ros2 run mc_sim_diag <name>` forwarder lib/mc_sim_diag/<name>.
+    executables={
+        # "name": "mc_sim_diag.module:main",
+    },
+)
