@@ -1,0 +1,1 @@
+"""mc_sim_bringup package."""

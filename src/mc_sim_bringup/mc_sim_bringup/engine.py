@@ -1,0 +1,268 @@
+"""The direct engine: the MC5 spindle drive, x feed drive and milling process coupled in
+one compiled loop (no ROS), producing sampled signals and a rosbag2 bag.
+
+Coupling at step k (time t_k = k dt), the same for every step:
+
+1. set points and fault events of step k are applied (timeline tables);
+2. the milling process takes the spindle angle phi_SH(t_k) and table travel x_T(t_k) and
+   gives F_x, F_y, F_z and the spindle load torque M at t_k;
+3. if k is a sampling step, all states at t_k are recorded;
+4. both drives advance to t_{k+1} with M(t_k) and F_x(t_k) held over the step.
+
+The loop runs in chunks of simulated time; after each chunk the samples go to the bag, so
+a run that stops (numerical blow-up, Ctrl-C) leaves a readable bag of everything before.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mc_sim_core import __version__ as core_version
+from mc_sim_core.errors import SimulationError
+from mc_sim_core.jit import kernel
+from mc_sim_core.params import as_jit
+from mc_sim_drives import dc_spindle_drive as sd
+from mc_sim_drives import pmsm_feed_drive as fd
+from mc_sim_process import milling as ml
+
+from mc_sim_bringup.scenario import Scenario
+
+PROCESS_OUT = ("Fx", "Fy", "Fz", "M")
+PASS_COLS = ("t", "tooth", "fz_max", "h_max", "Fc_max")
+_MODELS = ("spindle", "feed_x", "process")
+
+
+@kernel
+def _run_chunk(k0, k1, n_steps, dt, decim, s_sd, buf_sd, p_sd, s_fd, p_fd, xb, teeth, p_ml, out,
+               sp_k, sp_w, fx_k, fx_x0, fx_v, brk_k, brk_tooth,
+               rec_sd, rec_fd, rec_out, rec_h, rec_nc, rec_n0, passes, n_pass):
+    """Steps k0 <= k < k1. Returns (status, k): status 0 ok, else 1000*model + state + 1."""
+    z = teeth.shape[0]
+    for k in range(k0, k1):
+        # 1. set points and faults of step k
+        w_set = 0.0
+        for i in range(sp_k.shape[0]):
+            if sp_k[i] <= k:
+                w_set = sp_w[i]
+        x_set = 0.0
+        v_set = 0.0
+        for i in range(fx_k.shape[0]):
+            if fx_k[i] <= k:
+                v_set = fx_v[i]
+                x_set = fx_x0[i] + fx_v[i] * (k - fx_k[i]) * dt
+        for i in range(brk_k.shape[0]):
+            if brk_k[i] == k:
+                teeth[brk_tooth[i], ml.COL_BROKEN] = 1.0
+        # 2. process at t_k
+        done = ml.step(xb, teeth, p_ml, s_sd[sd.PHI_SH], s_fd[fd.X_T], out)
+        if done > 0:
+            for i in range(z):
+                if teeth[i, ml.COL_PASS_DONE] != 0.0 and n_pass[0] < passes.shape[0]:
+                    j = n_pass[0]
+                    passes[j, 0] = k * dt
+                    passes[j, 1] = i + 1
+                    passes[j, 2] = teeth[i, ml.COL_LAST_FZ_MAX]
+                    passes[j, 3] = teeth[i, ml.COL_LAST_H_MAX]
+                    passes[j, 4] = teeth[i, ml.COL_LAST_FC_MAX]
+                    n_pass[0] = j + 1
+        # 3. record
+        if k % decim == 0:
+            r = k // decim - rec_n0
+            for i in range(s_sd.shape[0]):
+                v = s_sd[i]
+                if not math.isfinite(v):
+                    return 1000 * 0 + i + 1, k
+                rec_sd[r, i] = v
+            for i in range(s_fd.shape[0]):
+                v = s_fd[i]
+                if not math.isfinite(v):
+                    return 1000 * 1 + i + 1, k
+                rec_fd[r, i] = v
+            for i in range(4):
+                v = out[i]
+                if not math.isfinite(v):
+                    return 1000 * 2 + i + 1, k
+                rec_out[r, i] = v
+            for i in range(z):
+                rec_h[r, i] = teeth[i, ml.COL_H]
+            rec_nc[r, 0] = w_set
+            rec_nc[r, 1] = x_set
+            rec_nc[r, 2] = v_set
+        # 4. drives to t_{k+1}
+        if k < n_steps:
+            sd.step(s_sd, buf_sd, p_sd, w_set, out[3], dt)
+            fd.step(s_fd, p_fd, x_set, out[0], dt)
+    return 0, k1
+
+
+@dataclass
+class RunResult:
+    """Sampled signals and ground truth of one run.
+
+    Attributes:
+        t: sample times, s, shape (n,).
+        signals: ``<model>.<name>`` -> array (n,), SI units (see the README topic table).
+        h: per-tooth chip thickness h_i in m, shape (n, z).
+        passes: one row per completed tooth pass: t_exit (s), tooth (1-based), f_z max (m),
+            h max (m), F_c max (N); shape (m, 5).
+        bag: bag directory, or None.
+        wall_s: wall-clock seconds of the step loop (bag writing excluded).
+        bag_s: wall-clock seconds spent writing the bag.
+    """
+
+    scenario: Scenario
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    h: np.ndarray
+    passes: np.ndarray
+    bag: Path | None = None
+    wall_s: float = 0.0
+    bag_s: float = 0.0
+    messages: int = 0
+    error: SimulationError | None = field(default=None, repr=False)
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall second of the step loop."""
+        return self.scenario.duration / self.wall_s if self.wall_s > 0 else math.inf
+
+
+class DirectEngine:
+    """Runs one scenario with all models in one compiled loop.
+
+    Args:
+        scenario: a validated scenario.
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        scn = scenario
+        m = scn.machine
+        self.p_sd = as_jit(m.spindle)
+        self.p_fd = as_jit(m.feed_x)
+        self.s_sd, self.buf_sd = sd.initial_state(m.spindle, scn.dt)
+        self.s_fd = fd.initial_state(m.feed_x)
+        self.xb, self.teeth = ml.initial_state(scn.process, phi0=float(self.s_sd[sd.PHI_SH]),
+                                               x_T0=float(self.s_fd[fd.X_T]))
+        self.p_ml = ml.jit_params(scn.process)
+        self.out = np.zeros(4)
+        ratio = m.spindle.i_B * m.spindle.i_G
+        self.tables = scn.timeline.tables(scn.dt, ratio)
+        z = len(scn.process.radii)
+        max_rpm = max((s.rpm for s in scn.timeline.spindle), default=0.0)
+        self.passes = np.zeros((int(z * max_rpm / 60 * 1.3 * scn.duration) + 4 * z + 16, len(PASS_COLS)))
+        self.n_pass = np.zeros(1, dtype=np.int64)
+
+    def run(self, *, bag: bool = True, chunk_s: float = 0.1, overwrite: bool = False) -> RunResult:
+        """Run to the end; record samples; write the bag if ``bag``.
+
+        Raises:
+            SimulationError: a state became NaN/inf; the bag holds every sample before it.
+        """
+        from mc_sim_bringup.bag import BagSink
+
+        scn = self.scenario
+        n_steps, decim = scn.n_steps, scn.decimation
+        n_samp = n_steps // decim + 1
+        z = self.teeth.shape[0]
+        rec_sd = np.zeros((n_samp, self.s_sd.shape[0]))
+        rec_fd = np.zeros((n_samp, self.s_fd.shape[0]))
+        rec_out = np.zeros((n_samp, 4))
+        rec_h = np.zeros((n_samp, z))
+        rec_nc = np.zeros((n_samp, 3))
+        sink = None
+        if bag and scn.output.bag is not None:
+            sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, bag_metadata(scn), overwrite=overwrite)
+        tb = self.tables
+        chunk = max(1, int(round(chunk_s / scn.dt / decim))) * decim
+        wall = 0.0
+        bag_s = 0.0
+        written = 0
+        error: SimulationError | None = None
+        k = 0
+        try:
+            while k <= n_steps:
+                k1 = min(k + chunk, n_steps + 1)
+                t0 = time.perf_counter()
+                status, kf = _run_chunk(k, k1, n_steps, scn.dt, decim, self.s_sd, self.buf_sd, self.p_sd,
+                                        self.s_fd, self.p_fd, self.xb, self.teeth, self.p_ml, self.out,
+                                        tb["sp_k"], tb["sp_w"], tb["fx_k"], tb["fx_x0"], tb["fx_v"],
+                                        tb["brk_k"], tb["brk_tooth"], rec_sd, rec_fd, rec_out, rec_h,
+                                        rec_nc, 0, self.passes, self.n_pass)
+                wall += time.perf_counter() - t0
+                k_end = kf if status else k1
+                n_done = (k_end - 1) // decim + 1 if k_end > 0 else 0
+                if sink is not None and n_done > written:
+                    t0 = time.perf_counter()
+                    sig = _signals(scn, rec_sd[written:n_done], rec_fd[written:n_done],
+                                   rec_out[written:n_done], rec_nc[written:n_done])
+                    stamps = np.arange(written, n_done, dtype=np.int64) * decim * round(scn.dt * 1e9)
+                    sink.write(stamps, sig)
+                    bag_s += time.perf_counter() - t0
+                written = n_done
+                if status:
+                    model = _MODELS[status // 1000]
+                    idx = status % 1000 - 1
+                    names = {"spindle": sd.STATE_NAMES, "feed_x": fd.STATE_NAMES, "process": PROCESS_OUT}[model]
+                    state = self.s_sd if model == "spindle" else self.s_fd if model == "feed_x" else self.out
+                    error = SimulationError(model, names[idx], kf * scn.dt, float(state[idx]))
+                    break
+                k = k1
+        finally:
+            if sink is not None:
+                sink.close()
+        n = written
+        result = RunResult(
+            scenario=scn,
+            t=np.arange(n) * decim * scn.dt,
+            signals=_signals(scn, rec_sd[:n], rec_fd[:n], rec_out[:n], rec_nc[:n]),
+            h=rec_h[:n].copy(),
+            passes=self.passes[: self.n_pass[0]].copy(),
+            bag=sink.path if sink is not None else None,
+            wall_s=wall,
+            bag_s=bag_s,
+            messages=sink.count if sink is not None else 0,
+            error=error,
+        )
+        if error is not None:
+            raise error
+        return result
+
+
+def _signals(scn: Scenario, rsd: np.ndarray, rfd: np.ndarray, rout: np.ndarray, rnc: np.ndarray
+             ) -> dict[str, np.ndarray]:
+    sig: dict[str, np.ndarray] = {}
+    for i, name in enumerate(sd.STATE_NAMES):
+        sig[f"spindle.{name}"] = rsd[:, i]
+    for i, name in enumerate(fd.STATE_NAMES):
+        sig[f"feed_x.{name}"] = rfd[:, i]
+    for i, name in enumerate(PROCESS_OUT):
+        sig[f"process.{name}"] = rout[:, i]
+    sig["spindle.M_drive_SH"] = scn.machine.spindle.i_G * rsd[:, sd.M_G]
+    sig["feed_x.M_MF"] = scn.machine.feed_x.k_T * rfd[:, fd.I_MF]
+    sig["nc.omega_M_set"] = rnc[:, 0]
+    sig["nc.x_set"] = rnc[:, 1]
+    sig["nc.v_set"] = rnc[:, 2]
+    return sig
+
+
+def bag_metadata(scn: Scenario) -> dict[str, str]:
+    """Custom metadata making a bag self-describing (scenario, machine, version)."""
+    from mc_sim_bringup.yamlio import load_yaml
+
+    return {
+        "mc_sim.version": core_version,
+        "mc_sim.engine": "direct",
+        "mc_sim.scenario_file": scn.source,
+        "mc_sim.scenario": json.dumps(scn.raw, sort_keys=True),
+        "mc_sim.machine": json.dumps(load_yaml(scn.machine.source), sort_keys=True),
+        "mc_sim.material": json.dumps({"name": scn.material_name, **scn.process.material.__dict__}),
+        "mc_sim.dt": repr(scn.dt),
+        "mc_sim.period": repr(scn.output.period),
+    }

@@ -1,0 +1,265 @@
+"""Scenario files: machine, process, NC timeline, faults and output, validated up front.
+
+A scenario YAML (see ``config/scenarios/example1.yaml``) names a machine file
+(``config/machines/<name>.yaml``) and a material (``config/materials.yaml``); both are
+looked up next to the scenario (``../machines``, ``..``) unless given as paths. Every
+value is checked before anything runs; errors name the file, the key and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mc_sim_core.errors import ConfigError
+from mc_sim_core.params import from_mapping
+from mc_sim_drives.dc_spindle_drive import DcSpindleDriveParams
+from mc_sim_drives.dc_spindle_drive import check_step as check_spindle_step
+from mc_sim_drives.pmsm_feed_drive import PmsmFeedDriveParams
+from mc_sim_drives.pmsm_feed_drive import check_step as check_feed_step
+from mc_sim_process.kienzle import KienzleMaterial
+from mc_sim_process.milling import MillingParams
+
+from mc_sim_bringup.timeline import FeedSegment, SpindleStep, Timeline, ToothBreakage, step_index
+from mc_sim_bringup.yamlio import check_keys, load_yaml, require_mapping
+
+STORAGES = ("mcap", "sqlite3")
+MAX_CHORD_ERROR_DEFAULT = 1.0e-5  # m, see check_process_step
+
+
+@dataclass(frozen=True)
+class Machine:
+    """A machine tool: spindle drive and feed axes (the MC5 has the x axis only)."""
+
+    name: str
+    source: str
+    spindle: DcSpindleDriveParams
+    feed_x: PmsmFeedDriveParams
+
+
+@dataclass(frozen=True)
+class Output:
+    """What a run records: sampling period (s), bag storage, bag path (None: no bag)."""
+
+    period: float
+    storage: str
+    bag: Path | None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A fully validated run description. Times in s, lengths in m."""
+
+    name: str
+    source: str
+    description: str
+    namespace: str
+    duration: float
+    dt: float
+    machine: Machine
+    process: MillingParams
+    material_name: str
+    timeline: Timeline
+    output: Output
+    raw: dict  # the scenario mapping as read, for the bag metadata
+
+    @property
+    def n_steps(self) -> int:
+        """Number of integration steps."""
+        return int(round(self.duration / self.dt))
+
+    @property
+    def decimation(self) -> int:
+        """Integration steps per recorded sample."""
+        return int(round(self.output.period / self.dt))
+
+
+def _num(data: dict, key: str, source: str, prefix: str, *, gt: float | None = None,
+         ge: float | None = None, le: float | None = None, unit: str = "", default: Any = None) -> float:
+    """A validated number from ``data[key]`` (``default`` when absent and given)."""
+    full = f"{prefix}.{key}" if prefix else key
+    if key not in data:
+        if default is None:
+            raise ConfigError(source, full, "missing required key")
+        return float(default)
+    v = data[key]
+    lo = gt if gt is not None else ge
+    rng = f"{'(' if gt is not None else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if le is None else f'{le:g}'}{']' if le is not None else ')'}"
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ConfigError(source, full, f"expected a number in {rng} {unit}, got {v!r}")
+    v = float(v)
+    if (gt is not None and not v > gt) or (ge is not None and not v >= ge) or (le is not None and not v <= le):
+        raise ConfigError(source, full, f"{v:g} is outside the allowed range {rng} {unit}")
+    return v
+
+
+def _resolve(ref: str, base: Path, subdir: str) -> Path:
+    """A file named by ``ref``: a path (absolute or relative to ``base``) or a bare name."""
+    p = Path(ref)
+    if p.suffix in (".yaml", ".yml"):
+        return p if p.is_absolute() else (base / p)
+    for cand in (base.parent / subdir / f"{ref}.yaml", base / subdir / f"{ref}.yaml"):
+        if cand.exists():
+            return cand
+    return base.parent / subdir / f"{ref}.yaml"
+
+
+def load_machine(path: Path) -> Machine:
+    """Read and validate a machine file (``main_drive`` and ``feed_x`` parameter sets)."""
+    src = str(path)
+    data = require_mapping(load_yaml(path), src, "")
+    check_keys(data, src, "", {"main_drive", "feed_x"}, {"machine", "description"})
+    return Machine(
+        name=str(data.get("machine", path.stem)),
+        source=src,
+        spindle=from_mapping(DcSpindleDriveParams, data["main_drive"], src, "main_drive"),
+        feed_x=from_mapping(PmsmFeedDriveParams, data["feed_x"], src, "feed_x"),
+    )
+
+
+def load_material(ref: Any, scenario_dir: Path, source: str, key: str) -> tuple[str, KienzleMaterial]:
+    """A Kienzle material: a name in ``materials.yaml`` next to the scenarios, or a mapping."""
+    if isinstance(ref, dict):
+        return "custom", from_mapping(KienzleMaterial, ref, source, key)
+    if not isinstance(ref, str):
+        raise ConfigError(source, key, f"expected a material name or a mapping of Kienzle constants, got {ref!r}")
+    for cand in (scenario_dir.parent / "materials.yaml", scenario_dir / "materials.yaml"):
+        if cand.exists():
+            lib = require_mapping(load_yaml(cand), str(cand), "")
+            if ref not in lib:
+                raise ConfigError(source, key, f"unknown material '{ref}'; {cand} defines: {', '.join(sorted(lib))}")
+            return ref, from_mapping(KienzleMaterial, lib[ref], str(cand), ref)
+    raise ConfigError(source, key, f"material '{ref}' given by name but no materials.yaml found next to {scenario_dir}")
+
+
+def _timeline(data: dict, source: str, duration: float, z: int) -> Timeline:
+    sp = require_mapping(data.get("setpoints", {}), source, "setpoints")
+    check_keys(sp, source, "setpoints", set(), {"spindle_speed", "feed_x"})
+    spindle: list[SpindleStep] = []
+    for i, item in enumerate(sp.get("spindle_speed", []) or []):
+        key = f"setpoints.spindle_speed[{i}]"
+        item = require_mapping(item, source, key)
+        check_keys(item, source, key, {"t", "rpm"}, set())
+        spindle.append(SpindleStep(_num(item, "t", source, key, ge=0.0, le=duration, unit="s"),
+                                   _num(item, "rpm", source, key, ge=0.0, le=1.0e5, unit="rpm")))
+    feed: list[FeedSegment] = []
+    for i, item in enumerate(sp.get("feed_x", []) or []):
+        key = f"setpoints.feed_x[{i}]"
+        item = require_mapping(item, source, key)
+        check_keys(item, source, key, {"t", "velocity"}, set())
+        feed.append(FeedSegment(_num(item, "t", source, key, ge=0.0, le=duration, unit="s"),
+                                _num(item, "velocity", source, key, ge=-1.0, le=1.0, unit="m/s")))
+    for name, seq in (("spindle_speed", spindle), ("feed_x", feed)):
+        for i in range(1, len(seq)):
+            if seq[i].t <= seq[i - 1].t:
+                raise ConfigError(source, f"setpoints.{name}[{i}].t",
+                                  f"times must increase: {seq[i].t:g} s is not after {seq[i - 1].t:g} s")
+    faults: list[ToothBreakage] = []
+    for i, item in enumerate(data.get("faults", []) or []):
+        key = f"faults[{i}]"
+        item = require_mapping(item, source, key)
+        kind = item.get("type")
+        if kind != "tooth_breakage":
+            raise ConfigError(source, f"{key}.type", f"unknown fault type {kind!r}; allowed: tooth_breakage")
+        check_keys(item, source, key, {"type", "t", "tooth"}, set())
+        t = _num(item, "t", source, key, ge=0.0, le=duration, unit="s")
+        tooth = _num(item, "tooth", source, key, ge=1, le=z, unit="(tooth number)")
+        if not float(tooth).is_integer():
+            raise ConfigError(source, f"{key}.tooth", f"expected a whole tooth number in [1, {z}], got {tooth:g}")
+        faults.append(ToothBreakage(t, int(tooth)))
+    faults.sort(key=lambda f: f.t)
+    return Timeline(tuple(spindle), tuple(feed), tuple(faults))
+
+
+def check_process_step(scn_dt: float, timeline: Timeline, process: MillingParams, ratio_ok: float,
+                       source: str) -> None:
+    """Refuse a step too coarse for the spindle speed.
+
+    Two limits at the highest spindle set point (+10 % overshoot): a tooth must advance
+    less than half a tooth pitch per step (so tooth paths never overlap within a step,
+    spec A.3.2), and the chord error r (omega dt)^2 / 8 of the border-line update
+    (spec A.3.5) must stay below ``ratio_ok`` m.
+    """
+    rpm = max((s.rpm for s in timeline.spindle), default=0.0) * 1.1
+    if rpm <= 0:
+        return
+    w = rpm * 2 * math.pi / 60
+    r = max(process.radii)
+    z = len(process.radii)
+    dphi = w * scn_dt
+    if dphi >= math.pi / z:
+        dt_max = math.pi / z / w
+        raise ConfigError(source, "dt", f"{scn_dt:g} s is too coarse for {rpm / 1.1:g} rpm with z = {z}: a tooth "
+                          f"would move {math.degrees(dphi):.1f} deg per step; allowed range (0, {dt_max:.3g}) s")
+    chord = r * dphi**2 / 8
+    if chord > ratio_ok:
+        dt_max = math.sqrt(8 * ratio_ok / r) / w
+        raise ConfigError(source, "dt", f"{scn_dt:g} s is too coarse for {rpm / 1.1:g} rpm: chord error "
+                          f"{chord * 1e6:.2f} um > {ratio_ok * 1e6:.2f} um (process.max_chord_error); "
+                          f"allowed range (0, {dt_max:.3g}] s")
+
+
+def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: str | None = None) -> Scenario:
+    """Read and validate a scenario file and everything it references.
+
+    Args:
+        path: scenario YAML.
+        bag: override of the bag output directory (default ``runs/<name>``).
+        storage: override of the bag storage (``mcap`` or ``sqlite3``).
+    """
+    path = Path(path)
+    src = str(path)
+    data = require_mapping(load_yaml(path), src, "")
+    check_keys(data, src, "", {"name", "machine", "duration", "dt", "process"},
+               {"description", "namespace", "output", "setpoints", "faults"})
+    name = data["name"]
+    if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+        raise ConfigError(src, "name", f"expected a name of letters, digits, '-' and '_', got {name!r}")
+    namespace = data.get("namespace", "mc5")
+    if not isinstance(namespace, str) or not all(p.replace("_", "").isalnum() for p in namespace.split("/") if p):
+        raise ConfigError(src, "namespace", f"expected a ROS namespace like 'mc5', got {namespace!r}")
+    duration = _num(data, "duration", src, "", gt=0.0, le=3600.0, unit="s")
+    dt = _num(data, "dt", src, "", gt=0.0, le=1.0e-3, unit="s")
+    dt_ns = dt * 1e9
+    if abs(dt_ns - round(dt_ns)) > 1e-6 * dt_ns or round(dt_ns) < 1:
+        raise ConfigError(src, "dt", f"{dt:g} s must be a whole number of nanoseconds")
+    machine_ref = data["machine"]
+    if not isinstance(machine_ref, str):
+        raise ConfigError(src, "machine", f"expected a machine name or path, got {machine_ref!r}")
+    machine = load_machine(_resolve(machine_ref, path.parent, "machines"))
+    check_spindle_step(machine.spindle, dt, src, "dt")
+    check_feed_step(machine.feed_x, dt, src, "dt")
+
+    proc = dict(require_mapping(data["process"], src, "process"))
+    model = proc.pop("model", "milling")
+    if model != "milling":
+        raise ConfigError(src, "process.model", f"unknown process model {model!r}; allowed: milling")
+    if "material" not in proc:
+        raise ConfigError(src, "process.material", "missing required key (material name or Kienzle mapping)")
+    mat_name, material = load_material(proc.pop("material"), path.parent, src, "process.material")
+    max_chord = _num(proc, "max_chord_error", src, "process", gt=0.0, le=1e-3, unit="m",
+                     default=MAX_CHORD_ERROR_DEFAULT)
+    proc.pop("max_chord_error", None)
+    process = MillingParams.from_config(proc, material, src, "process")
+
+    timeline = _timeline(data, src, duration, len(process.radii))
+    check_process_step(dt, timeline, process, max_chord, src)
+
+    out = require_mapping(data.get("output", {}) or {}, src, "output")
+    check_keys(out, src, "output", set(), {"period", "storage", "bag"})
+    period = _num(out, "period", src, "output", gt=0.0, le=duration, unit="s", default=1.0e-3)
+    ratio = period / dt
+    if abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise ConfigError(src, "output.period", f"{period:g} s must be a whole multiple of dt = {dt:g} s")
+    st = storage or out.get("storage", "mcap")
+    if st not in STORAGES:
+        raise ConfigError(src, "output.storage", f"unknown storage {st!r}; allowed: {', '.join(STORAGES)}")
+    bag_path = Path(bag) if bag is not None else Path(out.get("bag", f"runs/{name}"))
+    for i, f in enumerate(timeline.faults):
+        if step_index(f.t, dt) > int(round(duration / dt)):
+            raise ConfigError(src, f"faults[{i}].t", f"{f.t:g} s is after the end of the run ({duration:g} s)")
+    return Scenario(name=name, source=src, description=str(data.get("description", "")), namespace=namespace,
+                    duration=duration, dt=dt, machine=machine, process=process, material_name=mat_name,
+                    timeline=timeline, output=Output(period, st, bag_path), raw=data)

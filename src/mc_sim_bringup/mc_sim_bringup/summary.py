@@ -1,0 +1,85 @@
+"""The short run summary printed by ``mc-sim run``: per phase of the NC timeline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mc_sim_diag.signals import Window, phases, tail
+
+from mc_sim_bringup.engine import RunResult
+
+STATIONARY_FRACTION = 1.0 / 3.0  # statistics over the last third of each phase
+
+
+@dataclass(frozen=True)
+class PhaseSummary:
+    """Statistics of one phase (window between set-point changes), SI units."""
+
+    window: Window
+    stats: Window
+    rpm_set: float
+    v_set: float  # m/s
+    fz_set: float  # m, v / (n z)
+    fz_sim: float  # m, median over tooth passes of max f_z (NaN: no pass)
+    M_mean: float
+    M_peak: float
+    I_A_mean: float
+    I_A_peak: float
+    I_E_mean: float
+    I_MF_mean: float
+    I_MF_peak: float
+    passes: int
+
+
+def summarize(res: RunResult) -> list[PhaseSummary]:
+    """Per-phase statistics over the stationary tail of each phase."""
+    scn = res.scenario
+    tl = scn.timeline
+    z = len(scn.process.radii)
+    s = res.signals
+    out = []
+    for w in phases(tl.change_times(), scn.duration):
+        st = tail(w, STATIONARY_FRACTION)
+        m = st.mask(res.t)
+        rpm = tl.spindle_rpm(w.t0)
+        v = tl.feed_velocity(w.t0)
+        fz_set = v / (rpm / 60.0 * z) if rpm > 0 else float("nan")
+        sel = (res.passes[:, 0] >= st.t0) & (res.passes[:, 0] < st.t1) if res.passes.size else np.zeros(0, bool)
+        fz = float(np.median(res.passes[sel, 2])) if sel.any() else float("nan")
+
+        def stat(name: str, fn) -> float:
+            x = s[name][m]
+            return float(fn(x)) if x.size else float("nan")
+
+        out.append(PhaseSummary(w, st, rpm, v, fz_set, fz, stat("process.M", np.mean), stat("process.M", np.max),
+                                stat("spindle.I_A", np.mean), stat("spindle.I_A", np.max),
+                                stat("spindle.I_E", np.mean), stat("feed_x.I_MF", np.mean),
+                                stat("feed_x.I_MF", np.max), int(sel.sum())))
+    return out
+
+
+def format_summary(res: RunResult) -> str:
+    """Human-readable summary: header, one row per phase, where the bag went."""
+    scn = res.scenario
+    lines = [
+        f"mc-sim: scenario '{scn.name}' ({scn.source}), direct engine, dt = {scn.dt * 1e6:g} us, "
+        f"{scn.duration:g} s simulated in {res.wall_s:.3f} s ({res.real_time_factor:.1f}x real time)",
+        "",
+        "phase (stats over last third) | n_set rpm | v_set mm/s | fz set mm | fz sim mm | passes | "
+        "M mean N·m | M peak N·m | I_A mean A | I_A peak A | I_E A | I_x mean A | I_x peak A",
+    ]
+    for p in summarize(res):
+        lines.append(
+            f"{p.window.t0:5.2f}-{p.window.t1:5.2f} s ({p.stats.t0:4.2f}-{p.stats.t1:4.2f}) | {p.rpm_set:9.0f} | "
+            f"{p.v_set * 1e3:10.2f} | {p.fz_set * 1e3:9.4f} | {p.fz_sim * 1e3:9.4f} | {p.passes:6d} | "
+            f"{p.M_mean:10.2f} | {p.M_peak:10.2f} | {p.I_A_mean:10.2f} | {p.I_A_peak:10.2f} | "
+            f"{p.I_E_mean:5.3f} | {p.I_MF_mean:10.3f} | {p.I_MF_peak:10.3f}"
+        )
+    lines.append("")
+    if res.bag is not None:
+        lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages, written in {res.bag_s:.2f} s)")
+    else:
+        lines.append("bag: none (--no-bag)")
+    return "\n".join(lines)

@@ -1,0 +1,92 @@
+"""The topic table: one place that says which signal goes to which topic, field and unit.
+
+Both the direct engine's bag writer and (later) the ROS nodes publish exactly these
+topics, relative to the machine namespace (``/mc5/...``). Signals are addressed by
+``<model>.<state>`` names, e.g. ``spindle.I_A``; see :data:`TOPICS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Field:
+    """One message field filled from one signal."""
+
+    path: str  # message field, e.g. "vector.x" or "velocity[1]"
+    signal: str  # signal name, e.g. "spindle.I_A"; "" for a constant 0 / NaN
+    unit: str
+    meaning: str
+
+
+@dataclass(frozen=True)
+class Topic:
+    """A published/recorded topic (name relative to the machine namespace)."""
+
+    name: str
+    msgtype: str  # ROS type name, e.g. "sensor_msgs/msg/JointState"
+    frame_id: str
+    names: tuple[str, ...]  # JointState joint names (empty for other types)
+    fields: tuple[Field, ...]
+
+
+TOPICS: tuple[Topic, ...] = (
+    Topic("nc/setpoints", "sensor_msgs/msg/JointState", "", ("spindle_motor", "x"), (
+        Field("position[0]", "", "rad", "NaN (speed-controlled)"),
+        Field("position[1]", "nc.x_set", "m", "table x position set point"),
+        Field("velocity[0]", "nc.omega_M_set", "rad/s", "main motor speed set point (= i_B i_G x spindle set point)"),
+        Field("velocity[1]", "nc.v_set", "m/s", "table x feed velocity set point"),
+    )),
+    Topic("spindle/joint_states", "sensor_msgs/msg/JointState", "", ("spindle_motor", "spindle"), (
+        Field("position[0]", "spindle.phi_M", "rad", "motor angle"),
+        Field("position[1]", "spindle.phi_SH", "rad", "spindle angle (tooth 1 at phi)"),
+        Field("velocity[0]", "spindle.omega_M", "rad/s", "motor speed"),
+        Field("velocity[1]", "spindle.omega_SH", "rad/s", "spindle speed"),
+        Field("effort[0]", "spindle.M_M", "N·m", "motor air-gap torque Psi_H I_A"),
+        Field("effort[1]", "spindle.M_drive_SH", "N·m", "gearbox torque acting on the spindle, i_G M_G"),
+    )),
+    Topic("spindle/current", "geometry_msgs/msg/Vector3Stamped", "", (), (
+        Field("vector.x", "spindle.I_A", "A", "armature current I_A (measured)"),
+        Field("vector.y", "spindle.I_E", "A", "field (exciting) current I_E (measured)"),
+        Field("vector.z", "spindle.I_A_set", "A", "armature current set point I_A,s"),
+    )),
+    Topic("spindle/voltage", "geometry_msgs/msg/Vector3Stamped", "", (), (
+        Field("vector.x", "spindle.U_A", "V", "armature voltage U_A (bridge output)"),
+        Field("vector.y", "spindle.U_E", "V", "field voltage U_E"),
+        Field("vector.z", "spindle.U_A_set", "V", "armature voltage set point U_A,s (before dead time)"),
+    )),
+    Topic("feed/x/joint_states", "sensor_msgs/msg/JointState", "", ("x_motor", "x"), (
+        Field("position[0]", "feed_x.phi_MF", "rad", "feed motor angle"),
+        Field("position[1]", "feed_x.x_T", "m", "table travel x_T (cutter relative to workpiece)"),
+        Field("velocity[0]", "feed_x.omega_MF", "rad/s", "feed motor speed"),
+        Field("velocity[1]", "feed_x.v_T", "m/s", "table feed velocity"),
+        Field("effort[0]", "feed_x.M_MF", "N·m", "feed motor torque k_T I_MF"),
+        Field("effort[1]", "feed_x.F_S", "N", "ball-screw nut force on the table"),
+    )),
+    Topic("feed/x/current", "geometry_msgs/msg/Vector3Stamped", "", (), (
+        Field("vector.x", "feed_x.I_MF", "A", "feed motor (torque-forming) current I_MF (measured)"),
+        Field("vector.y", "feed_x.I_set", "A", "current set point I_s (speed controller output)"),
+        Field("vector.z", "", "-", "0 (unused)"),
+    )),
+    Topic("process/wrench", "geometry_msgs/msg/WrenchStamped", "workpiece", (), (
+        Field("wrench.force.x", "process.Fx", "N", "cutting force on the workpiece, x (feed direction)"),
+        Field("wrench.force.y", "process.Fy", "N", "cutting force on the workpiece, y"),
+        Field("wrench.force.z", "process.Fz", "N", "cutting force on the workpiece, z (passive)"),
+        Field("wrench.torque.x", "", "N·m", "0"),
+        Field("wrench.torque.y", "", "N·m", "0"),
+        Field("wrench.torque.z", "process.M", "N·m", "spindle load torque M = sum r_i F_c,i (opposes rotation)"),
+    )),
+)
+
+
+def topic_table_markdown(namespace: str = "mc5") -> str:
+    """The topic table as Markdown (for the README)."""
+    lines = ["| topic | type | field | signal | unit |", "|---|---|---|---|---|"]
+    for tp in TOPICS:
+        short = tp.msgtype.replace("/msg/", "/")
+        for i, f in enumerate(tp.fields):
+            name = f"`/{namespace}/{tp.name}`" if i == 0 else ""
+            typ = f"`{short}`" if i == 0 else ""
+            lines.append(f"| {name} | {typ} | `{f.path}` | {f.meaning} | {f.unit} |")
+    return "\n".join(lines)

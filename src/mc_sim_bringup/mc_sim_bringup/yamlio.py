@@ -1,0 +1,45 @@
+"""YAML loading with file-and-key error messages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mc_sim_core.errors import ConfigError
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Read a YAML file; a missing, unreadable or malformed file raises ConfigError."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(str(p), "", f"cannot read file: {exc.strerror or exc}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ConfigError(str(p), "", f"not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+
+
+def require_mapping(value: Any, source: str, key: str) -> dict:
+    """``value`` as a dict, or ConfigError naming ``key``."""
+    if not isinstance(value, dict):
+        raise ConfigError(source, key or "(top level)", f"expected a mapping, got {type(value).__name__}")
+    return value
+
+
+def check_keys(data: dict, source: str, prefix: str, required: set[str], optional: set[str]) -> None:
+    """Refuse unknown keys and report the first missing required key."""
+    allowed = required | optional
+    for k in data:
+        if k not in allowed:
+            key = f"{prefix}.{k}" if prefix else str(k)
+            raise ConfigError(source, key, f"unknown key; allowed keys here: {', '.join(sorted(allowed))}")
+    for k in sorted(required):
+        if k not in data:
+            key = f"{prefix}.{k}" if prefix else k
+            raise ConfigError(source, key, "missing required key")

@@ -1,0 +1,1 @@
+"""mc-sim diagnosis: signal analysis of recorded runs (pure numpy, no rclpy)."""

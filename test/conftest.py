@@ -1,0 +1,98 @@
+"""Shared helpers of the cross-package MC5 tests: scenario loading with overrides."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "config"
+
+
+def scenario_file(tmp: Path, base: str, edit: dict[str, Any] | None = None, name: str | None = None) -> Path:
+    """Copy ``config/scenarios/<base>.yaml`` into ``tmp/scenarios`` with nested ``edit`` applied.
+
+    ``edit`` maps dotted keys to values (``"process.radii": [...]``); a value of
+    ``...`` (Ellipsis) deletes the key. Machines and materials are copied alongside so
+    that name lookups work.
+    """
+    data = yaml.safe_load((CONFIG / "scenarios" / f"{base}.yaml").read_text())
+    data = copy.deepcopy(data)
+    for key, value in (edit or {}).items():
+        node = data
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        if value is Ellipsis:
+            node.pop(parts[-1], None)
+        else:
+            node[parts[-1]] = value
+    (tmp / "scenarios").mkdir(parents=True, exist_ok=True)
+    (tmp / "machines").mkdir(exist_ok=True)
+    for m in (CONFIG / "machines").glob("*.yaml"):
+        (tmp / "machines" / m.name).write_text(m.read_text())
+    (tmp / "materials.yaml").write_text((CONFIG / "materials.yaml").read_text())
+    out = tmp / "scenarios" / f"{name or base}.yaml"
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
+
+
+def machine_file(tmp: Path, edit: dict[str, Any]) -> None:
+    """Apply dotted-key ``edit`` to ``tmp/machines/mc5.yaml`` (after :func:`scenario_file`)."""
+    path = tmp / "machines" / "mc5.yaml"
+    data = yaml.safe_load(path.read_text())
+    for key, value in edit.items():
+        node = data
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node[p]
+        if value is Ellipsis:
+            node.pop(parts[-1], None)
+        else:
+            node[parts[-1]] = value
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def make_scenario(tmp_path: Path):
+    """Factory: ``make_scenario("example1", {"duration": 0.5})`` -> path of an edited copy."""
+
+    def factory(base: str, edit: dict[str, Any] | None = None, machine: dict[str, Any] | None = None,
+                name: str | None = None) -> Path:
+        path = scenario_file(tmp_path, base, edit, name)
+        if machine:
+            machine_file(tmp_path, machine)
+        return path
+
+    return factory
+
+
+_RUNS: dict[str, Any] = {}
+
+
+def run_builtin(name: str):
+    """Run a built-in scenario once per test session (no bag) and cache the result."""
+    from mc_sim_bringup.engine import DirectEngine
+    from mc_sim_bringup.scenario import load_scenario
+
+    if name not in _RUNS:
+        _RUNS[name] = DirectEngine(load_scenario(CONFIG / "scenarios" / f"{name}.yaml")).run(bag=False)
+    return _RUNS[name]
+
+
+@pytest.fixture(scope="session")
+def example1():
+    """Result of the built-in Example 1 run (direct engine, default step)."""
+    return run_builtin("example1")
+
+
+@pytest.fixture(scope="session")
+def example2():
+    """Result of the built-in Example 2 run (direct engine, default step)."""
+    return run_builtin("example2")
