@@ -76,14 +76,26 @@ def make_scenario(tmp_path: Path):
 _RUNS: dict[str, Any] = {}
 
 
-def run_builtin(name: str):
-    """Run a built-in scenario once per test session (no bag) and cache the result."""
+def run_builtin(name: str, period: float | None = 2.0e-5, radii: tuple | None = None):
+    """Run a built-in scenario once per test session (no bag) and cache the result.
+
+    ``period`` overrides the recording period (default: every 20 us step, so that means
+    and pulse shapes are not distorted by the 1 ms default sampling); ``radii`` the tool.
+    """
+    from dataclasses import replace
+
     from mc_sim_bringup.engine import DirectEngine
     from mc_sim_bringup.scenario import load_scenario
 
-    if name not in _RUNS:
-        _RUNS[name] = DirectEngine(load_scenario(CONFIG / "scenarios" / f"{name}.yaml")).run(bag=False)
-    return _RUNS[name]
+    key = f"{name}-{period}-{radii}"
+    if key not in _RUNS:
+        scn = load_scenario(CONFIG / "scenarios" / f"{name}.yaml")
+        if period is not None:
+            scn = replace(scn, output=replace(scn.output, period=period))
+        if radii is not None:
+            scn = replace(scn, process=replace(scn.process, radii=radii))
+        _RUNS[key] = DirectEngine(scn).run(bag=False)
+    return _RUNS[key]
 
 
 @pytest.fixture(scope="session")
@@ -96,3 +108,9 @@ def example1():
 def example2():
     """Result of the built-in Example 2 run (direct engine, default step)."""
     return run_builtin("example2")
+
+
+@pytest.fixture(scope="session")
+def example2_no_runout():
+    """Example 2 with all six radii at 25 mm (no run-out), breakage still at 1.0 s."""
+    return run_builtin("example2", radii=(0.025,) * 6)

@@ -41,7 +41,7 @@ _MODELS = ("spindle", "feed_x", "process")
 @kernel
 def _run_chunk(k0, k1, n_steps, dt, decim, s_sd, buf_sd, p_sd, s_fd, p_fd, xb, teeth, p_ml, out,
                sp_k, sp_w, fx_k, fx_x0, fx_v, brk_k, brk_tooth,
-               rec_sd, rec_fd, rec_out, rec_h, rec_nc, rec_n0, passes, n_pass):
+               rec_sd, rec_fd, rec_out, rec_h, rec_nc, passes, n_pass):
     """Steps k0 <= k < k1. Returns (status, k): status 0 ok, else 1000*model + state + 1."""
     z = teeth.shape[0]
     for k in range(k0, k1):
@@ -67,13 +67,13 @@ def _run_chunk(k0, k1, n_steps, dt, decim, s_sd, buf_sd, p_sd, s_fd, p_fd, xb, t
                     j = n_pass[0]
                     passes[j, 0] = k * dt
                     passes[j, 1] = i + 1
-                    passes[j, 2] = teeth[i, ml.COL_LAST_FZ_MAX]
-                    passes[j, 3] = teeth[i, ml.COL_LAST_H_MAX]
-                    passes[j, 4] = teeth[i, ml.COL_LAST_FC_MAX]
+                    passes[j, 2] = teeth[i, ml.COL_FZ_PASS]
+                    passes[j, 3] = teeth[i, ml.COL_H_PASS]
+                    passes[j, 4] = teeth[i, ml.COL_FC_PASS]
                     n_pass[0] = j + 1
         # 3. record
         if k % decim == 0:
-            r = k // decim - rec_n0
+            r = k // decim
             for i in range(s_sd.shape[0]):
                 v = s_sd[i]
                 if not math.isfinite(v):
@@ -96,8 +96,8 @@ def _run_chunk(k0, k1, n_steps, dt, decim, s_sd, buf_sd, p_sd, s_fd, p_fd, xb, t
             rec_nc[r, 2] = v_set
         # 4. drives to t_{k+1}
         if k < n_steps:
-            sd.step(s_sd, buf_sd, p_sd, w_set, out[3], dt)
-            fd.step(s_fd, p_fd, x_set, out[0], dt)
+            sd.step_inline(s_sd, buf_sd, p_sd, w_set, out[3], dt)
+            fd.step_inline(s_fd, p_fd, x_set, out[0], dt)
     return 0, k1
 
 
@@ -150,7 +150,7 @@ class DirectEngine:
         self.s_fd = fd.initial_state(m.feed_x)
         self.xb, self.teeth = ml.initial_state(scn.process, phi0=float(self.s_sd[sd.PHI_SH]),
                                                x_T0=float(self.s_fd[fd.X_T]))
-        self.p_ml = ml.jit_params(scn.process)
+        self.p_ml = ml.kernel_params(scn.process)
         self.out = np.zeros(4)
         ratio = m.spindle.i_B * m.spindle.i_G
         self.tables = scn.timeline.tables(scn.dt, ratio)
@@ -186,15 +186,15 @@ class DirectEngine:
         written = 0
         error: SimulationError | None = None
         k = 0
+        args = (self.s_sd, self.buf_sd, self.p_sd, self.s_fd, self.p_fd, self.xb, self.teeth, self.p_ml, self.out,
+                tb["sp_k"], tb["sp_w"], tb["fx_k"], tb["fx_x0"], tb["fx_v"], tb["brk_k"], tb["brk_tooth"],
+                rec_sd, rec_fd, rec_out, rec_h, rec_nc, self.passes, self.n_pass)
+        _run_chunk(0, 0, n_steps, scn.dt, decim, *args)  # load (or compile) the kernel outside the timing
         try:
             while k <= n_steps:
                 k1 = min(k + chunk, n_steps + 1)
                 t0 = time.perf_counter()
-                status, kf = _run_chunk(k, k1, n_steps, scn.dt, decim, self.s_sd, self.buf_sd, self.p_sd,
-                                        self.s_fd, self.p_fd, self.xb, self.teeth, self.p_ml, self.out,
-                                        tb["sp_k"], tb["sp_w"], tb["fx_k"], tb["fx_x0"], tb["fx_v"],
-                                        tb["brk_k"], tb["brk_tooth"], rec_sd, rec_fd, rec_out, rec_h,
-                                        rec_nc, 0, self.passes, self.n_pass)
+                status, kf = _run_chunk(k, k1, n_steps, scn.dt, decim, *args)
                 wall += time.perf_counter() - t0
                 k_end = kf if status else k1
                 n_done = (k_end - 1) // decim + 1 if k_end > 0 else 0

@@ -45,6 +45,8 @@ def summarize(res: RunResult) -> list[PhaseSummary]:
         m = st.mask(res.t)
         rpm = tl.spindle_rpm(w.t0)
         v = tl.feed_velocity(w.t0)
+        if rpm <= 0:
+            continue  # spindle not yet commanded: nothing to report
         fz_set = v / (rpm / 60.0 * z) if rpm > 0 else float("nan")
         sel = (res.passes[:, 0] >= st.t0) & (res.passes[:, 0] < st.t1) if res.passes.size else np.zeros(0, bool)
         fz = float(np.median(res.passes[sel, 2])) if sel.any() else float("nan")
@@ -65,7 +67,7 @@ def format_summary(res: RunResult) -> str:
     scn = res.scenario
     lines = [
         f"mc-sim: scenario '{scn.name}' ({scn.source}), direct engine, dt = {scn.dt * 1e6:g} us, "
-        f"{scn.duration:g} s simulated in {res.wall_s:.3f} s ({res.real_time_factor:.1f}x real time)",
+        f"{scn.duration:g} s simulated in {res.wall_s:.3f} s of step loop ({res.real_time_factor:.1f}x real time)",
         "",
         "phase (stats over last third) | n_set rpm | v_set mm/s | fz set mm | fz sim mm | passes | "
         "M mean N·m | M peak N·m | I_A mean A | I_A peak A | I_E A | I_x mean A | I_x peak A",

@@ -140,6 +140,8 @@ def as_jit(obj: Any) -> tuple:
     tup = _JIT_TYPES.get(cls)
     names = [f.name for f in dataclasses.fields(obj)]
     if tup is None:
-        tup = namedtuple(cls.__name__ + "Jit", names)  # type: ignore[misc]
+        # Registered under this module so numba's on-disk cache can pickle and find it.
+        tup = namedtuple(cls.__name__ + "Jit", names, module=__name__)  # type: ignore[misc]
+        globals()[tup.__name__] = tup
         _JIT_TYPES[cls] = tup
     return tup(*(float(getattr(obj, n)) for n in names))
