@@ -142,14 +142,14 @@ def _timeline(data: dict, source: str, duration: float, z: int) -> Timeline:
         key = f"setpoints.spindle_speed[{i}]"
         item = require_mapping(item, source, key)
         check_keys(item, source, key, {"t", "rpm"}, set())
-        spindle.append(SpindleStep(_num(item, "t", source, key, ge=0.0, le=duration, unit="s"),
+        spindle.append(SpindleStep(_num(item, "t", source, key, ge=0.0, unit="s"),
                                    _num(item, "rpm", source, key, ge=0.0, le=1.0e5, unit="rpm")))
     feed: list[FeedSegment] = []
     for i, item in enumerate(sp.get("feed_x", []) or []):
         key = f"setpoints.feed_x[{i}]"
         item = require_mapping(item, source, key)
         check_keys(item, source, key, {"t", "velocity"}, set())
-        feed.append(FeedSegment(_num(item, "t", source, key, ge=0.0, le=duration, unit="s"),
+        feed.append(FeedSegment(_num(item, "t", source, key, ge=0.0, unit="s"),
                                 _num(item, "velocity", source, key, ge=-1.0, le=1.0, unit="m/s")))
     for name, seq in (("spindle_speed", spindle), ("feed_x", feed)):
         for i in range(1, len(seq)):
