@@ -235,8 +235,10 @@ class DirectEngine:
         return result
 
 
-def _signals(scn: Scenario, rsd: np.ndarray, rfd: np.ndarray, rout: np.ndarray, rnc: np.ndarray
-             ) -> dict[str, np.ndarray]:
+def _signals(scn: Scenario, rsd: np.ndarray, rfd: np.ndarray, rout: np.ndarray, rnc: np.ndarray,
+             rload: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Named signals from recorded state matrices; ``rload`` is the applied (mean) load, or
+    None for the tight loop, which applies the instantaneous forces over each step."""
     sig: dict[str, np.ndarray] = {}
     for i, name in enumerate(sd.STATE_NAMES):
         sig[f"spindle.{name}"] = rsd[:, i]
@@ -244,6 +246,8 @@ def _signals(scn: Scenario, rsd: np.ndarray, rfd: np.ndarray, rout: np.ndarray, 
         sig[f"feed_x.{name}"] = rfd[:, i]
     for i, name in enumerate(PROCESS_OUT):
         sig[f"process.{name}"] = rout[:, i]
+    for i, name in enumerate(PROCESS_OUT):
+        sig[f"process.load_{name}"] = rout[:, i] if rload is None else rload[:, i]
     sig["spindle.M_drive_SH"] = scn.machine.spindle.i_G * rsd[:, sd.M_G]
     sig["feed_x.M_MF"] = scn.machine.feed_x.k_T * rfd[:, fd.I_MF]
     sig["nc.omega_M_set"] = rnc[:, 0]

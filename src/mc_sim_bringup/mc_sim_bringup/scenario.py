@@ -64,11 +64,22 @@ class Scenario:
     timeline: Timeline
     output: Output
     raw: dict  # the scenario mapping as read, for the bag metadata
+    comm_step: float = 1.0e-3  # s, communication step of the node graph / lockstep engine
 
     @property
     def n_steps(self) -> int:
         """Number of integration steps."""
         return int(round(self.duration / self.dt))
+
+    @property
+    def substeps(self) -> int:
+        """Integration steps per communication step."""
+        return int(round(self.comm_step / self.dt))
+
+    @property
+    def n_ticks(self) -> int:
+        """Communication steps of a lockstep run (ticks 0..n_ticks, inclusive)."""
+        return int(round(self.duration / self.comm_step))
 
     @property
     def decimation(self) -> int:
@@ -213,7 +224,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     src = str(path)
     data = require_mapping(load_yaml(path), src, "")
     check_keys(data, src, "", {"name", "machine", "duration", "dt", "process"},
-               {"description", "namespace", "output", "setpoints", "faults"})
+               {"description", "namespace", "output", "setpoints", "faults", "comm_step"})
     name = data["name"]
     if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
         raise ConfigError(src, "name", f"expected a name of letters, digits, '-' and '_', got {name!r}")
@@ -247,9 +258,16 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     timeline = _timeline(data, src, duration, len(process.radii))
     check_process_step(dt, timeline, process, max_chord, src)
 
+    comm_step = _num(data, "comm_step", src, "", gt=0.0, le=0.1, unit="s", default=1.0e-3)
+    ratio = comm_step / dt
+    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        raise ConfigError(src, "comm_step", f"{comm_step:g} s must be a whole multiple of dt = {dt:g} s")
+    ratio = duration / comm_step
+    if abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise ConfigError(src, "duration", f"{duration:g} s must be a whole multiple of comm_step = {comm_step:g} s")
     out = require_mapping(data.get("output", {}) or {}, src, "output")
     check_keys(out, src, "output", set(), {"period", "storage", "bag"})
-    period = _num(out, "period", src, "output", gt=0.0, le=duration, unit="s", default=1.0e-3)
+    period = _num(out, "period", src, "output", gt=0.0, le=duration, unit="s", default=comm_step)
     ratio = period / dt
     if abs(ratio - round(ratio)) > 1e-9 * ratio:
         raise ConfigError(src, "output.period", f"{period:g} s must be a whole multiple of dt = {dt:g} s")
@@ -262,4 +280,4 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
             raise ConfigError(src, f"faults[{i}].t", f"{f.t:g} s is after the end of the run ({duration:g} s)")
     return Scenario(name=name, source=src, description=str(data.get("description", "")), namespace=namespace,
                     duration=duration, dt=dt, machine=machine, process=process, material_name=mat_name,
-                    timeline=timeline, output=Output(period, st, bag_path), raw=data)
+                    timeline=timeline, output=Output(period, st, bag_path), raw=data, comm_step=comm_step)

@@ -79,6 +79,21 @@ class Timeline:
         return {"sp_k": sp_k, "sp_w": sp_w, "fx_k": fx_k, "fx_x0": fx_x0, "fx_v": fx_v,
                 "brk_k": brk_k, "brk_tooth": brk_tooth}
 
+    def setpoint_at_step(self, tables: dict[str, np.ndarray], k: int, dt: float) -> tuple[float, float, float]:
+        """(motor speed set point rad/s, x position set point m, x velocity set point m/s) at
+        integration step ``k``, from :meth:`tables`; the same formulas as the engine's loop."""
+        w_set = 0.0
+        for kk, w in zip(tables["sp_k"], tables["sp_w"]):
+            if kk <= k:
+                w_set = float(w)
+        x_set = 0.0
+        v_set = 0.0
+        for kk, x0, v in zip(tables["fx_k"], tables["fx_x0"], tables["fx_v"]):
+            if kk <= k:
+                v_set = float(v)
+                x_set = float(x0 + v * (k - kk) * dt)
+        return w_set, x_set, v_set
+
     def change_times(self) -> list[float]:
         """Times at which any set point changes or a fault occurs, ascending."""
         ts = {s.t for s in self.spindle} | {s.t for s in self.feed_x} | {f.t for f in self.faults}

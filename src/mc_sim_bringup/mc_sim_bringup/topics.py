@@ -77,6 +77,14 @@ TOPICS: tuple[Topic, ...] = (
         Field("wrench.torque.y", "", "N·m", "0"),
         Field("wrench.torque.z", "process.M", "N·m", "spindle load torque M = sum r_i F_c,i (opposes rotation)"),
     )),
+    Topic("process/load", "geometry_msgs/msg/WrenchStamped", "workpiece", (), (
+        Field("wrench.force.x", "process.load_Fx", "N", "F_x applied to the x feed drive over [stamp, stamp + comm_step)"),
+        Field("wrench.force.y", "process.load_Fy", "N", "mean F_y over the same interval"),
+        Field("wrench.force.z", "process.load_Fz", "N", "mean F_z over the same interval"),
+        Field("wrench.torque.x", "", "N·m", "0"),
+        Field("wrench.torque.y", "", "N·m", "0"),
+        Field("wrench.torque.z", "process.load_M", "N·m", "M applied to the spindle drive over the same interval"),
+    )),
 )
 
 

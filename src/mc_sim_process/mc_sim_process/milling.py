@@ -532,6 +532,58 @@ def run_prescribed(xb, teeth, p, out, k0, n_steps, dt, phi0, omega, x_T0, v_f, t
 
 
 @kernel
+def advance_extrapolated(xb, teeth, p, out, n, phi0, omega, x0, v, t_lead, dt, first, first_h, mean,
+                         passes, n_pass0, t0):
+    """``n`` steps on kinematics extrapolated linearly from one known state (co-simulation).
+
+    Step ``j`` (j = 0..n-1) uses ``phi_SH = phi0 + omega tau`` and ``x_T = x0 + v tau`` with
+    ``tau = t_lead + j dt``: the state (phi0, omega, x0, v) is known ``t_lead`` s before the
+    first step. This is how the cutting-process node runs one communication step ahead of
+    the drives (see the README's coupling section).
+
+    Outputs: ``first`` <- out of step 0 (the instantaneous forces at the interval start),
+    ``first_h`` <- the per-tooth chip thickness h_i (m) of step 0;
+    ``mean`` <- mean of out over the n steps (the load applied to the drives over the
+    interval). Completed passes go to ``passes`` from row ``n_pass0`` on, as in
+    :func:`run_prescribed` (time ``t0 + j dt``).
+
+    Returns:
+        n_pass0 + number of passes completed.
+    """
+    z = teeth.shape[0]
+    cap = passes.shape[0]
+    n_pass = n_pass0
+    for c in range(4):
+        mean[c] = 0.0
+    for j in range(n):
+        tau = t_lead + j * dt
+        x_T = x0 + v * tau
+        nd = step(xb, teeth, p, phi0 + omega * tau, x_T, out)
+        if j == 0:
+            for c in range(4):
+                first[c] = out[c]
+            for i in range(z):
+                first_h[i] = teeth[i, COL_H]
+        for c in range(4):
+            mean[c] += out[c]
+        if nd > 0:
+            for i in range(z):
+                if teeth[i, COL_PASS_DONE] > 0.0:
+                    if n_pass < cap:
+                        passes[n_pass, 0] = t0 + j * dt
+                        passes[n_pass, 1] = i + 1.0
+                        passes[n_pass, 2] = teeth[i, COL_FZ_PASS]
+                        passes[n_pass, 3] = teeth[i, COL_H_PASS]
+                        passes[n_pass, 4] = teeth[i, COL_FC_PASS]
+                        passes[n_pass, 5] = teeth[i, COL_NCUT_PASS]
+                        passes[n_pass, 6] = x_T + p.x_A0
+                    n_pass += 1
+    for c in range(4):
+        mean[c] = mean[c] / n
+    return n_pass
+
+
+@kernel
 def first_nonfinite(xb, teeth, out):
     """-1 if all finite; else a code: 0..3 out index, 100 + col (teeth), 1000 (xb)."""
     for c in range(out.shape[0]):
@@ -608,6 +660,56 @@ class MillingProcess:
             self._entry = _entry_point(step, (self.xb, self.teeth, self.p, 0.0, 0.0, self.out))
             return
         self.passes_completed = self._entry(self.xb, self.teeth, self.p, float(phi_SH), float(x_T), self.out)
+
+    def advance_interval(self, n: int, phi0: float, omega: float, x0: float, v: float, t_lead: float,
+                         dt: float, t0: float, breaks: tuple[tuple[int, int], ...] = ()
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """One communication interval of ``n`` steps on extrapolated kinematics.
+
+        Step j uses phi = phi0 + omega (t_lead + j dt), x_T = x0 + v (t_lead + j dt) (see
+        :func:`advance_extrapolated`). ``breaks`` lists (j, tooth) breakage events inside
+        the interval (tooth 1-based; the tooth is broken from step j on). Completed passes
+        are appended to :attr:`pass_log`.
+
+        Returns:
+            (first, mean): forces [F_x, F_y, F_z, M] at step 0 and their mean over the
+            interval (N, N·m); ``self.first_h`` holds h_i at step 0 (m).
+        """
+        first = np.zeros(N_OUT)
+        mean = np.zeros(N_OUT)
+        part = np.zeros(N_OUT)
+        scratch_first = np.zeros(N_OUT)
+        self.first_h = np.zeros(self.z)
+        scratch_h = np.zeros(self.z)
+        cuts = sorted(breaks) + [(n, 0)]
+        j0 = 0
+        for j_break, tooth in cuts:
+            m = min(max(j_break, j0), n) - j0
+            if m > 0:
+                self._grow_log()
+                self._n_log = advance_extrapolated(
+                    self.xb, self.teeth, self.p, self.out, m, phi0, omega, x0, v, t_lead + j0 * dt, dt,
+                    first if j0 == 0 else scratch_first, self.first_h if j0 == 0 else scratch_h, part,
+                    self._log, self._n_log, t0 + j0 * dt)
+                mean += part * (m / n)
+                j0 += m
+            if tooth:
+                self.break_tooth(tooth)
+        return first, mean
+
+    def _grow_log(self) -> None:
+        if not hasattr(self, "_log"):
+            self._log = np.zeros((1024, N_PASS_COLS))
+            self._n_log = 0
+        if self._n_log > self._log.shape[0] - 4 * self.z - 64:
+            self._log = np.concatenate([self._log, np.zeros_like(self._log)])
+
+    @property
+    def pass_log(self) -> np.ndarray:
+        """Completed passes of :meth:`advance_interval` calls, rows as :data:`N_PASS_COLS`."""
+        if not hasattr(self, "_log"):
+            return np.zeros((0, N_PASS_COLS))
+        return self._log[: self._n_log]
 
     # outputs
     @property
