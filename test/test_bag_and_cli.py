@@ -14,7 +14,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_bringup.engine import DirectEngine
 from mc_sim_bringup.scenario import load_scenario
-from mc_sim_bringup.topics import TOPICS
+from mc_sim_core.topics import TOPICS
 from mc_sim_core.errors import SimulationError
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)

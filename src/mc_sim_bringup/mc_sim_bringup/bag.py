@@ -16,7 +16,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_bringup.topics import TOPICS, Topic
+from mc_sim_core.topics import TOPICS, Topic
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}

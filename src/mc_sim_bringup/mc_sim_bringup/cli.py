@@ -72,7 +72,7 @@ def cmd_params(args: argparse.Namespace) -> int:
     from mc_sim_drives.pmsm_feed_drive import PmsmFeedDriveParams
     from mc_sim_process.kienzle import KienzleMaterial
 
-    from mc_sim_bringup.topics import topic_table_markdown
+    from mc_sim_core.topics import topic_table_markdown
 
     if args.what == "topics":
         print(topic_table_markdown())
