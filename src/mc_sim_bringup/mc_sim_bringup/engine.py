@@ -258,7 +258,7 @@ def _signals(scn: Scenario, rsd: np.ndarray, rfd: np.ndarray, rout: np.ndarray, 
 
 def bag_metadata(scn: Scenario) -> dict[str, str]:
     """Custom metadata making a bag self-describing (scenario, machine, version)."""
-    from mc_sim_bringup.yamlio import load_yaml
+    from mc_sim_core.yamlio import load_yaml
 
     return {
         "mc_sim.version": core_version,

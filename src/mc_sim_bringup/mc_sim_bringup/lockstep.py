@@ -31,21 +31,11 @@ from mc_sim_drives.dc_spindle_drive import DcSpindleDrive
 from mc_sim_drives import dc_spindle_drive as sd
 from mc_sim_drives import pmsm_feed_drive as fd
 from mc_sim_drives.pmsm_feed_drive import PmsmFeedDrive
+from mc_sim_process.faults import breakage_schedule
 from mc_sim_process.milling import MillingProcess
 
 from mc_sim_bringup.engine import PROCESS_OUT, RunResult, _signals, bag_metadata
 from mc_sim_bringup.scenario import Scenario
-from mc_sim_bringup.timeline import step_index
-
-
-def breakage_schedule(scn: Scenario) -> dict[int, tuple[tuple[int, int], ...]]:
-    """Tick -> ((substep j, tooth), ...) of the breakages inside the process interval of that tick."""
-    sched: dict[int, list[tuple[int, int]]] = {}
-    n = scn.substeps
-    for f in scn.timeline.faults:
-        k = step_index(f.t, scn.dt)
-        sched.setdefault(k // n, []).append((k % n, f.tooth))
-    return {k: tuple(v) for k, v in sched.items()}
 
 
 class LockstepEngine:
@@ -57,7 +47,7 @@ class LockstepEngine:
         self.feed = PmsmFeedDrive(scn.machine.feed_x, scn.dt)
         self.process = MillingProcess(scn.process)
         self.tables = scn.timeline.tables(scn.dt, scn.machine.spindle.i_B * scn.machine.spindle.i_G)
-        self.breaks = breakage_schedule(scn)
+        self.breaks = breakage_schedule(scn.timeline.faults, scn.dt, scn.substeps)
 
     def run(self, *, bag: bool = True, overwrite: bool = False, chunk_ticks: int = 100) -> RunResult:
         """Run all ticks; record every tick; write the bag in chunks.

@@ -22,8 +22,10 @@ from mc_sim_drives.pmsm_feed_drive import check_step as check_feed_step
 from mc_sim_process.kienzle import KienzleMaterial
 from mc_sim_process.milling import MillingParams
 
-from mc_sim_bringup.timeline import FeedSegment, SpindleStep, Timeline, ToothBreakage, step_index
-from mc_sim_bringup.yamlio import check_keys, load_yaml, require_mapping
+from mc_sim_process.faults import ToothBreakage, parse_faults
+
+from mc_sim_bringup.timeline import FeedSegment, SpindleStep, Timeline, step_index
+from mc_sim_core.yamlio import check_keys, load_yaml, number_in, require_mapping
 
 STORAGES = ("mcap", "sqlite3")
 MAX_CHORD_ERROR_DEFAULT = 1.0e-5  # m, see check_process_step
@@ -87,25 +89,6 @@ class Scenario:
         return int(round(self.output.period / self.dt))
 
 
-def _num(data: dict, key: str, source: str, prefix: str, *, gt: float | None = None,
-         ge: float | None = None, le: float | None = None, unit: str = "", default: Any = None) -> float:
-    """A validated number from ``data[key]`` (``default`` when absent and given)."""
-    full = f"{prefix}.{key}" if prefix else key
-    if key not in data:
-        if default is None:
-            raise ConfigError(source, full, "missing required key")
-        return float(default)
-    v = data[key]
-    lo = gt if gt is not None else ge
-    rng = f"{'(' if gt is not None else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if le is None else f'{le:g}'}{']' if le is not None else ')'}"
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise ConfigError(source, full, f"expected a number in {rng} {unit}, got {v!r}")
-    v = float(v)
-    if (gt is not None and not v > gt) or (ge is not None and not v >= ge) or (le is not None and not v <= le):
-        raise ConfigError(source, full, f"{v:g} is outside the allowed range {rng} {unit}")
-    return v
-
-
 def _resolve(ref: str, base: Path, subdir: str) -> Path:
     """A file named by ``ref``: a path (absolute or relative to ``base``) or a bare name."""
     p = Path(ref)
@@ -145,43 +128,35 @@ def load_material(ref: Any, scenario_dir: Path, source: str, key: str) -> tuple[
     raise ConfigError(source, key, f"material '{ref}' given by name but no materials.yaml found next to {scenario_dir}")
 
 
-def _timeline(data: dict, source: str, duration: float, z: int) -> Timeline:
-    sp = require_mapping(data.get("setpoints", {}), source, "setpoints")
-    check_keys(sp, source, "setpoints", set(), {"spindle_speed", "feed_x"})
+def parse_setpoints(sp: Any, source: str, prefix: str = "setpoints") -> tuple[tuple[SpindleStep, ...], tuple[FeedSegment, ...]]:
+    """Validate a ``setpoints`` mapping (spindle_speed steps, feed_x segments)."""
+    sp = require_mapping(sp if sp is not None else {}, source, prefix)
+    check_keys(sp, source, prefix, set(), {"spindle_speed", "feed_x"})
     spindle: list[SpindleStep] = []
     for i, item in enumerate(sp.get("spindle_speed", []) or []):
-        key = f"setpoints.spindle_speed[{i}]"
+        key = f"{prefix}.spindle_speed[{i}]"
         item = require_mapping(item, source, key)
         check_keys(item, source, key, {"t", "rpm"}, set())
-        spindle.append(SpindleStep(_num(item, "t", source, key, ge=0.0, unit="s"),
-                                   _num(item, "rpm", source, key, ge=0.0, le=1.0e5, unit="rpm")))
+        spindle.append(SpindleStep(number_in(item, "t", source, key, ge=0.0, unit="s"),
+                                   number_in(item, "rpm", source, key, ge=0.0, le=1.0e5, unit="rpm")))
     feed: list[FeedSegment] = []
     for i, item in enumerate(sp.get("feed_x", []) or []):
-        key = f"setpoints.feed_x[{i}]"
+        key = f"{prefix}.feed_x[{i}]"
         item = require_mapping(item, source, key)
         check_keys(item, source, key, {"t", "velocity"}, set())
-        feed.append(FeedSegment(_num(item, "t", source, key, ge=0.0, unit="s"),
-                                _num(item, "velocity", source, key, ge=-1.0, le=1.0, unit="m/s")))
+        feed.append(FeedSegment(number_in(item, "t", source, key, ge=0.0, unit="s"),
+                                number_in(item, "velocity", source, key, ge=-1.0, le=1.0, unit="m/s")))
     for name, seq in (("spindle_speed", spindle), ("feed_x", feed)):
         for i in range(1, len(seq)):
             if seq[i].t <= seq[i - 1].t:
-                raise ConfigError(source, f"setpoints.{name}[{i}].t",
+                raise ConfigError(source, f"{prefix}.{name}[{i}].t",
                                   f"times must increase: {seq[i].t:g} s is not after {seq[i - 1].t:g} s")
-    faults: list[ToothBreakage] = []
-    for i, item in enumerate(data.get("faults", []) or []):
-        key = f"faults[{i}]"
-        item = require_mapping(item, source, key)
-        kind = item.get("type")
-        if kind != "tooth_breakage":
-            raise ConfigError(source, f"{key}.type", f"unknown fault type {kind!r}; allowed: tooth_breakage")
-        check_keys(item, source, key, {"type", "t", "tooth"}, set())
-        t = _num(item, "t", source, key, ge=0.0, le=duration, unit="s")
-        tooth = _num(item, "tooth", source, key, ge=1, le=z, unit="(tooth number)")
-        if not float(tooth).is_integer():
-            raise ConfigError(source, f"{key}.tooth", f"expected a whole tooth number in [1, {z}], got {tooth:g}")
-        faults.append(ToothBreakage(t, int(tooth)))
-    faults.sort(key=lambda f: f.t)
-    return Timeline(tuple(spindle), tuple(feed), tuple(faults))
+    return tuple(spindle), tuple(feed)
+
+
+def _timeline(data: dict, source: str, duration: float, z: int) -> Timeline:
+    spindle, feed = parse_setpoints(data.get("setpoints", {}), source)
+    return Timeline(spindle, feed, parse_faults(data.get("faults", []), source, duration, z))
 
 
 def check_process_step(scn_dt: float, timeline: Timeline, process: MillingParams, ratio_ok: float,
@@ -231,8 +206,8 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     namespace = data.get("namespace", "mc5")
     if not isinstance(namespace, str) or not all(p.replace("_", "").isalnum() for p in namespace.split("/") if p):
         raise ConfigError(src, "namespace", f"expected a ROS namespace like 'mc5', got {namespace!r}")
-    duration = _num(data, "duration", src, "", gt=0.0, le=3600.0, unit="s")
-    dt = _num(data, "dt", src, "", gt=0.0, le=1.0e-3, unit="s")
+    duration = number_in(data, "duration", src, "", gt=0.0, le=3600.0, unit="s")
+    dt = number_in(data, "dt", src, "", gt=0.0, le=1.0e-3, unit="s")
     dt_ns = dt * 1e9
     if abs(dt_ns - round(dt_ns)) > 1e-6 * dt_ns or round(dt_ns) < 1:
         raise ConfigError(src, "dt", f"{dt:g} s must be a whole number of nanoseconds")
@@ -250,7 +225,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     if "material" not in proc:
         raise ConfigError(src, "process.material", "missing required key (material name or Kienzle mapping)")
     mat_name, material = load_material(proc.pop("material"), path.parent, src, "process.material")
-    max_chord = _num(proc, "max_chord_error", src, "process", gt=0.0, le=1e-3, unit="m",
+    max_chord = number_in(proc, "max_chord_error", src, "process", gt=0.0, le=1e-3, unit="m",
                      default=MAX_CHORD_ERROR_DEFAULT)
     proc.pop("max_chord_error", None)
     process = MillingParams.from_config(proc, material, src, "process")
@@ -258,7 +233,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     timeline = _timeline(data, src, duration, len(process.radii))
     check_process_step(dt, timeline, process, max_chord, src)
 
-    comm_step = _num(data, "comm_step", src, "", gt=0.0, le=0.1, unit="s", default=1.0e-3)
+    comm_step = number_in(data, "comm_step", src, "", gt=0.0, le=0.1, unit="s", default=1.0e-3)
     ratio = comm_step / dt
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
         raise ConfigError(src, "comm_step", f"{comm_step:g} s must be a whole multiple of dt = {dt:g} s")
@@ -267,7 +242,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
         raise ConfigError(src, "duration", f"{duration:g} s must be a whole multiple of comm_step = {comm_step:g} s")
     out = require_mapping(data.get("output", {}) or {}, src, "output")
     check_keys(out, src, "output", set(), {"period", "storage", "bag"})
-    period = _num(out, "period", src, "output", gt=0.0, le=duration, unit="s", default=comm_step)
+    period = number_in(out, "period", src, "output", gt=0.0, le=duration, unit="s", default=comm_step)
     ratio = period / dt
     if abs(ratio - round(ratio)) > 1e-9 * ratio:
         raise ConfigError(src, "output.period", f"{period:g} s must be a whole multiple of dt = {dt:g} s")

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mc_sim_process.faults import ToothBreakage
+
 
 @dataclass(frozen=True)
 class SpindleStep:
@@ -29,14 +31,6 @@ class FeedSegment:
 
     t: float
     velocity: float
-
-
-@dataclass(frozen=True)
-class ToothBreakage:
-    """Tooth ``tooth`` (1-based, spec A.3.1 numbering) breaks at time ``t`` (s)."""
-
-    t: float
-    tooth: int
 
 
 @dataclass(frozen=True)

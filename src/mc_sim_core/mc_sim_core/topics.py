@@ -98,3 +98,33 @@ def topic_table_markdown(namespace: str = "mc5") -> str:
             typ = f"`{short}`" if i == 0 else ""
             lines.append(f"| {name} | {typ} | `{f.path}` | {f.meaning} | {f.unit} |")
     return "\n".join(lines)
+
+
+#: Signals computed from a model's state, per model kind ("feed" covers feed_x, feed_y, ...):
+#: signal -> (state name, parameter factor name).
+DERIVED: dict[str, dict[str, tuple[str, str]]] = {
+    "spindle": {"M_drive_SH": ("M_G", "i_G")},
+    "feed": {"M_MF": ("I_MF", "k_T")},
+}
+
+
+def state_signals(model: str, names: tuple[str, ...], state, params) -> dict[str, float]:
+    """Signal values ``<model>.<state>`` of one state vector, plus the derived signals of
+    that model (scalars; ``params`` is the model's parameter dataclass)."""
+    values = {f"{model}.{n}": float(state[i]) for i, n in enumerate(names)}
+    kind = "feed" if model.startswith("feed_") else model
+    for sig, (src, factor) in DERIVED.get(kind, {}).items():
+        values[f"{model}.{sig}"] = values[f"{model}.{src}"] * float(getattr(params, factor))
+    return values
+
+
+def axis_topics(axis: str) -> tuple[Topic, ...]:
+    """The feed topics of axis ``axis`` (the table's x-axis entries with the axis renamed)."""
+    out = []
+    for tp in TOPICS:
+        if tp.name.startswith("feed/x/"):
+            names = tuple(n.replace("x", axis, 1) if n in ("x_motor", "x") else n for n in tp.names)
+            fields = tuple(Field(f.path, f.signal.replace("feed_x.", f"feed_{axis}.") if f.signal else "", f.unit,
+                                 f.meaning) for f in tp.fields)
+            out.append(Topic(tp.name.replace("feed/x/", f"feed/{axis}/"), tp.msgtype, tp.frame_id, names, fields))
+    return tuple(out)

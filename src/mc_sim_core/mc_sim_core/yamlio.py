@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -60,3 +61,23 @@ def check_keys(data: dict, source: str, prefix: str, required: set[str], optiona
         if k not in data:
             key = f"{prefix}.{k}" if prefix else k
             raise ConfigError(source, key, "missing required key")
+
+
+def number_in(data: dict, key: str, source: str, prefix: str, *, gt: float | None = None,
+         ge: float | None = None, le: float | None = None, unit: str = "", default: Any = None) -> float:
+    """A validated number from ``data[key]`` (``default`` when absent and given); ConfigError
+    names ``source`` and ``prefix.key`` with the allowed range."""
+    full = f"{prefix}.{key}" if prefix else key
+    if key not in data:
+        if default is None:
+            raise ConfigError(source, full, "missing required key")
+        return float(default)
+    v = data[key]
+    lo = gt if gt is not None else ge
+    rng = f"{'(' if gt is not None else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if le is None else f'{le:g}'}{']' if le is not None else ')'}"
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ConfigError(source, full, f"expected a number in {rng} {unit}, got {v!r}")
+    v = float(v)
+    if (gt is not None and not v > gt) or (ge is not None and not v >= ge) or (le is not None and not v <= le):
+        raise ConfigError(source, full, f"{v:g} is outside the allowed range {rng} {unit}")
+    return v

@@ -1,0 +1,279 @@
+"""ROS 2 glue shared by every mc-sim node: parameters from schemas, lockstep participation,
+message filling from the topic table, and the Jazzy ``main()`` idiom.
+
+This module imports rclpy; the models never import it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+import sys
+from typing import Any, Callable, Mapping
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterDescriptor
+from rosgraph_msgs.msg import Clock
+
+from mc_sim_core.errors import ConfigError, McSimError
+from mc_sim_core.params import from_mapping, range_text
+from mc_sim_core.topics import TOPICS, Topic
+
+#: QoS of the lockstep topics: reliable, and deep enough that no tick is ever dropped.
+LOCKSTEP_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: QoS of /clock as published by sim_clock (reliable; best-effort subscribers are compatible).
+CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+NS = 1_000_000_000
+TOPIC_BY_NAME: dict[str, Topic] = {tp.name: tp for tp in TOPICS}
+
+
+def node_source(node: Node) -> str:
+    """Origin string of a node's parameters, for ConfigError messages."""
+    return f"node '{node.get_fully_qualified_name()}' parameters"
+
+
+def declare(node: Node, name: str, default: Any, description: str, *, read_only: bool = True) -> Any:
+    """Declare a parameter with a description (dynamic typing: the value is validated by us)."""
+    desc = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
+    return node.declare_parameter(name, default, desc).value
+
+
+def declare_schema(node: Node, cls: type, prefix: str) -> None:
+    """Declare one ROS parameter per field of parameter dataclass ``cls`` as ``<prefix>.<field>``,
+    with unit, range and meaning in the description; required fields have no default."""
+    for f in dataclasses.fields(cls):
+        meta = f.metadata
+        if "unit" not in meta:
+            continue
+        default = None if f.default is dataclasses.MISSING else f.default
+        declare(node, f"{prefix}.{f.name}", default,
+                f"{meta['doc']} [{meta['unit']}], allowed {range_text(meta)}")
+
+
+def read_schema(node: Node, cls: type, prefix: str, extra: Mapping[str, Any] | None = None) -> Any:
+    """Build ``cls`` from the node's ``<prefix>.*`` parameters, validated by :func:`from_mapping`.
+
+    Raises:
+        ConfigError: naming the node and the parameter (``<prefix>.<field>``) and the range.
+    """
+    values: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if "unit" not in f.metadata:
+            continue
+        p = node.get_parameter(f"{prefix}.{f.name}")
+        if p.type_ != Parameter.Type.NOT_SET:
+            values[f.name] = p.value
+    values.update(extra or {})
+    return from_mapping(cls, values, node_source(node), prefix)
+
+
+def number(node: Node, name: str, *, gt: float | None = None, ge: float | None = None,
+           le: float | None = None, unit: str = "") -> float:
+    """A declared numeric parameter, validated; ConfigError names node and parameter."""
+    v = node.get_parameter(name).value
+    lo = gt if gt is not None else ge
+    rng = f"{'(' if gt is not None else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if le is None else f'{le:g}'}{']' if le is not None else ')'}"
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConfigError(node_source(node), name, f"expected a number in {rng} {unit}, got {v!r}")
+    if (gt is not None and not v > gt) or (ge is not None and not v >= ge) or (le is not None and not v <= le):
+        raise ConfigError(node_source(node), name, f"{v!r} is outside the allowed range {rng} {unit}")
+    return float(v)
+
+
+def stamp_ns(msg: Any) -> int:
+    """Header stamp of ``msg`` in integer nanoseconds."""
+    st = msg.header.stamp
+    return st.sec * NS + st.nanosec
+
+
+def raw_stamp_ns(data: bytes) -> int:
+    """Header stamp (ns) of a CDR-serialized stamped message (header first, little endian)."""
+    sec, nsec = struct.unpack_from("<iI", data, 4)
+    return sec * NS + nsec
+
+
+def set_stamp(msg: Any, t_ns: int) -> None:
+    """Set ``msg.header.stamp`` to ``t_ns`` nanoseconds."""
+    msg.header.stamp.sec = t_ns // NS
+    msg.header.stamp.nanosec = t_ns % NS
+
+
+class TopicPublisher:
+    """Publishes one topic of the table, filling its fields from named signal values."""
+
+    def __init__(self, node: Node, topic: Topic, qos: QoSProfile = LOCKSTEP_QOS) -> None:
+        from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+        from sensor_msgs.msg import JointState
+
+        self.topic = topic
+        cls = {"sensor_msgs/msg/JointState": JointState, "geometry_msgs/msg/Vector3Stamped": Vector3Stamped,
+               "geometry_msgs/msg/WrenchStamped": WrenchStamped}[topic.msgtype]
+        self.msg = cls()
+        self.msg.header.frame_id = topic.frame_id
+        self.pub = node.create_publisher(cls, topic.name, qos)
+        self.joint = topic.msgtype == "sensor_msgs/msg/JointState"
+        if self.joint:
+            self.msg.name = list(topic.names)
+            n = len(topic.names)
+            self.arrays = {"position": [math.nan] * n, "velocity": [0.0] * n, "effort": [0.0] * n}
+            self.slots = []
+            for f in topic.fields:
+                arr, idx = f.path[:-1].split("[")
+                if f.signal:
+                    self.slots.append((arr, int(idx), f.signal))
+        else:
+            self.slots = []
+            for f in topic.fields:
+                *parents, leaf = f.path.split(".")
+                obj = self.msg
+                for part in parents:
+                    obj = getattr(obj, part)
+                if f.signal:
+                    self.slots.append((obj, leaf, f.signal))
+                else:
+                    setattr(obj, leaf, 0.0)
+
+    def publish(self, t_ns: int, values: Mapping[str, float]) -> None:
+        """Publish the topic stamped ``t_ns`` with the given signal values (SI units)."""
+        set_stamp(self.msg, t_ns)
+        if self.joint:
+            for arr, idx, sig in self.slots:
+                self.arrays[arr][idx] = float(values[sig])
+            self.msg.position = self.arrays["position"]
+            self.msg.velocity = self.arrays["velocity"]
+            self.msg.effort = self.arrays["effort"]
+        else:
+            for obj, leaf, sig in self.slots:
+                setattr(obj, leaf, float(values[sig]))
+        self.pub.publish(self.msg)
+
+
+class LockstepParticipant(Node):
+    """Base of the nodes that sim_clock advances in lockstep.
+
+    On ``/clock`` tick k (time t_k) the node calls :meth:`tick` with the messages of its
+    inputs stamped t_{k-1} (``None`` at tick 0). Inputs may arrive before or after the clock
+    message; a tick runs once the clock and every input of the previous tick are there, so
+    the result never depends on delivery order. The first valid message per input and
+    stamp is used; a message refused by the input's validator is logged, counted in
+    :attr:`rejected` and otherwise ignored (it never reaches the model).
+
+    Parameters: ``dt`` (integration step, s) and ``comm_step`` (s, a multiple of dt).
+    """
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        overrides = list(kwargs.pop("parameter_overrides", None) or [])
+        if not any(p.name == "use_sim_time" for p in overrides):
+            overrides.append(Parameter("use_sim_time", Parameter.Type.BOOL, True))
+        super().__init__(name, parameter_overrides=overrides, **kwargs)
+        declare(self, "dt", 2.0e-5, "integration step of the model [s], allowed (0, 1e-3]")
+        declare(self, "comm_step", 1.0e-3, "communication step: one /clock tick [s], a multiple of dt")
+        self.dt = number(self, "dt", gt=0.0, le=1e-3, unit="s")
+        self.comm_step = number(self, "comm_step", gt=0.0, le=0.1, unit="s")
+        ratio = self.comm_step / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ConfigError(node_source(self), "comm_step",
+                              f"{self.comm_step:g} s must be a whole multiple of dt = {self.dt:g} s")
+        self.substeps = int(round(ratio))
+        self.comm_ns = int(round(self.comm_step * NS))
+        self._inputs: dict[str, dict[int, Any]] = {}
+        self._validators: dict[str, Callable[[Any], str | None]] = {}
+        self._pending: list[int] = []
+        self.rejected: dict[str, int] = {}
+        self.ticks = 0
+        self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+
+    def add_input(self, topic: str, msg_type: type, validate: Callable[[Any], str | None] | None = None) -> None:
+        """Subscribe to an input; ``validate(msg)`` returns None or the reason to refuse it."""
+        self._inputs[topic] = {}
+        self.rejected[topic] = 0
+        if validate is not None:
+            self._validators[topic] = validate
+        self.create_subscription(msg_type, topic, lambda m, t=topic: self._on_input(t, m), LOCKSTEP_QOS)
+
+    def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:  # pragma: no cover - abstract
+        """Compute and publish the outputs of the tick at ``t_ns``."""
+        raise NotImplementedError
+
+    def _on_clock(self, msg: Clock) -> None:
+        self._pending.append(msg.clock.sec * NS + msg.clock.nanosec)
+        self._try_ticks()
+
+    def _on_input(self, topic: str, msg: Any) -> None:
+        ns = stamp_ns(msg)
+        buf = self._inputs[topic]
+        if ns in buf:
+            return  # first message per stamp wins
+        check = self._validators.get(topic)
+        reason = check(msg) if check is not None else None
+        if reason is not None:
+            self.rejected[topic] += 1
+            self.get_logger().warning(f"rejected message on '{topic}' stamped {ns * 1e-9:.6f} s: {reason}")
+            return
+        buf[ns] = msg
+        self._try_ticks()
+
+    def _try_ticks(self) -> None:
+        while self._pending:
+            t_ns = self._pending[0]
+            if t_ns == 0:
+                inputs = None
+            else:
+                prev = t_ns - self.comm_ns
+                if any(prev not in buf for buf in self._inputs.values()):
+                    return
+                inputs = {}
+                for topic, buf in self._inputs.items():
+                    inputs[topic] = buf.pop(prev)
+                    for old in [s for s in buf if s < prev]:
+                        del buf[old]
+            self._pending.pop(0)
+            self.tick(t_ns, inputs)
+            self.ticks += 1
+
+
+def spin_node(make: Callable[[], Node], args: list[str] | None = None) -> int:
+    """The Jazzy ``main()`` idiom: init, spin an EventsExecutor, clean shutdown.
+
+    ``make()`` builds the node after ``rclpy.init``. A node with a ``done`` future (sim_clock)
+    spins until it completes and returns its ``exit_code``. Returns the process exit code:
+    0, 2 for bad parameters (message on stderr names node and parameter), 1 otherwise.
+    """
+    from rclpy.experimental import EventsExecutor
+
+    rclpy.init(args=sys.argv if args is None else args)
+    node = None
+    code = 0
+    try:
+        node = make()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        done = getattr(node, "done", None)
+        if done is not None:
+            executor.spin_until_future_complete(done)
+            code = int(getattr(node, "exit_code", 0))
+        else:
+            executor.spin()
+    except KeyboardInterrupt:
+        pass
+    except ExternalShutdownException:
+        code = 1
+    except ConfigError as exc:
+        print(f"mc-sim: configuration error: {exc}", file=sys.stderr)
+        code = 2
+    except McSimError as exc:
+        print(f"mc-sim: {exc}", file=sys.stderr)
+        code = 3
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

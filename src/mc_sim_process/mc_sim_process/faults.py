@@ -1,0 +1,51 @@
+"""Process fault events (pure): tooth breakage, validated from configuration."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from mc_sim_core.errors import ConfigError
+from mc_sim_core.yamlio import check_keys, number_in, require_mapping
+
+
+@dataclass(frozen=True)
+class ToothBreakage:
+    """Tooth ``tooth`` (1-based, spec A.3.1 numbering) breaks at time ``t`` (s)."""
+
+    t: float
+    tooth: int
+
+
+def parse_faults(items: Any, source: str, duration: float, z: int, prefix: str = "faults") -> tuple[ToothBreakage, ...]:
+    """Validate a ``faults`` list (tooth_breakage events), sorted by time."""
+    if items is None:
+        items = []
+    if not isinstance(items, list):
+        raise ConfigError(source, prefix, f"expected a list of fault events, got {type(items).__name__}")
+    faults: list[ToothBreakage] = []
+    for i, item in enumerate(items):
+        key = f"{prefix}[{i}]"
+        item = require_mapping(item, source, key)
+        kind = item.get("type")
+        if kind != "tooth_breakage":
+            raise ConfigError(source, f"{key}.type", f"unknown fault type {kind!r}; allowed: tooth_breakage")
+        check_keys(item, source, key, {"type", "t", "tooth"}, set())
+        t = number_in(item, "t", source, key, ge=0.0, le=duration if math.isfinite(duration) else None, unit="s")
+        tooth = number_in(item, "tooth", source, key, ge=1, le=z, unit="(tooth number)")
+        if not float(tooth).is_integer():
+            raise ConfigError(source, f"{key}.tooth", f"expected a whole tooth number in [1, {z}], got {tooth:g}")
+        faults.append(ToothBreakage(t, int(tooth)))
+    faults.sort(key=lambda f: f.t)
+    return tuple(faults)
+
+
+def breakage_schedule(faults: tuple[ToothBreakage, ...], dt: float, substeps: int) -> dict[int, tuple[tuple[int, int], ...]]:
+    """Communication tick -> ((substep j, tooth), ...) of the breakages inside that tick's
+    process interval [t_k, t_{k+1}); the step index of a fault is ceil(t / dt)."""
+    sched: dict[int, list[tuple[int, int]]] = {}
+    for f in faults:
+        k = int(math.ceil(f.t / dt - 1e-9))
+        sched.setdefault(k // substeps, []).append((k % substeps, f.tooth))
+    return {k: tuple(v) for k, v in sched.items()}
