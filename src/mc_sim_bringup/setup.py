@@ -21,6 +21,9 @@ ament_python_setup(
     # `ros2 run mc_sim_bringup <name>` forwarder lib/mc_sim_bringup/<name>.
     executables={
         "mc-sim": "mc_sim_bringup.cli:main",
+        "sim_clock": "mc_sim_bringup.sim_clock_node:main",
+        "nc_program": "mc_sim_bringup.nc_program_node:main",
+        "bag_recorder": "mc_sim_bringup.bag_recorder_node:main",
     },
     data_files=[entry for entry in config_files if entry[1]],
 )

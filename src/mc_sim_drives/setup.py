@@ -10,6 +10,7 @@ ament_python_setup(
     # Executable name -> "module:function": installs bin/<name> and the
     # `ros2 run mc_sim_drives <name>` forwarder lib/mc_sim_drives/<name>.
     executables={
-        # "name": "mc_sim_drives.module:main",
+        "spindle_drive": "mc_sim_drives.spindle_drive_node:main",
+        "feed_axes": "mc_sim_drives.feed_axes_node:main",
     },
 )

@@ -10,6 +10,6 @@ ament_python_setup(
     # Executable name -> "module:function": installs bin/<name> and the
     # `ros2 run mc_sim_process <name>` forwarder lib/mc_sim_process/<name>.
     executables={
-        # "name": "mc_sim_process.module:main",
+        "cutting_process": "mc_sim_process.cutting_process_node:main",
     },
 )

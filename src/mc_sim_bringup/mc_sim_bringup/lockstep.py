@@ -91,7 +91,7 @@ class LockstepEngine:
                     self.spindle.advance(n, sp_prev[0], load_prev[3])
                     self.feed.advance_ramp(n, sp_prev[1] - sp_prev[2] * dt, sp_prev[2], load_prev[0])
                 first, mean = self.process.advance_interval(n, kin_prev[0], kin_prev[1], kin_prev[2], kin_prev[3],
-                                                            tc, dt, k * tc, self.breaks.get(k, ()))
+                                                            tc, dt, k * round(tc * 1e9) / 1e9, self.breaks.get(k, ()))
                 s_sd, s_fd = self.spindle.state, self.feed.state
                 rsd[k], rfd[k], rout[k], rload[k], rh[k] = s_sd, s_fd, first, mean, self.process.first_h
                 rnc[k] = sp

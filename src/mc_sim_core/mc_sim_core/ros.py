@@ -16,7 +16,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
 
@@ -24,10 +24,12 @@ from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_core.params import from_mapping, range_text
 from mc_sim_core.topics import TOPICS, Topic
 
-#: QoS of the lockstep topics: reliable, and deep enough that no tick is ever dropped.
-LOCKSTEP_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-#: QoS of /clock as published by sim_clock (reliable; best-effort subscribers are compatible).
-CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: QoS of the lockstep topics and /clock: reliable, and transient-local with a deep history,
+#: so a subscriber that matches late (discovery takes milliseconds, also in one process)
+#: still receives every message; in lockstep at most a few ticks can be outstanding.
+LOCKSTEP_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CLOCK_QOS = LOCKSTEP_QOS
 NS = 1_000_000_000
 TOPIC_BY_NAME: dict[str, Topic] = {tp.name: tp for tp in TOPICS}
 
@@ -85,6 +87,14 @@ def number(node: Node, name: str, *, gt: float | None = None, ge: float | None =
     return float(v)
 
 
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of a ROS type name such as ``sensor_msgs/msg/JointState``."""
+    import importlib
+
+    pkg, sub, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
+
+
 def stamp_ns(msg: Any) -> int:
     """Header stamp of ``msg`` in integer nanoseconds."""
     st = msg.header.stamp
@@ -107,12 +117,8 @@ class TopicPublisher:
     """Publishes one topic of the table, filling its fields from named signal values."""
 
     def __init__(self, node: Node, topic: Topic, qos: QoSProfile = LOCKSTEP_QOS) -> None:
-        from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-        from sensor_msgs.msg import JointState
-
         self.topic = topic
-        cls = {"sensor_msgs/msg/JointState": JointState, "geometry_msgs/msg/Vector3Stamped": Vector3Stamped,
-               "geometry_msgs/msg/WrenchStamped": WrenchStamped}[topic.msgtype]
+        cls = message_class(topic.msgtype)
         self.msg = cls()
         self.msg.header.frame_id = topic.frame_id
         self.pub = node.create_publisher(cls, topic.name, qos)
@@ -173,6 +179,8 @@ class LockstepParticipant(Node):
         super().__init__(name, parameter_overrides=overrides, **kwargs)
         declare(self, "dt", 2.0e-5, "integration step of the model [s], allowed (0, 1e-3]")
         declare(self, "comm_step", 1.0e-3, "communication step: one /clock tick [s], a multiple of dt")
+        declare(self, "passthrough", False, "benchmark only: skip the model, publish the initial state every tick")
+        self.passthrough = bool(self.get_parameter("passthrough").value)
         self.dt = number(self, "dt", gt=0.0, le=1e-3, unit="s")
         self.comm_step = number(self, "comm_step", gt=0.0, le=0.1, unit="s")
         ratio = self.comm_step / self.dt

@@ -67,7 +67,7 @@ class FeedAxesNode(LockstepParticipant):
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
         for a, params, model, pubs in self.axes:
-            if inputs is not None:
+            if inputs is not None and not self.passthrough:
                 sp = inputs["nc/setpoints"]
                 i = list(sp.name).index(a)
                 x0, v = sp.position[i], sp.velocity[i]

@@ -61,7 +61,7 @@ class SpindleDriveNode(LockstepParticipant):
         return None
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
-        if inputs is not None:
+        if inputs is not None and not self.passthrough:
             self.model.advance(self.substeps, inputs["nc/setpoints"].velocity[0],
                                inputs["process/load"].wrench.torque.z)
         values = state_signals("spindle", sd.STATE_NAMES, self.model.state, self.params)

@@ -1,0 +1,131 @@
+"""``bag_recorder`` node: records the simulation topics into a rosbag2 bag (rosbags).
+
+Subscribes raw (``raw=True``) and writes the serialized bytes as received, timestamped in
+sim time (the header stamp; ``/clock`` by its own time). Nothing stamped before the first
+``/clock`` is recorded (messages that overtake that first ``/clock`` on another topic are
+held until it arrives, then written if stamped at or after it). The bag is closed (metadata written) on shutdown, Ctrl-C and node
+destruction, so every message received up to then is in it. Parameters: ``bag`` (output
+directory, must not exist), ``storage`` (mcap | sqlite3), ``topics`` (relative or absolute
+names; empty: every topic of the topic table plus /clock), ``metadata`` (JSON object of
+custom metadata strings, e.g. the scenario).
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import sys
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from mc_sim_core.errors import ConfigError
+from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, raw_stamp_ns, \
+    spin_node
+from mc_sim_core.topics import TOPICS
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+CLOCK = ("/clock", "rosgraph_msgs/msg/Clock")
+
+
+class BagRecorderNode(Node):
+    """Raw-bytes recorder; ``counts`` holds messages written per topic."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        overrides = list(kwargs.pop("parameter_overrides", None) or [])
+        from rclpy.parameter import Parameter
+
+        if not any(p.name == "use_sim_time" for p in overrides):
+            overrides.append(Parameter("use_sim_time", Parameter.Type.BOOL, True))
+        super().__init__(kwargs.pop("node_name", "bag_recorder"), parameter_overrides=overrides, **kwargs)
+        src = node_source(self)
+        declare(self, "bag", "", "output bag directory (must not exist)")
+        declare(self, "storage", "mcap", "bag storage: mcap or sqlite3")
+        declare(self, "topics", [""], "topics to record (empty: the whole topic table and /clock)")
+        declare(self, "metadata", "{}", "custom metadata stored in the bag, a JSON object of strings")
+        path = self.get_parameter("bag").value
+        if not path:
+            raise ConfigError(src, "bag", "missing: the output bag directory")
+        self.path = Path(path)
+        if self.path.exists():
+            raise ConfigError(src, "bag", f"{self.path} exists already; choose another directory")
+        storage = self.get_parameter("storage").value
+        if storage not in PLUGINS:
+            raise ConfigError(src, "storage", f"unknown storage {storage!r}; allowed: mcap, sqlite3")
+        try:
+            meta = json.loads(self.get_parameter("metadata").value or "{}")
+            assert isinstance(meta, dict)
+        except (ValueError, AssertionError):
+            raise ConfigError(src, "metadata", "expected a JSON object of strings") from None
+        wanted = [t for t in self.get_parameter("topics").value if t] or [tp.name for tp in TOPICS] + ["/clock"]
+        topics = []
+        for name in wanted:
+            if name == "/clock":
+                topics.append(CLOCK)
+                continue
+            tp = TOPIC_BY_NAME.get(name.split("/", 2)[-1] if name.startswith("/") else name)
+            if tp is None:
+                raise ConfigError(src, "topics", f"{name!r} is not a topic of the topic table")
+            topics.append((self.resolve_topic_name(name), tp.msgtype))
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.writer: Writer | None = Writer(self.path, version=9, storage_plugin=PLUGINS[storage])
+        self.writer.open()
+        for key, value in meta.items():
+            self.writer.set_custom_data(str(key), str(value))
+        self.t0_ns: int | None = None  # time of the first /clock
+        self._early: list[tuple[str, int, bytes]] = []
+        self.counts: dict[str, int] = {}
+        self._conns = {}
+        for topic, msgtype in topics:
+            self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            self.counts[topic] = 0
+            cb = self._on_clock if topic == "/clock" else (lambda data, t=topic: self._on_msg(t, data))
+            self.create_subscription(message_class(msgtype), topic, cb, LOCKSTEP_QOS, raw=True)
+
+    def _on_clock(self, data: bytes) -> None:
+        sec, nsec = struct.unpack_from("<iI", data, 4)
+        t_ns = sec * NS + nsec
+        if self.t0_ns is None:
+            self.t0_ns = t_ns
+            self._write("/clock", t_ns, data)
+            for topic, ts, early in self._early:
+                if ts >= t_ns:
+                    self._write(topic, ts, early)
+            self._early = []
+            return
+        self._write("/clock", t_ns, data)
+
+    def _on_msg(self, topic: str, data: bytes) -> None:
+        t_ns = raw_stamp_ns(data)
+        if self.t0_ns is None:
+            self._early.append((topic, t_ns, bytes(data)))
+        elif t_ns >= self.t0_ns:
+            self._write(topic, t_ns, data)
+
+    def _write(self, topic: str, t_ns: int, data: bytes) -> None:
+        if self.writer is not None:
+            self.writer.write(self._conns[topic], t_ns, bytes(data))
+            self.counts[topic] += 1
+
+    def close(self) -> None:
+        """Finish the bag (metadata.yaml); safe to call twice."""
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run mc_sim_bringup bag_recorder --ros-args -p bag:=runs/x``"""
+    return spin_node(BagRecorderNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

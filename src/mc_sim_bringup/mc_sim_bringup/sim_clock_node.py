@@ -1,0 +1,173 @@
+"""``sim_clock`` node: the one owner of simulated time.
+
+Publishes ``/clock`` (rosgraph_msgs/Clock) in lockstep: tick k+1 only after every
+participant has published its tick-k output on its watched topic (``participants``: one
+topic per participant, relative names resolve in this node's namespace). Modes: as fast
+as possible (``real_time_factor`` 0) or paced to a target real-time factor. Services
+(std_srvs/Trigger): ``~/start`` (when ``autostart`` is false), ``~/pause``, ``~/resume``.
+The run ends after the tick at ``end_time``; if a participant has not answered within
+``timeout`` wall seconds the node stops with an error naming it (exit code 4).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from mc_sim_core.errors import ConfigError
+from mc_sim_core.ros import CLOCK_QOS, LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
+    raw_stamp_ns, spin_node
+
+EXIT_TIMEOUT = 4
+
+
+class SimClockNode(Node):
+    """Lockstep clock. ``done`` completes at the end (``exit_code`` 0) or on a timeout."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(kwargs.pop("node_name", "sim_clock"), **kwargs)
+        src = node_source(self)
+        declare(self, "comm_step", 1.0e-3, "communication step: sim time between two /clock ticks [s], (0, 0.1]")
+        declare(self, "end_time", 1.0, "simulated time of the last tick [s], [0, 1e6]")
+        declare(self, "participants", ["spindle/joint_states"], "watched topics, one per lockstep participant: "
+                "each publishes it last in every tick")
+        declare(self, "timeout", 10.0, "wall-clock seconds to wait for a participant before giving up, (0, 3600]")
+        declare(self, "real_time_factor", 0.0, "0: as fast as possible; > 0: pace sim time to this multiple of "
+                "wall time, [0, 1000]", read_only=False)
+        declare(self, "autostart", True, "start ticking at once (else wait for ~/start)")
+        self.comm_ns = int(round(number(self, "comm_step", gt=0.0, le=0.1, unit="s") * NS))
+        self.end_ns = int(round(number(self, "end_time", ge=0.0, le=1e6, unit="s") * NS))
+        self.timeout = number(self, "timeout", gt=0.0, le=3600.0, unit="s")
+        self.rtf = number(self, "real_time_factor", ge=0.0, le=1000.0)
+        parts = self.get_parameter("participants").value
+        if not isinstance(parts, (list, tuple)) or not parts or not all(isinstance(p, str) and p for p in parts):
+            raise ConfigError(src, "participants", f"expected a non-empty list of topic names, got {parts!r}")
+        types = []
+        for p in parts:
+            tp = TOPIC_BY_NAME.get(p.strip("/").split("/", 1)[-1] if p.startswith("/") else p)
+            if tp is None:
+                raise ConfigError(src, "participants", f"{p!r} is not a topic of the topic table "
+                                  f"({', '.join(sorted(TOPIC_BY_NAME))})")
+            types.append(message_class(tp.msgtype))
+        self.participants = [self.resolve_topic_name(p) for p in parts]
+        self.done = Future()
+        self.exit_code = 0
+        self.error: str | None = None
+        self.t_ns = 0
+        self.ticks = 0
+        self.waiting: set[str] = set()
+        self.running = False
+        self.paused = False
+        self._ready = False  # all outputs of the current tick are in
+        self._tick_wall = 0.0
+        self._wall0 = 0.0
+        self._sim0 = 0
+        self.pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        for topic, cls in zip(self.participants, types):
+            self.create_subscription(cls, topic, lambda data, t=topic: self._on_output(t, data), LOCKSTEP_QOS,
+                                     raw=True)
+        self.create_service(Trigger, "~/start", self._srv_start)
+        self.create_service(Trigger, "~/pause", self._srv_pause)
+        self.create_service(Trigger, "~/resume", self._srv_resume)
+        self.create_timer(0.05, self._watchdog)
+        self.create_timer(0.001, self._pace)
+        self.wall_start = time.perf_counter()
+        if self.get_parameter("autostart").value:
+            self.start()
+
+    # --- control ---------------------------------------------------------------------
+    def start(self) -> None:
+        """Publish tick 0 (idempotent)."""
+        if self.running or self.done.done():
+            return
+        self.running = True
+        self.wall_start = time.perf_counter()
+        self._wall0, self._sim0 = self.wall_start, 0
+        self._publish(0)
+
+    def _srv_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        res.success = not self.running
+        res.message = "started" if res.success else "already running"
+        self.start()
+        return res
+
+    def _srv_pause(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        res.success = self.running and not self.paused
+        self.paused = True
+        res.message = f"paused at t = {self.t_ns / NS:.6f} s"
+        return res
+
+    def _srv_resume(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        res.success = self.paused
+        self.paused = False
+        self._wall0, self._sim0 = time.perf_counter(), self.t_ns
+        self._tick_wall = time.perf_counter()
+        res.message = f"resumed at t = {self.t_ns / NS:.6f} s"
+        self._advance()
+        return res
+
+    # --- lockstep ----------------------------------------------------------------------
+    def _publish(self, t_ns: int) -> None:
+        self.t_ns = t_ns
+        self.waiting = set(self.participants)
+        self._ready = False
+        self._tick_wall = time.perf_counter()
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = t_ns // NS, t_ns % NS
+        self.pub.publish(msg)
+        self.ticks += 1
+
+    def _on_output(self, topic: str, data: bytes) -> None:
+        if raw_stamp_ns(data) != self.t_ns or topic not in self.waiting:
+            return
+        self.waiting.discard(topic)
+        if not self.waiting:
+            self._ready = True
+            self._advance()
+
+    def _advance(self) -> None:
+        if not self._ready or self.paused or self.done.done():
+            return
+        if self.t_ns >= self.end_ns:
+            self.wall_s = time.perf_counter() - self.wall_start
+            self.get_logger().info(f"finished: {self.ticks} ticks to t = {self.t_ns / NS:g} s in {self.wall_s:.3f} s "
+                                   f"wall ({self.t_ns / NS / max(self.wall_s, 1e-9):.2f}x real time)")
+            self.done.set_result(True)
+            return
+        nxt = self.t_ns + self.comm_ns
+        rtf = self.get_parameter("real_time_factor").value
+        if rtf and rtf > 0 and time.perf_counter() < self._wall0 + (nxt - self._sim0) / NS / rtf:
+            return  # _pace publishes it when due
+        self._publish(nxt)
+
+    def _pace(self) -> None:
+        if self._ready:
+            self._advance()
+
+    def _watchdog(self) -> None:
+        if not self.running or self.paused or self.done.done() or not self.waiting:
+            return
+        if time.perf_counter() - self._tick_wall > self.timeout:
+            missing = ", ".join(sorted(self.waiting))
+            self.error = (f"sim_clock: no output for t = {self.t_ns / NS:.6f} s from participant(s) {missing} "
+                          f"within {self.timeout:g} s; stopping")
+            self.get_logger().error(self.error)
+            self.exit_code = EXIT_TIMEOUT
+            self.done.set_result(False)
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run mc_sim_bringup sim_clock --ros-args -p end_time:=1.7 ...``; exit 4 on timeout."""
+    code = spin_node(SimClockNode, args)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

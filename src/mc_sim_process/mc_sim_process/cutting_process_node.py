@@ -1,0 +1,98 @@
+"""``cutting_process`` node: the milling process model behind ROS topics, in lockstep.
+
+At tick k the node runs the interval [t_k, t_{k+1}), one tick ahead of the drives, on the
+spindle angle/speed (``spindle/joint_states`` position[1], velocity[1]) and table
+travel/velocity (``feed/x/joint_states`` position[1], velocity[1]) of tick k-1,
+extrapolated linearly. It publishes ``process/wrench`` (instantaneous forces at t_k) and
+``process/load`` (their mean over the interval, which the drives apply; published last,
+watched by sim_clock). Parameters: ``model``, ``process.*`` (geometry, radii per tooth),
+``material.*`` (Kienzle constants), ``faults`` (YAML list of tooth_breakage events).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+import yaml
+from sensor_msgs.msg import JointState
+
+from mc_sim_core.errors import ConfigError
+from mc_sim_core.ros import NS, TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, \
+    declare_schema, node_source, read_schema, spin_node
+from mc_sim_process.faults import breakage_schedule, parse_faults
+from mc_sim_process.kienzle import KienzleMaterial
+from mc_sim_process.milling import MillingParams, MillingProcess, _MillingScalars
+
+MODELS = ("milling",)
+OUT_NAMES = ("Fx", "Fy", "Fz", "M")
+
+
+def check_kinematics(msg: JointState) -> str | None:
+    """Refuse joint states without a finite second joint (spindle, or the x table)."""
+    if len(msg.position) < 2 or len(msg.velocity) < 2:
+        return "expected two joints (motor, load side)"
+    vals = (msg.position[1], msg.velocity[1])
+    return None if all(math.isfinite(v) for v in vals) else f"non-finite kinematics {vals}"
+
+
+class CuttingProcessNode(LockstepParticipant):
+    """Thin adapter: messages -> :class:`MillingProcess` inputs -> messages."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(kwargs.pop("node_name", "cutting_process"), **kwargs)
+        src = node_source(self)
+        declare(self, "model", "milling", f"cutting process model, one of: {', '.join(MODELS)}")
+        model = self.get_parameter("model").value
+        if model not in MODELS:
+            raise ConfigError(src, "model", f"unknown process model {model!r}; allowed: {', '.join(MODELS)}")
+        declare_schema(self, _MillingScalars, "process")
+        declare(self, "process.radii", None, "per-tooth radii r_1..r_z incl. radial run-out [m], each in (0, inf)")
+        declare_schema(self, KienzleMaterial, "material")
+        declare(self, "faults", "[]", "fault events as a YAML list, e.g. "
+                "[{type: tooth_breakage, t: 1.0, tooth: 5}] (t in s, tooth 1..z)")
+        material = read_schema(self, KienzleMaterial, "material")
+        scalars = read_schema(self, _MillingScalars, "process")
+        mapping = {k: getattr(scalars, k) for k in scalars.__dataclass_fields__}
+        radii = self.get_parameter("process.radii").value
+        if radii is None:
+            raise ConfigError(src, "process.radii", "missing required parameter (list of tooth radii in m)")
+        mapping["radii"] = list(radii)
+        self.params = MillingParams.from_config(mapping, material, src, "process")
+        try:
+            items = yaml.safe_load(self.get_parameter("faults").value or "[]")
+        except yaml.YAMLError as exc:
+            raise ConfigError(src, "faults", f"not valid YAML: {exc}") from None
+        self.faults = parse_faults(items, src, math.inf, self.params.z, "faults")
+        self.breaks = breakage_schedule(self.faults, self.dt, self.substeps)
+        self.model = MillingProcess(self.params)
+        self.kin = (0.0, 0.0, 0.0, 0.0)  # phi_SH, omega_SH, x_T, v_T before tick 0: at rest
+        self.add_input("spindle/joint_states", JointState, check_kinematics)
+        self.add_input("feed/x/joint_states", JointState, check_kinematics)
+        self.pub_wrench = TopicPublisher(self, TOPIC_BY_NAME["process/wrench"])
+        self.pub_load = TopicPublisher(self, TOPIC_BY_NAME["process/load"])
+
+    def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
+        if inputs is not None:
+            sp, fx = inputs["spindle/joint_states"], inputs["feed/x/joint_states"]
+            self.kin = (sp.position[1], sp.velocity[1], fx.position[1], fx.velocity[1])
+        k = t_ns // self.comm_ns
+        if self.passthrough:
+            first = mean = self.model.out
+        else:
+            first, mean = self.model.advance_interval(self.substeps, *self.kin, self.comm_step, self.dt,
+                                                      t_ns / NS, self.breaks.get(k, ()))
+        values = {f"process.{n}": float(first[i]) for i, n in enumerate(OUT_NAMES)}
+        values.update({f"process.load_{n}": float(mean[i]) for i, n in enumerate(OUT_NAMES)})
+        self.pub_wrench.publish(t_ns, values)
+        self.pub_load.publish(t_ns, values)
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run mc_sim_process cutting_process --ros-args --params-file ...``"""
+    return spin_node(CuttingProcessNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
