@@ -30,6 +30,9 @@ from mc_sim_core.topics import TOPICS
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 CLOCK = ("/clock", "rosgraph_msgs/msg/Clock")
+#: a message may run ahead of the newest /clock by at most this (it is published after its
+#: tick's /clock); later stamps are stale history of an earlier run and are dropped
+STALE_NS = 100_000_000
 
 
 class BagRecorderNode(Node):
@@ -78,6 +81,8 @@ class BagRecorderNode(Node):
             self.writer.set_custom_data(str(key), str(value))
         self.t0_ns: int | None = None  # time of the first /clock
         self._early: list[tuple[str, int, bytes]] = []
+        self._last: dict[str, int] = {}
+        self._clock_ns = 0
         self.counts: dict[str, int] = {}
         self._conns = {}
         for topic, msgtype in topics:
@@ -93,21 +98,26 @@ class BagRecorderNode(Node):
             self.t0_ns = t_ns
             self._write("/clock", t_ns, data)
             for topic, ts, early in self._early:
-                if ts >= t_ns:
+                if t_ns <= ts <= t_ns + STALE_NS:
                     self._write(topic, ts, early)
             self._early = []
             return
-        self._write("/clock", t_ns, data)
+        if t_ns <= self._clock_ns + STALE_NS:
+            self._write("/clock", t_ns, data)
 
     def _on_msg(self, topic: str, data: bytes) -> None:
         t_ns = raw_stamp_ns(data)
         if self.t0_ns is None:
             self._early.append((topic, t_ns, bytes(data)))
-        elif t_ns >= self.t0_ns:
+        elif self.t0_ns <= t_ns <= self._clock_ns + STALE_NS:
             self._write(topic, t_ns, data)
 
     def _write(self, topic: str, t_ns: int, data: bytes) -> None:
-        if self.writer is not None:
+        """Write if newer than the topic's last message (drops stale history of earlier runs)."""
+        if self.writer is not None and t_ns > self._last.get(topic, -1):
+            self._last[topic] = t_ns
+            if topic == "/clock":
+                self._clock_ns = t_ns
             self.writer.write(self._conns[topic], t_ns, bytes(data))
             self.counts[topic] += 1
 

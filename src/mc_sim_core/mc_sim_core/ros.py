@@ -24,10 +24,11 @@ from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_core.params import from_mapping, range_text
 from mc_sim_core.topics import TOPICS, Topic
 
-#: QoS of the lockstep topics and /clock: reliable, and transient-local with a deep history,
-#: so a subscriber that matches late (discovery takes milliseconds, also in one process)
-#: still receives every message; in lockstep at most a few ticks can be outstanding.
-LOCKSTEP_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+#: QoS of the lockstep topics and /clock: reliable, and transient-local with a history of
+#: 100 ticks, so a subscriber that matches late (discovery takes milliseconds, also in one
+#: process) still receives every message; in lockstep at most a few ticks are outstanding,
+#: and the recorder may lag by up to 100 ticks without losing one.
+LOCKSTEP_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = LOCKSTEP_QOS
 NS = 1_000_000_000
@@ -209,7 +210,13 @@ class LockstepParticipant(Node):
         raise NotImplementedError
 
     def _on_clock(self, msg: Clock) -> None:
-        self._pending.append(msg.clock.sec * NS + msg.clock.nanosec)
+        t_ns = msg.clock.sec * NS + msg.clock.nanosec
+        expected = (self.ticks + len(self._pending)) * self.comm_ns
+        if t_ns != expected:  # a duplicate, or a stale clock of an earlier run: not ours
+            self.get_logger().warning(f"ignoring /clock {t_ns * 1e-9:.6f} s (expected {expected * 1e-9:.6f} s)",
+                                      throttle_duration_sec=5.0)
+            return
+        self._pending.append(t_ns)
         self._try_ticks()
 
     def _on_input(self, topic: str, msg: Any) -> None:
@@ -217,6 +224,12 @@ class LockstepParticipant(Node):
         buf = self._inputs[topic]
         if ns in buf:
             return  # first message per stamp wins
+        # An input of tick j is published after /clock j, so it can be at most one tick ahead
+        # of the newest clock we know, and not older than the tick we need next: anything
+        # else is stale history of an earlier run (transient-local) or foreign, and dropped.
+        newest = (self.ticks + len(self._pending)) * self.comm_ns
+        if ns > newest or ns < (self.ticks - 1) * self.comm_ns:
+            return
         check = self._validators.get(topic)
         reason = check(msg) if check is not None else None
         if reason is not None:

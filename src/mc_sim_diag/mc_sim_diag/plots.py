@@ -335,7 +335,9 @@ def fig_currents(data: BagData, win: Window):
 def fig_zoom(data: BagData, win: Window, *, title: str | None = None):
     """(d) detail window: torque M, armature current I_A, feed current I_MF (sample dots)."""
     fig, (ax1, ax2, ax3) = _new_figure(3, 7.5)
-    dots = {"marker": "o", "ms": 2.2}
+    t = data.t("process.M") if "process.M" in data else np.empty(0)
+    n = int(np.count_nonzero((t >= win[0]) & (t <= win[1])))
+    dots = {"marker": "o", "ms": 2.2} if n <= 300 else {}  # sample dots unless they would clutter
     _plot(ax1, data, "process.M", win, color="C3", label="spindle load torque M", **dots)
     ax1.set_ylabel("M (N·m)")
     _plot(ax2, data, "spindle.I_A", win, color="C0", label="armature current I$_A$", **dots)

@@ -47,7 +47,9 @@ class FeedAxesNode(LockstepParticipant):
             params = read_schema(self, fd.PmsmFeedDriveParams, f"feed_{a}")
             fd.check_step(params, self.dt, node_source(self), "dt")
             pubs = [TopicPublisher(self, tp) for tp in axis_topics(a)]  # current, then joint_states
-            self.axes.append((a, params, fd.PmsmFeedDrive(params, self.dt), pubs))
+            model = fd.PmsmFeedDrive(params, self.dt)
+            model.advance_ramp(0, 0.0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick
+            self.axes.append((a, params, model, pubs))
         self.add_input("nc/setpoints", JointState, self.check_setpoint)
         self.add_input("process/load", WrenchStamped, check_wrench)
 

@@ -45,6 +45,7 @@ class SpindleDriveNode(LockstepParticipant):
         self.params = read_schema(self, sd.DcSpindleDriveParams, "main_drive")
         sd.check_step(self.params, self.dt, node_source(self), "dt")
         self.model = sd.DcSpindleDrive(self.params, self.dt)
+        self.model.advance(0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick
         self.w_max = self.params.n_max * 2 * math.pi / 60  # rad/s, motor
         self.add_input("nc/setpoints", JointState, self.check_setpoint)
         self.add_input("process/load", WrenchStamped, check_wrench)

@@ -67,6 +67,7 @@ class CuttingProcessNode(LockstepParticipant):
         self.faults = parse_faults(items, src, math.inf, self.params.z, "faults")
         self.breaks = breakage_schedule(self.faults, self.dt, self.substeps)
         self.model = MillingProcess(self.params)
+        self.model.warm_up()  # load the compiled kernel now, not in the first tick
         self.kin = (0.0, 0.0, 0.0, 0.0)  # phi_SH, omega_SH, x_T, v_T before tick 0: at rest
         self.add_input("spindle/joint_states", JointState, check_kinematics)
         self.add_input("feed/x/joint_states", JointState, check_kinematics)

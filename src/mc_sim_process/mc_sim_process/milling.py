@@ -578,8 +578,9 @@ def advance_extrapolated(xb, teeth, p, out, n, phi0, omega, x0, v, t_lead, dt, f
                         passes[n_pass, 5] = teeth[i, COL_NCUT_PASS]
                         passes[n_pass, 6] = x_T + p.x_A0
                     n_pass += 1
-    for c in range(4):
-        mean[c] = mean[c] / n
+    if n > 0:
+        for c in range(4):
+            mean[c] = mean[c] / n
     return n_pass
 
 
@@ -696,6 +697,13 @@ class MillingProcess:
             if tooth:
                 self.break_tooth(tooth)
         return first, mean
+
+    def warm_up(self) -> None:
+        """Load (or compile) the co-simulation kernel without changing any state."""
+        self._grow_log()
+        z4 = np.zeros(N_OUT)
+        advance_extrapolated(self.xb, self.teeth, self.p, z4.copy(), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, z4.copy(),
+                             np.zeros(self.z), np.ones(N_OUT), self._log, self._n_log, 0.0)
 
     def _grow_log(self) -> None:
         if not hasattr(self, "_log"):
