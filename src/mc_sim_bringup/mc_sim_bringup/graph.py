@@ -171,7 +171,10 @@ class InProcessGraph:
     def run(self, wall_limit: float | None = None) -> GraphResult:
         """Spin until sim_clock is done (end time or participant timeout)."""
         t0 = time.perf_counter()
-        self.executor.spin_until_future_complete(self.clock.done, timeout_sec=wall_limit)
+        end = t0 + (wall_limit if wall_limit is not None else float("inf"))
+        # bounded slices: EventsExecutor's spin_until_future_complete may not return otherwise
+        while not self.clock.done.done() and time.perf_counter() < end:
+            self.executor.spin_until_future_complete(self.clock.done, timeout_sec=min(0.5, end - time.perf_counter()))
         wall = time.perf_counter() - t0
         rec = self.nodes.get("bag_recorder")
         if rec is not None:

@@ -41,10 +41,13 @@ class SimClockNode(Node):
         declare(self, "timeout", 10.0, "wall-clock seconds to wait for a participant before giving up, (0, 3600]")
         declare(self, "real_time_factor", 0.0, "0: as fast as possible; > 0: pace sim time to this multiple of "
                 "wall time, [0, 1000]", read_only=False)
-        declare(self, "autostart", True, "start ticking at once (else wait for ~/start)")
+        declare(self, "autostart", True, "start ticking as soon as every participant is up (else wait for ~/start)")
+        declare(self, "startup_timeout", 120.0, "wall-clock seconds to wait for every participant to come up "
+                "(a publisher on its watched topic), (0, 3600]")
         self.comm_ns = int(round(number(self, "comm_step", gt=0.0, le=0.1, unit="s") * NS))
         self.end_ns = int(round(number(self, "end_time", ge=0.0, le=1e6, unit="s") * NS))
         self.timeout = number(self, "timeout", gt=0.0, le=3600.0, unit="s")
+        self.startup_timeout = number(self, "startup_timeout", gt=0.0, le=3600.0, unit="s")
         self.rtf = number(self, "real_time_factor", ge=0.0, le=1000.0)
         parts = self.get_parameter("participants").value
         if not isinstance(parts, (list, tuple)) or not parts or not all(isinstance(p, str) and p for p in parts):
@@ -77,10 +80,29 @@ class SimClockNode(Node):
         self.create_service(Trigger, "~/pause", self._srv_pause)
         self.create_service(Trigger, "~/resume", self._srv_resume)
         self.create_timer(0.05, self._watchdog)
-        self.create_timer(0.001, self._pace)
+        self._pace_timer = None  # created when pacing is asked for (a 1 ms timer costs CPU)
         self.wall_start = time.perf_counter()
-        if self.get_parameter("autostart").value:
-            self.start()
+        self._created = time.perf_counter()
+        self._autostart = bool(self.get_parameter("autostart").value)
+        self._startup_timer = self.create_timer(0.02, self._startup)
+
+    def _startup(self) -> None:
+        """Start once every participant is up (kernels loaded: its watched publisher exists)."""
+        if self.running or self.done.done():
+            self._startup_timer.cancel()
+            return
+        missing = [t for t in self.participants if self.count_publishers(t) < 1]
+        if not missing:
+            if self._autostart:
+                self._startup_timer.cancel()
+                self.start()
+            return
+        if time.perf_counter() - self._created > self.startup_timeout:
+            self.error = (f"sim_clock: participant(s) not up within {self.startup_timeout:g} s: no publisher on "
+                          f"{', '.join(missing)}; stopping")
+            self.get_logger().error(self.error)
+            self.exit_code = EXIT_TIMEOUT
+            self.done.set_result(False)
 
     # --- control ---------------------------------------------------------------------
     def start(self) -> None:
@@ -93,9 +115,12 @@ class SimClockNode(Node):
         self._publish(0)
 
     def _srv_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        res.success = not self.running
-        res.message = "started" if res.success else "already running"
-        self.start()
+        missing = [t for t in self.participants if self.count_publishers(t) < 1]
+        res.success = not self.running and not missing
+        res.message = ("started" if res.success else "already running" if self.running
+                       else f"participants not up: {', '.join(missing)}")
+        if res.success:
+            self.start()
         return res
 
     def _srv_pause(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
@@ -144,6 +169,8 @@ class SimClockNode(Node):
         nxt = self.t_ns + self.comm_ns
         rtf = self.get_parameter("real_time_factor").value
         if rtf and rtf > 0 and time.perf_counter() < self._wall0 + (nxt - self._sim0) / NS / rtf:
+            if self._pace_timer is None:
+                self._pace_timer = self.create_timer(0.001, self._pace)
             return  # _pace publishes it when due
         self._publish(nxt)
 

@@ -16,10 +16,12 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
 
+from mc_sim_core.cdr import JointStateCodec, StampedDoublesCodec, parse_doubles, parse_joint_state
 from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_core.params import from_mapping, range_text
 from mc_sim_core.topics import TOPICS, Topic
@@ -115,49 +117,48 @@ def set_stamp(msg: Any, t_ns: int) -> None:
 
 
 class TopicPublisher:
-    """Publishes one topic of the table, filling its fields from named signal values."""
+    """Publishes one topic of the table as raw CDR bytes (:mod:`mc_sim_core.cdr`), filling
+    its fields from named signal values."""
 
     def __init__(self, node: Node, topic: Topic, qos: QoSProfile = LOCKSTEP_QOS) -> None:
         self.topic = topic
-        cls = message_class(topic.msgtype)
-        self.msg = cls()
-        self.msg.header.frame_id = topic.frame_id
-        self.pub = node.create_publisher(cls, topic.name, qos)
+        self.pub = node.create_publisher(message_class(topic.msgtype), topic.name, qos)
         self.joint = topic.msgtype == "sensor_msgs/msg/JointState"
         if self.joint:
-            self.msg.name = list(topic.names)
             n = len(topic.names)
+            self.codec = JointStateCodec(topic.names, topic.frame_id)
             self.arrays = {"position": [math.nan] * n, "velocity": [0.0] * n, "effort": [0.0] * n}
             self.slots = []
             for f in topic.fields:
                 arr, idx = f.path[:-1].split("[")
                 if f.signal:
-                    self.slots.append((arr, int(idx), f.signal))
+                    self.slots.append((self.arrays[arr], int(idx), f.signal))
         else:
-            self.slots = []
-            for f in topic.fields:
-                *parents, leaf = f.path.split(".")
-                obj = self.msg
-                for part in parents:
-                    obj = getattr(obj, part)
-                if f.signal:
-                    self.slots.append((obj, leaf, f.signal))
-                else:
-                    setattr(obj, leaf, 0.0)
+            self.values = [0.0] * len(topic.fields)
+            self.codec = StampedDoublesCodec(len(topic.fields), topic.frame_id)
+            self.slots = [(i, f.signal) for i, f in enumerate(topic.fields) if f.signal]
 
     def publish(self, t_ns: int, values: Mapping[str, float]) -> None:
         """Publish the topic stamped ``t_ns`` with the given signal values (SI units)."""
-        set_stamp(self.msg, t_ns)
         if self.joint:
             for arr, idx, sig in self.slots:
-                self.arrays[arr][idx] = float(values[sig])
-            self.msg.position = self.arrays["position"]
-            self.msg.velocity = self.arrays["velocity"]
-            self.msg.effort = self.arrays["effort"]
+                arr[idx] = values[sig]
+            a = self.arrays
+            self.pub.publish(self.codec.pack(t_ns, a["position"], a["velocity"], a["effort"]))
         else:
-            for obj, leaf, sig in self.slots:
-                setattr(obj, leaf, float(values[sig]))
-        self.pub.publish(self.msg)
+            vals = self.values
+            for i, sig in self.slots:
+                vals[i] = values[sig]
+            self.pub.publish(self.codec.pack(t_ns, vals))
+
+
+def parser_for(msg_type: type) -> Callable[[bytes], Any]:
+    """Raw-bytes parser of a lockstep input type (JointState, Vector3Stamped, WrenchStamped)."""
+    name = msg_type.__name__
+    if name == "JointState":
+        return parse_joint_state
+    count = {"Vector3Stamped": 3, "WrenchStamped": 6}[name]
+    return lambda data: parse_doubles(data, count)
 
 
 class LockstepParticipant(Node):
@@ -198,12 +199,16 @@ class LockstepParticipant(Node):
         self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
 
     def add_input(self, topic: str, msg_type: type, validate: Callable[[Any], str | None] | None = None) -> None:
-        """Subscribe to an input; ``validate(msg)`` returns None or the reason to refuse it."""
+        """Subscribe (raw) to an input; messages reach :meth:`tick` as parsed views
+        (:class:`~mc_sim_core.cdr.JointStateView`, :class:`~mc_sim_core.cdr.DoublesView`);
+        ``validate(view)`` returns None or the reason to refuse it."""
         self._inputs[topic] = {}
         self.rejected[topic] = 0
         if validate is not None:
             self._validators[topic] = validate
-        self.create_subscription(msg_type, topic, lambda m, t=topic: self._on_input(t, m), LOCKSTEP_QOS)
+        parse = parser_for(msg_type)
+        self.create_subscription(msg_type, topic, lambda data, t=topic: self._on_input(t, parse(data)),
+                                 LOCKSTEP_QOS, raw=True)
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:  # pragma: no cover - abstract
         """Compute and publish the outputs of the tick at ``t_ns``."""
@@ -220,7 +225,7 @@ class LockstepParticipant(Node):
         self._try_ticks()
 
     def _on_input(self, topic: str, msg: Any) -> None:
-        ns = stamp_ns(msg)
+        ns = msg.stamp_ns
         buf = self._inputs[topic]
         if ns in buf:
             return  # first message per stamp wins
@@ -274,12 +279,13 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None) -> int:
         node = make()
         executor = EventsExecutor()
         executor.add_node(node)
-        done = getattr(node, "done", None)
-        if done is not None:
-            executor.spin_until_future_complete(done)
-            code = int(getattr(node, "exit_code", 0))
-        else:
-            executor.spin()
+        # EventsExecutor's spin() and spin_until_future_complete() without a timeout do not
+        # process events here (rclpy 7.1): spin in bounded slices until the node is done
+        # (sim_clock) or the context shuts down (Ctrl-C, SIGTERM).
+        done = getattr(node, "done", None) or Future()
+        while not done.done() and node.context.ok():
+            executor.spin_until_future_complete(done, timeout_sec=0.5)
+        code = int(getattr(node, "exit_code", 0))
     except KeyboardInterrupt:
         pass
     except ExternalShutdownException:

@@ -17,6 +17,7 @@ from typing import Any
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
+from mc_sim_core.cdr import JointStateView
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, declare_schema, node_source, \
     read_schema, spin_node
@@ -53,7 +54,7 @@ class FeedAxesNode(LockstepParticipant):
         self.add_input("nc/setpoints", JointState, self.check_setpoint)
         self.add_input("process/load", WrenchStamped, check_wrench)
 
-    def check_setpoint(self, msg: JointState) -> str | None:
+    def check_setpoint(self, msg: JointStateView) -> str | None:
         """Refuse set points missing an axis, not finite, or faster than the axis can go."""
         for a, params, _, _ in self.axes:
             if a not in msg.name:
@@ -73,7 +74,7 @@ class FeedAxesNode(LockstepParticipant):
                 sp = inputs["nc/setpoints"]
                 i = list(sp.name).index(a)
                 x0, v = sp.position[i], sp.velocity[i]
-                load = inputs["process/load"].wrench.force.x if a == "x" else 0.0
+                load = inputs["process/load"].values[0] if a == "x" else 0.0
                 model.advance_ramp(self.substeps, x0 - v * self.dt, v, load)
             values = state_signals(f"feed_{a}", fd.STATE_NAMES, model.state, params)
             for pub in pubs:

@@ -16,6 +16,7 @@ from typing import Any
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
+from mc_sim_core.cdr import DoublesView, JointStateView
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, declare_schema, \
     node_source, read_schema, spin_node
@@ -25,11 +26,9 @@ from mc_sim_drives import dc_spindle_drive as sd
 MODELS = ("dc_flux_weakening",)
 
 
-def check_wrench(msg: WrenchStamped) -> str | None:
-    """Refuse a load that is not finite."""
-    w = msg.wrench
-    vals = (w.force.x, w.force.y, w.force.z, w.torque.z)
-    return None if all(math.isfinite(v) for v in vals) else f"non-finite load {vals}"
+def check_wrench(msg: DoublesView) -> str | None:
+    """Refuse a load (force x, y, z, torque x, y, z) that is not finite."""
+    return None if all(math.isfinite(v) for v in msg.values) else f"non-finite load {msg.values}"
 
 
 class SpindleDriveNode(LockstepParticipant):
@@ -52,7 +51,7 @@ class SpindleDriveNode(LockstepParticipant):
         self.pubs = [TopicPublisher(self, TOPIC_BY_NAME[n]) for n in
                      ("spindle/current", "spindle/voltage", "spindle/joint_states")]
 
-    def check_setpoint(self, msg: JointState) -> str | None:
+    def check_setpoint(self, msg: JointStateView) -> str | None:
         """Refuse a motor speed set point that is missing, not finite or beyond n_max."""
         if not msg.velocity:
             return "no velocity[0] (motor speed set point)"
@@ -64,7 +63,7 @@ class SpindleDriveNode(LockstepParticipant):
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
         if inputs is not None and not self.passthrough:
             self.model.advance(self.substeps, inputs["nc/setpoints"].velocity[0],
-                               inputs["process/load"].wrench.torque.z)
+                               inputs["process/load"].values[5])
         values = state_signals("spindle", sd.STATE_NAMES, self.model.state, self.params)
         for pub in self.pubs:
             pub.publish(t_ns, values)

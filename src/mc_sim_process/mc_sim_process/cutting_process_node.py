@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 from sensor_msgs.msg import JointState
 
+from mc_sim_core.cdr import JointStateView
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import NS, TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, \
     declare_schema, node_source, read_schema, spin_node
@@ -29,7 +30,7 @@ MODELS = ("milling",)
 OUT_NAMES = ("Fx", "Fy", "Fz", "M")
 
 
-def check_kinematics(msg: JointState) -> str | None:
+def check_kinematics(msg: JointStateView) -> str | None:
     """Refuse joint states without a finite second joint (spindle, or the x table)."""
     if len(msg.position) < 2 or len(msg.velocity) < 2:
         return "expected two joints (motor, load side)"

@@ -1,0 +1,132 @@
+"""Run a scenario's node graph as one OS process per node (the realistic deployment).
+
+Each node is started as its console script with ``--ros-args --params-file <generated>``
+and ``-r __ns:=/<namespace>``, exactly as ``ros2 run <pkg> <node>`` would start it. The
+supervisor waits for ``sim_clock`` to finish, gives the recorder a moment to take the last
+messages, then stops every node with SIGINT (Ctrl-C semantics, so the bag is closed
+cleanly), escalating to SIGTERM/SIGKILL only if a node does not exit. If any node dies
+early, everything is stopped and the run fails with that node's name and exit code.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mc_sim_core.errors import McSimError
+
+from mc_sim_bringup.graph import NODES, write_params_file
+from mc_sim_bringup.scenario import Scenario
+
+START_ORDER = ("bag_recorder", "nc_program", "spindle_drive", "feed_axes", "cutting_process", "sim_clock")
+
+
+class NodeFailure(McSimError):
+    """A node process exited before the end of the run."""
+
+
+@dataclass
+class ProcessRunResult:
+    """Outcome: wall time of the whole run, exit codes per node, bag path, log directory."""
+
+    wall_s: float
+    sim_s: float
+    exit_codes: dict[str, int]
+    bag: Path | None
+    log_dir: Path
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child
+    """Child setup: get SIGTERM if the supervisor dies (Linux prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+def executable(name: str) -> list[str]:
+    """Command of node ``name``: its console script in this environment's bin/."""
+    exe = Path(sys.prefix) / "bin" / NODES[name][1]
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", NODES[name][2].split(":")[0]]
+
+
+def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = None, timeout: float = 30.0,
+                  passthrough: bool = False, real_time_factor: float = 0.0, wall_limit: float = 3600.0,
+                  drain_s: float = 1.0) -> ProcessRunResult:
+    """Start every node as its own process, supervise, stop them all; raise on failure."""
+    log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"mc-sim-{scn.name}-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    params = write_params_file(scn, log_dir / "params.yaml", bag=bag, timeout=timeout, passthrough=passthrough,
+                               real_time_factor=real_time_factor)
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    names = [n for n in START_ORDER if n != "bag_recorder" or bag is not None]
+    procs: dict[str, subprocess.Popen] = {}
+    logs = {}
+    t0 = time.perf_counter()
+    try:
+        for name in names:
+            logs[name] = open(log_dir / f"{name}.log", "w")
+            cmd = executable(name) + ["--ros-args", "--params-file", str(params), "-r", f"__ns:=/{scn.namespace}",
+                                      "-r", f"__node:={name}"]
+            procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, env=env,
+                                           stdin=subprocess.DEVNULL, start_new_session=True,
+                                           preexec_fn=_die_with_parent)
+        clock = procs["sim_clock"]
+        while True:
+            code = clock.poll()
+            if code is not None:
+                break
+            for name, p in procs.items():
+                if name != "sim_clock" and p.poll() is not None:
+                    raise NodeFailure(f"node '{name}' exited early with code {p.returncode}; "
+                                      f"log: {log_dir / (name + '.log')}\n{_tail(log_dir / (name + '.log'))}")
+            if time.perf_counter() - t0 > wall_limit:
+                raise NodeFailure(f"run exceeded the wall-clock limit of {wall_limit:g} s")
+            time.sleep(0.02)
+        wall = time.perf_counter() - t0
+        if code != 0:
+            raise NodeFailure(f"node 'sim_clock' exited with code {code}: {_tail(log_dir / 'sim_clock.log')}")
+        time.sleep(drain_s)
+    finally:
+        codes = _stop_all(procs)
+        for f in logs.values():
+            f.close()
+    return ProcessRunResult(wall_s=wall, sim_s=scn.duration, exit_codes=codes, bag=bag, log_dir=log_dir)
+
+
+def _stop_all(procs: dict[str, subprocess.Popen], grace_s: float = 10.0) -> dict[str, int]:
+    """SIGINT every running node, then SIGTERM, then SIGKILL; return the exit codes."""
+    for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+        alive = [p for p in procs.values() if p.poll() is None]
+        if not alive:
+            break
+        for p in alive:
+            try:
+                os.killpg(p.pid, sig)
+            except ProcessLookupError:
+                pass
+        end = time.perf_counter() + wait
+        while time.perf_counter() < end and any(p.poll() is None for p in alive):
+            time.sleep(0.02)
+    return {name: p.wait() for name, p in procs.items()}
+
+
+def _tail(path: Path, n: int = 8) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-n:])
+    except OSError:
+        return ""

@@ -1,0 +1,154 @@
+"""Fast CDR (little-endian, XCDR1) packing and parsing of the stamped messages mc-sim
+exchanges every tick: sensor_msgs/JointState, geometry_msgs/Vector3Stamped and
+geometry_msgs/WrenchStamped.
+
+The lockstep nodes publish and subscribe raw bytes with these codecs instead of building
+Python message objects: the byte layout is the standard one (checked against rclpy's own
+serialization in the tests), so any ROS tool reads the topics as usual. Pure Python, no
+rclpy.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import NamedTuple, Sequence
+
+NS = 1_000_000_000
+_HDR = b"\x00\x01\x00\x00"  # CDR little endian encapsulation
+_STAMP = struct.Struct("<iI")
+
+
+def _align(n: int, a: int) -> int:
+    return (n + a - 1) // a * a
+
+
+def _string(buf: bytearray, s: str) -> None:
+    """Append a CDR string at the 4-aligned end of ``buf`` (offsets exclude the 4-byte header)."""
+    data = s.encode() + b"\x00"
+    pad = _align(len(buf) - 4, 4) - (len(buf) - 4)
+    buf += b"\x00" * pad + struct.pack("<I", len(data)) + data
+
+
+def _header(frame_id: str) -> bytearray:
+    buf = bytearray(_HDR) + b"\x00" * 8
+    _string(buf, frame_id)
+    return buf
+
+
+def _pad(buf: bytearray, a: int) -> None:
+    buf += b"\x00" * (_align(len(buf) - 4, a) - (len(buf) - 4))
+
+
+class JointStateCodec:
+    """Packs JointState messages with fixed joint names and frame id (a byte template)."""
+
+    def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
+        self.n = n = len(names)
+        buf = _header(frame_id)
+        _pad(buf, 4)
+        buf += struct.pack("<I", n)
+        for s in names:
+            _string(buf, s)
+        self.offsets = []
+        for _ in range(3):  # position, velocity, effort
+            _pad(buf, 4)
+            buf += struct.pack("<I", n)
+            if n:
+                _pad(buf, 8)
+            self.offsets.append(len(buf))
+            buf += b"\x00" * (8 * n)
+        self.template = buf
+        self.fmt = struct.Struct(f"<{n}d")
+
+    def pack(self, t_ns: int, position: Sequence[float], velocity: Sequence[float], effort: Sequence[float]) -> bytes:
+        """CDR bytes of the message stamped ``t_ns`` (ns)."""
+        buf = self.template
+        _STAMP.pack_into(buf, 4, t_ns // NS, t_ns % NS)
+        for off, vals in zip(self.offsets, (position, velocity, effort)):
+            self.fmt.pack_into(buf, off, *vals)
+        return bytes(buf)
+
+
+class StampedDoublesCodec:
+    """Packs Vector3Stamped (3 doubles) or WrenchStamped (6 doubles) with a fixed frame id."""
+
+    def __init__(self, count: int, frame_id: str = "") -> None:
+        buf = _header(frame_id)
+        _pad(buf, 8)
+        self.offset = len(buf)
+        buf += b"\x00" * (8 * count)
+        self.template = buf
+        self.fmt = struct.Struct(f"<{count}d")
+
+    def pack(self, t_ns: int, values: Sequence[float]) -> bytes:
+        """CDR bytes of the message stamped ``t_ns`` (ns)."""
+        buf = self.template
+        _STAMP.pack_into(buf, 4, t_ns // NS, t_ns % NS)
+        self.fmt.pack_into(buf, self.offset, *values)
+        return bytes(buf)
+
+
+class JointStateView(NamedTuple):
+    """A parsed JointState: stamp (ns), names, position, velocity, effort."""
+
+    stamp_ns: int
+    name: tuple[str, ...]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+class DoublesView(NamedTuple):
+    """A parsed Vector3Stamped / WrenchStamped: stamp (ns) and the doubles in field order
+    (x, y, z; or force x, y, z, torque x, y, z)."""
+
+    stamp_ns: int
+    values: tuple[float, ...]
+
+
+def _read_string(data: bytes, off: int) -> tuple[str, int]:
+    off = 4 + _align(off - 4, 4)
+    (n,) = struct.unpack_from("<I", data, off)
+    s = data[off + 4:off + 4 + n - 1].decode()
+    return s, off + 4 + n
+
+
+def stamp_of(data: bytes) -> int:
+    """Header stamp (ns) of any message that starts with a std_msgs/Header."""
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    return sec * NS + nsec
+
+
+def parse_joint_state(data: bytes) -> JointStateView:
+    """Parse CDR bytes of a sensor_msgs/JointState (any names, any lengths)."""
+    if data[:4] != _HDR:
+        raise ValueError("not little-endian CDR")
+    t = stamp_of(data)
+    _, off = _read_string(data, 12)
+    off = 4 + _align(off - 4, 4)
+    (count,) = struct.unpack_from("<I", data, off)
+    off += 4
+    names = []
+    for _ in range(count):
+        s, off = _read_string(data, off)
+        names.append(s)
+    arrays = []
+    for _ in range(3):
+        off = 4 + _align(off - 4, 4)
+        (m,) = struct.unpack_from("<I", data, off)
+        off += 4
+        if m:
+            off = 4 + _align(off - 4, 8)
+        arrays.append(struct.unpack_from(f"<{m}d", data, off))
+        off += 8 * m
+    return JointStateView(t, tuple(names), *arrays)
+
+
+def parse_doubles(data: bytes, count: int) -> DoublesView:
+    """Parse CDR bytes of a Vector3Stamped (count 3) or WrenchStamped (count 6)."""
+    if data[:4] != _HDR:
+        raise ValueError("not little-endian CDR")
+    t = stamp_of(data)
+    _, off = _read_string(data, 12)
+    off = 4 + _align(off - 4, 8)
+    return DoublesView(t, struct.unpack_from(f"<{count}d", data, off))
