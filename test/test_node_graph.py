@@ -1,0 +1,288 @@
+"""The ROS 2 node graph (real rclpy nodes, nothing mocked): equality with the lockstep
+engine, determinism, namespacing, isolation, participant failure, parameter errors,
+invalid run-time set points, and nodes started alone by their console scripts."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from mc_sim_bringup.graph import InProcessGraph, write_params_file
+from mc_sim_bringup.lockstep import LockstepEngine
+from mc_sim_bringup.scenario import load_scenario
+from mc_sim_core.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+TS = get_typestore(Stores.ROS2_JAZZY)
+_DOMAIN = [int(os.environ.get("ROS_DOMAIN_ID", "7"))]
+
+
+def fresh_domain() -> int:
+    """A domain id per graph, so graphs of one test session never see each other's history."""
+    _DOMAIN[0] = _DOMAIN[0] % 100 + 1
+    return _DOMAIN[0] + 100  # 101..200 (the ROS default range goes to 232 on Linux)
+
+
+def short(name: str, duration: float, **kw):
+    scn = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
+    return replace(scn, duration=duration, **kw)
+
+
+def read(path: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    with AnyReader([path], default_typestore=TS) as reader:
+        for conn, ts, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((ts, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def run_graph(scn, bag: Path | None, **kw):
+    with InProcessGraph(scn, bag=bag, domain_id=fresh_domain(), **kw) as g:
+        return g.run(wall_limit=300)
+
+
+@pytest.fixture(scope="module")
+def example2_graph(tmp_path_factory):
+    """Example 2 cut down to 1.1 s (breakage at 1.0 s included), run as a node graph."""
+    scn = short("example2", 1.1)
+    bag = tmp_path_factory.mktemp("graph") / "bag"
+    res = run_graph(scn, bag)
+    return scn, res, read(bag)
+
+
+def test_graph_equals_lockstep_engine(example2_graph):
+    """Node graph and lockstep engine give identical signals (bit for bit), breakage included."""
+    scn, res, msgs = example2_graph
+    assert res.exit_code == 0 and res.error is None
+    ref = LockstepEngine(scn).run(bag=False)
+    got = {
+        "spindle.I_A": [m.vector.x for _, m in msgs["/mc5/spindle/current"]],
+        "spindle.U_A": [m.vector.x for _, m in msgs["/mc5/spindle/voltage"]],
+        "spindle.omega_SH": [m.velocity[1] for _, m in msgs["/mc5/spindle/joint_states"]],
+        "feed_x.x_T": [m.position[1] for _, m in msgs["/mc5/feed/x/joint_states"]],
+        "feed_x.I_MF": [m.vector.x for _, m in msgs["/mc5/feed/x/current"]],
+        "process.M": [m.wrench.torque.z for _, m in msgs["/mc5/process/wrench"]],
+        "process.load_Fx": [m.wrench.force.x for _, m in msgs["/mc5/process/load"]],
+        "nc.x_set": [m.position[1] for _, m in msgs["/mc5/nc/setpoints"]],
+    }
+    for sig, values in got.items():
+        np.testing.assert_array_equal(np.array(values), ref.signals[sig], err_msg=sig)
+    assert max(got["process.M"]) > 20.0  # the cut and the breakage are in the run
+
+
+def test_recorder_keeps_every_message(example2_graph):
+    """No message lost: one message per tick on every topic, stamps = sim time of the tick,
+    nothing before the first /clock."""
+    scn, res, msgs = example2_graph
+    ticks = scn.n_ticks + 1
+    assert res.ticks == ticks
+    for topic, items in msgs.items():
+        assert len(items) == ticks, topic
+        stamps = np.array([ts for ts, _ in items])
+        np.testing.assert_array_equal(stamps, np.arange(ticks) * 1_000_000)
+    assert res.counts["/clock"] == ticks
+
+
+def test_graph_is_deterministic(tmp_path):
+    """The same scenario gives the same bag contents on every run."""
+    scn = short("example1", 0.6)
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_graph(scn, a)
+    run_graph(scn, b)
+    ma, mb = read(a), read(b)
+    assert ma.keys() == mb.keys()
+    for topic in ma:
+        ra = [TS.serialize_cdr(m, type(m).__msgtype__) for _, m in ma[topic]]
+        rb = [TS.serialize_cdr(m, type(m).__msgtype__) for _, m in mb[topic]]
+        assert ra == rb, topic
+
+
+def test_namespacing(tmp_path):
+    """A machine in another namespace publishes all its topics under it."""
+    scn = replace(short("example1", 0.05), namespace="cell2/mc5")
+    res = run_graph(scn, tmp_path / "bag")
+    topics = set(read(tmp_path / "bag"))
+    assert res.exit_code == 0
+    assert "/cell2/mc5/spindle/current" in topics and "/cell2/mc5/process/wrench" in topics
+    assert all(t.startswith("/cell2/mc5/") or t == "/clock" for t in topics)
+
+
+def test_two_runs_on_one_machine_do_not_see_each_other(tmp_path):
+    """Two graphs running at the same time in different domains, one with a different
+    spindle speed, each give exactly their own lockstep result."""
+    s1 = short("example1", 0.3)
+    s2 = replace(s1, timeline=replace(s1.timeline, spindle=(replace(s1.timeline.spindle[0], rpm=800.0),)))
+    results = {}
+
+    def worker(key, scn):
+        results[key] = run_graph(scn, tmp_path / key)
+
+    threads = [threading.Thread(target=worker, args=(k, s)) for k, s in (("a", s1), ("b", s2))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=300)
+    for key, scn in (("a", s1), ("b", s2)):
+        assert results[key].exit_code == 0
+        ref = LockstepEngine(scn).run(bag=False)
+        got = np.array([m.velocity[1] for _, m in read(tmp_path / key)["/mc5/spindle/joint_states"]])
+        np.testing.assert_array_equal(got, ref.signals["spindle.omega_SH"])
+
+
+def test_missing_participant_stops_clock_with_its_name():
+    """A participant that never answers makes sim_clock stop within its timeout, naming it."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from mc_sim_bringup.sim_clock_node import EXIT_TIMEOUT, SimClockNode
+    from mc_sim_drives.spindle_drive_node import SpindleDriveNode
+
+    scn = short("example1", 0.1)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        from mc_sim_bringup.graph import _to_ros, graph_parameters
+
+        params = graph_parameters(scn, timeout=1.0)
+        spindle = SpindleDriveNode(context=ctx, namespace="mc5", parameter_overrides=_to_ros(params["spindle_drive"]))
+        clock = SimClockNode(context=ctx, namespace="mc5",
+                             parameter_overrides=[*_to_ros(params["sim_clock"]),
+                                                  Parameter("participants", value=["spindle/joint_states",
+                                                                                   "process/load"]),
+                                                  Parameter("startup_timeout", value=2.0)])
+        from rclpy.experimental import EventsExecutor
+
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(spindle)
+        ex.add_node(clock)
+        t0 = time.perf_counter()
+        while not clock.done.done() and time.perf_counter() - t0 < 20:
+            ex.spin_until_future_complete(clock.done, timeout_sec=0.5)
+        assert clock.done.done()
+        assert clock.exit_code == EXIT_TIMEOUT
+        assert "process/load" in clock.error and "spindle" not in clock.error.split("publisher on")[-1]
+        assert time.perf_counter() - t0 < 10
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_invalid_runtime_setpoints_are_rejected(tmp_path):
+    """A foreign set point (NaN, or beyond n_max) sent while the graph runs is refused by the
+    drives and never integrated: the run equals the undisturbed lockstep result."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    scn = short("example1", 0.2)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        intruder = rclpy.create_node("intruder", namespace="mc5", context=ctx)
+        from mc_sim_core.ros import LOCKSTEP_QOS
+
+        pub = intruder.create_publisher(JointState, "nc/setpoints", LOCKSTEP_QOS)
+        sent = []
+
+        def inject() -> None:
+            k = len(sent) + 1
+            msg = JointState()
+            msg.header.stamp.nanosec = k * 1_000_000  # claims ticks 1, 2, ... as the NC's
+            msg.name = ["spindle_motor", "x"]
+            msg.position = [float("nan"), 0.0]
+            msg.velocity = [float("nan") if k % 2 else 1e6, 0.0]
+            msg.effort = [0.0, 0.0]
+            pub.publish(msg)
+            sent.append(k)
+
+        intruder.create_timer(0.001, inject)
+        with InProcessGraph(scn, bag=tmp_path / "bag", context=ctx, extra_nodes=(intruder,)) as g:
+            res = g.run(wall_limit=120)
+            rejected = g.nodes["spindle_drive"].rejected["nc/setpoints"]
+        assert res.exit_code == 0
+        assert rejected >= 1
+        ref = LockstepEngine(scn).run(bag=False)
+        got = np.array([m.vector.x for _, m in read(tmp_path / "bag")["/mc5/spindle/current"]])
+        np.testing.assert_array_equal(got, ref.signals["spindle.I_A"])
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize("node,params,key,text", [
+    ("spindle_drive", {"main_drive.J_M": -1.0}, "main_drive.J_M", "(0, inf)"),
+    ("spindle_drive", {"model": "ac_servo"}, "model", "allowed: dc_flux_weakening"),
+    ("feed_axes", {"axes": ["q"]}, "axes", "expected distinct axis names"),
+    ("feed_axes", {"feed_x.m_T": "heavy"}, "feed_x.m_T", "expected a number"),
+    ("cutting_process", {"process.radii": [0.025, -1.0]}, "process.radii", "(0, inf)"),
+    ("cutting_process", {"faults": "[{type: tooth_breakage, t: 1.0, tooth: 9}]"}, "faults[0].tooth", "[1, 3]"),
+    ("nc_program", {"gear_ratio": 0.0}, "gear_ratio", "(0, 100]"),
+    ("sim_clock", {"participants": ["no/such_topic"]}, "participants", "not a topic"),
+])
+def test_bad_parameters_are_refused_at_start(node, params, key, text):
+    """Bad parameters: ConfigError naming the node and the parameter, before anything runs."""
+    import importlib
+
+    import rclpy
+
+    from mc_sim_bringup.graph import NODES, _to_ros, graph_parameters
+
+    scn = short("example1", 0.1)
+    p = graph_parameters(scn)[node]
+    p.update(params)
+    module, cls = NODES[node][2].split(":")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        with pytest.raises(ConfigError) as info:
+            getattr(importlib.import_module(module), cls)(context=ctx, namespace="mc5", parameter_overrides=_to_ros(p))
+        assert info.value.key == key
+        assert f"node '/mc5/{node}'" in str(info.value) and text in str(info.value)
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_console_script_refuses_bad_params_file(tmp_path):
+    """A node started alone by its console script with a bad params file exits 2 with a
+    message naming node and parameter."""
+    scn = short("example1", 0.1)
+    params = write_params_file(scn, tmp_path / "params.yaml")
+    text = params.read_text().replace("J_M: 0.06", "J_M: -0.06")
+    params.write_text(text)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain()))
+    exe = Path(sys.prefix) / "lib" / "mc_sim_drives" / "spindle_drive"
+    proc = subprocess.run([str(exe), "--ros-args", "--params-file", str(params), "-r", "__ns:=/mc5"],
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 2
+    assert "node '/mc5/spindle_drive'" in proc.stderr and "main_drive.J_M" in proc.stderr
+
+
+def test_each_node_as_its_own_process(tmp_path):
+    """The realistic deployment: every node is its own OS process started by its console
+    script with the generated params file; the bag equals the lockstep engine's result."""
+    from mc_sim_bringup.supervisor import run_processes
+
+    scn = short("example1", 0.3)
+    env_domain = str(fresh_domain())
+    old = os.environ.get("ROS_DOMAIN_ID")
+    os.environ["ROS_DOMAIN_ID"] = env_domain
+    try:
+        res = run_processes(scn, bag=tmp_path / "bag", log_dir=tmp_path / "logs", timeout=60.0)
+    finally:
+        if old is None:
+            os.environ.pop("ROS_DOMAIN_ID", None)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old
+    assert all(code in (0, -2, 130) for code in res.exit_codes.values()), res.exit_codes
+    msgs = read(tmp_path / "bag")
+    ref = LockstepEngine(scn).run(bag=False)
+    got = np.array([m.vector.x for _, m in msgs["/mc5/feed/x/current"]])
+    np.testing.assert_array_equal(got, ref.signals["feed_x.I_MF"])
+    assert len(msgs["/clock"]) == scn.n_ticks + 1
