@@ -41,8 +41,28 @@ def _free_path(p: Path) -> Path:
     return Path(f"{p}-{i}")
 
 
+ENGINES = ("graph", "processes", "direct", "lockstep")
+
+
+def result_from_bag(scn, bag: Path, wall_s: float):
+    """A RunResult rebuilt from a recorded bag (node-graph runs)."""
+    import numpy as np
+
+    from mc_sim_diag.bagio import read_bag
+
+    from mc_sim_bringup.engine import RunResult
+
+    data = read_bag(bag)
+    signals = {name: data[name] for name in data.signals}
+    t = data.t("spindle.I_A")
+    import yaml
+
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return RunResult(scenario=scn, t=t, signals=signals, h=np.zeros((len(t), 0)), passes=np.full((0, 5), np.nan),
+                     bag=bag, wall_s=wall_s, messages=int(info["message_count"]))
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from mc_sim_bringup.engine import DirectEngine
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_bringup.summary import format_summary
 
@@ -52,8 +72,58 @@ def cmd_run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         scn = replace(scn, output=replace(scn.output, bag=_free_path(scn.output.bag)))
-    res = DirectEngine(scn).run(bag=not args.no_bag, overwrite=args.overwrite)
-    print(format_summary(res))
+    bag = None if args.no_bag else scn.output.bag
+    if args.engine == "direct":
+        from mc_sim_bringup.engine import DirectEngine
+
+        res = DirectEngine(scn).run(bag=bag is not None, overwrite=args.overwrite)
+        label = "direct engine (tight coupling)"
+    elif args.engine == "lockstep":
+        from mc_sim_bringup.lockstep import LockstepEngine
+
+        res = LockstepEngine(scn).run(bag=bag is not None, overwrite=args.overwrite)
+        label = "lockstep engine (node-graph coupling, no ROS)"
+    else:
+        if bag is None:
+            raise ConfigError(str(path), "output.bag", f"--engine {args.engine} summarizes from the recorded bag; "
+                              "drop --no-bag")
+        if bag.exists():
+            if not args.overwrite:
+                raise ConfigError(str(bag), "output.bag", "bag directory exists already; choose another --out "
+                                  "or pass --overwrite")
+            import shutil
+
+            shutil.rmtree(bag)
+        if args.engine == "graph":
+            from mc_sim_bringup.graph import InProcessGraph
+
+            with InProcessGraph(scn, bag=bag, real_time_factor=args.real_time_factor) as graph:
+                out = graph.run()
+            if out.exit_code != 0:
+                raise SimulationStopped(out.error or f"sim_clock exit code {out.exit_code}")
+            wall, label = out.wall_s, "ROS 2 node graph (one process)"
+        else:
+            from mc_sim_bringup.supervisor import run_processes
+
+            out = run_processes(scn, bag=bag, real_time_factor=args.real_time_factor)
+            wall, label = out.wall_s, f"ROS 2 node graph (one process per node, logs in {out.log_dir})"
+        res = result_from_bag(scn, bag, wall)
+    print(format_summary(res, label))
+    return 0
+
+
+class SimulationStopped(McSimError):
+    """The node graph stopped before its end time."""
+
+
+def cmd_ros_params(args: argparse.Namespace) -> int:
+    from mc_sim_bringup.graph import write_params_file
+    from mc_sim_bringup.scenario import load_scenario
+
+    scn = load_scenario(resolve_scenario(args.scenario))
+    path = write_params_file(scn, args.output, bag=args.bag)
+    print(f"wrote {path}: parameters of {', '.join(n for n in ('nc_program', 'spindle_drive', 'feed_axes', 'cutting_process', 'sim_clock'))}"
+          + (", bag_recorder" if args.bag else ""))
     return 0
 
 
@@ -88,19 +158,32 @@ def cmd_params(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="mc-sim", description="mc-sim: machine-tool drive and process emulator")
     sub = ap.add_subparsers(dest="cmd", required=True)
-    r = sub.add_parser("run", help="run a scenario with the direct engine and write a rosbag2 bag")
+    r = sub.add_parser("run", help="run a scenario (default: the ROS 2 node graph) and write a rosbag2 bag")
     r.add_argument("scenario", nargs="?", help=f"scenario YAML or built-in name (default: {DEFAULT_SCENARIO})")
     r.add_argument("--out", type=Path, help="bag directory (default: runs/<scenario name>, numbered if taken)")
     r.add_argument("--storage", choices=("mcap", "sqlite3"), help="bag storage (default: from scenario, mcap)")
     r.add_argument("--no-bag", action="store_true", help="run and summarize only")
     r.add_argument("--overwrite", action="store_true", help="replace an existing bag at --out")
+    r.add_argument("--engine", choices=ENGINES, default="graph",
+                   help="graph: the ROS 2 nodes in one process (default); processes: one OS process per node; "
+                   "direct: compiled tight loop, no ROS; lockstep: the graph's coupling without ROS")
+    r.add_argument("--real-time-factor", type=float, default=0.0,
+                   help="node graph only: pace to this multiple of real time (0: as fast as possible)")
     r.set_defaults(fn=cmd_run)
+    rp = sub.add_parser("ros-params", help="write the ros__parameters YAML of every node for a scenario")
+    rp.add_argument("scenario", nargs="?")
+    rp.add_argument("-o", "--output", type=Path, required=True, help="params file to write")
+    rp.add_argument("--bag", type=Path, help="bag directory for the bag_recorder section (default: none)")
+    rp.set_defaults(fn=cmd_ros_params)
     c = sub.add_parser("check", help="validate a scenario and everything it references")
     c.add_argument("scenario", nargs="?")
     c.set_defaults(fn=cmd_check)
     p = sub.add_parser("params", help="print the parameter or topic table (Markdown)")
     p.add_argument("what", choices=("params", "topics"), nargs="?", default="params")
     p.set_defaults(fn=cmd_params)
+    from mc_sim_diag.plots import add_parser as add_plot_parser
+
+    add_plot_parser(sub)
     return ap
 
 
@@ -115,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     except McSimError as exc:
         print(f"mc-sim: {exc}", file=sys.stderr)
         return 3
+    except ValueError as exc:
+        print(f"mc-sim: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("mc-sim: interrupted", file=sys.stderr)
         return 130

@@ -22,7 +22,7 @@ class PhaseSummary:
     rpm_set: float
     v_set: float  # m/s
     fz_set: float  # m, v / (n z)
-    fz_sim: float  # m, median over tooth passes of max f_z (NaN: no pass)
+    fz_sim: float  # m, kinematic feed per tooth: mean table velocity / (spindle speed z)
     M_mean: float
     M_peak: float
     I_A_mean: float
@@ -30,7 +30,7 @@ class PhaseSummary:
     I_E_mean: float
     I_MF_mean: float
     I_MF_peak: float
-    passes: int
+    passes: int  # completed tooth passes in the stats window (-1: no ground truth recorded)
 
 
 def summarize(res: RunResult) -> list[PhaseSummary]:
@@ -49,7 +49,9 @@ def summarize(res: RunResult) -> list[PhaseSummary]:
             continue  # spindle not yet commanded: nothing to report
         fz_set = v / (rpm / 60.0 * z) if rpm > 0 else float("nan")
         sel = (res.passes[:, 0] >= st.t0) & (res.passes[:, 0] < st.t1) if res.passes.size else np.zeros(0, bool)
-        fz = float(np.median(res.passes[sel, 2])) if sel.any() else float("nan")
+        # kinematic feed per tooth from the drives' measured motion: v_T / (n z)
+        w_sh = s["spindle.omega_SH"][m].mean() if m.any() else 0.0
+        fz = float(s["feed_x.v_T"][m].mean() / (w_sh / (2 * np.pi) * z)) if w_sh > 0 else float("nan")
 
         def stat(name: str, fn) -> float:
             x = s[name][m]
@@ -58,24 +60,27 @@ def summarize(res: RunResult) -> list[PhaseSummary]:
         out.append(PhaseSummary(w, st, rpm, v, fz_set, fz, stat("process.M", np.mean), stat("process.M", np.max),
                                 stat("spindle.I_A", np.mean), stat("spindle.I_A", np.max),
                                 stat("spindle.I_E", np.mean), stat("feed_x.I_MF", np.mean),
-                                stat("feed_x.I_MF", np.max), int(sel.sum())))
+                                stat("feed_x.I_MF", np.max), int(sel.sum()) if np.isfinite(res.passes).all() and
+                                res.passes.shape[0] else -1))
     return out
 
 
-def format_summary(res: RunResult) -> str:
+def format_summary(res: RunResult, engine: str = "direct engine") -> str:
     """Human-readable summary: header, one row per phase, where the bag went."""
     scn = res.scenario
     lines = [
-        f"mc-sim: scenario '{scn.name}' ({scn.source}), direct engine, dt = {scn.dt * 1e6:g} us, "
-        f"{scn.duration:g} s simulated in {res.wall_s:.3f} s of step loop ({res.real_time_factor:.1f}x real time)",
+        f"mc-sim: scenario '{scn.name}' ({scn.source}), {engine}, dt = {scn.dt * 1e6:g} us, "
+        f"comm step = {scn.comm_step * 1e3:g} ms, {scn.duration:g} s simulated in {res.wall_s:.3f} s "
+        f"({res.real_time_factor:.2f}x real time)",
         "",
-        "phase (stats over last third) | n_set rpm | v_set mm/s | fz set mm | fz sim mm | passes | "
+        "phase (stats over last third) | n_set rpm | v_set mm/s | fz set mm | fz sim mm | tooth passes | "
         "M mean N·m | M peak N·m | I_A mean A | I_A peak A | I_E A | I_x mean A | I_x peak A",
     ]
     for p in summarize(res):
         lines.append(
             f"{p.window.t0:5.2f}-{p.window.t1:5.2f} s ({p.stats.t0:4.2f}-{p.stats.t1:4.2f}) | {p.rpm_set:9.0f} | "
-            f"{p.v_set * 1e3:10.2f} | {p.fz_set * 1e3:9.4f} | {p.fz_sim * 1e3:9.4f} | {p.passes:6d} | "
+            f"{p.v_set * 1e3:10.2f} | {p.fz_set * 1e3:9.4f} | {p.fz_sim * 1e3:9.4f} | "
+            f"{p.passes if p.passes >= 0 else 'n/a':>12} | "
             f"{p.M_mean:10.2f} | {p.M_peak:10.2f} | {p.I_A_mean:10.2f} | {p.I_A_peak:10.2f} | "
             f"{p.I_E_mean:5.3f} | {p.I_MF_mean:10.3f} | {p.I_MF_peak:10.3f}"
         )

@@ -114,12 +114,14 @@ class DatasetConfig:
     noise_scale_max: float = param("-", "largest factor on the sensor profile's rms noise", ge=0, le=10,
                                    default=2.0)
     t_spindle: float = param("s", "spindle start", ge=0, le=1, default=0.01)
-    t_feed: float = param("s", "feed start (spindle idle before)", gt=0, le=5, default=0.5)
+    t_feed: float = param("s", "feed start (spindle idle before)", gt=0, le=5, default=0.8)
     stationary_min_s: float = param("s", "shortest stationary phase", gt=0, le=10, default=0.25)
     stationary_min_rev: float = param("rev", "shortest stationary phase in spindle revolutions", ge=3, le=100,
                                       default=5.0)
-    settle_s: float = param("s", "no breakage within settle_s + 1 rev after a set-point change", ge=0, le=5,
-                            default=0.35)
+    settle_s: float = param("s", "settling time after a set-point change (no breakage within settle_s + arm_rev "
+                            "revolutions)", ge=0, le=5, default=0.35)
+    arm_rev: float = param("rev", "revolutions after settle_s (and after the entry) before the stationary cut "
+                           "starts", ge=0, le=20, default=2.0)
     margin_rev: float = param("rev", "revolutions between a breakage and the next change / the end", ge=1.5,
                               le=50, default=2.0)
     exit_s: float = param("s", "simulated time after the exit starts", gt=0, le=5, default=0.3)
@@ -158,9 +160,10 @@ class RunSpec:
     """Conditions and ground truth of one run (times in s; units in the field names).
 
     ``tooth`` uses the spec A.3.1 numbering (1-based; successor of tooth i is i-1);
-    ``t_break`` / ``tooth`` are None for a healthy run. ``t_onset`` (first time at or after
-    the breakage at which the broken tooth is inside the engagement arc) and the cut times
-    are filled in from the simulation.
+    ``t_break`` / ``tooth`` are None for a healthy run. ``t_onset`` (start of the first pass
+    the broken tooth misses completely, :func:`onset_time`) and the cut times (first
+    contact, end of the cut, from the simulated spindle load) are filled in from the
+    simulation.
     """
 
     index: int
@@ -345,14 +348,15 @@ def draw_run(cfg: DatasetConfig, seed: int, index: int, info: dict) -> RunSpec:
     rev1, rev2 = 60.0 / rpm, 60.0 / rpm2
     v_m = v * 1e-3
     x_full = -math.sqrt(max(r0**2 - (info["y_W"] - info["y_A0"]) ** 2, 0.0))
-    t_stat = cfg.t_feed + (x_full - info["x_A0"]) / v_m + 1.0 / info["K_v"] + rev1
+    t_stat = max(cfg.t_feed + (x_full - info["x_A0"]) / v_m + 1.0 / info["K_v"], cfg.t_feed + cfg.settle_s) \
+        + cfg.arm_rev * rev1
     seg_len1 = max(cfg.stationary_min_s, cfg.stationary_min_rev * rev1)
     segments = [(t_stat, t_stat + seg_len1, rev1)]
     t_change = None
     t_end_cut = t_stat + seg_len1
     if change != "none":
         t_change = _round(t_end_cut)
-        start2 = t_change + cfg.settle_s + rev2
+        start2 = t_change + cfg.settle_s + cfg.arm_rev * rev2
         seg_len2 = max(cfg.stationary_min_s, cfg.stationary_min_rev * rev2)
         segments.append((start2, start2 + seg_len2, rev2))
         t_end_cut = start2 + seg_len2
@@ -361,7 +365,7 @@ def draw_run(cfg: DatasetConfig, seed: int, index: int, info: dict) -> RunSpec:
     tooth = t_break = None
     if broken:
         a, b, rev = segments[int(rng.integers(0, len(segments)))]
-        lo, hi = a + rev, b - cfg.margin_rev * rev
+        lo, hi = a, b - cfg.margin_rev * rev
         t_break = _round(float(rng.uniform(lo, max(hi, lo))))
         tooth = int(rng.integers(1, z + 1))
     return RunSpec(index=index, seed=int(seed), sensor_seed=sensor_seed(seed, index), z=z, radius_mm=cfg.radius_mm,
@@ -491,19 +495,29 @@ def labels_row(spec: RunSpec, bag: str | None = None) -> dict:
     return d
 
 
-def _onset(spec: RunSpec, t: np.ndarray, phi: np.ndarray, info: dict) -> float | None:
-    """First time >= t_break at which the broken tooth is inside the engagement arc."""
+def onset_time(spec: RunSpec, t: np.ndarray, phi: np.ndarray, y_A0: float, y_W: float) -> float | None:
+    """Start of the first pass the broken tooth misses completely: the first time at or
+    after ``t_break`` at which the tooth enters its engagement arc (``y = y_W``). A tooth
+    that breaks inside the arc loses the rest of that pass too (a partial pass, which a
+    detector may already catch); ``t`` and ``phi`` are the sampled spindle angle."""
     if not spec.broken:
         return None
     r = spec.radii_m[spec.tooth - 1]
-    c_lo = max(-1.0, min(1.0, (info["y_A0"] - info["y_W"]) / r))  # cos(phi) at y = y_W (entry)
-    c_hi = max(-1.0, min(1.0, info["y_A0"] / r))  # cos(phi) at y = 0 (exit)
+    c_lo = max(-1.0, min(1.0, (y_A0 - y_W) / r))  # cos(phi_i) at y = y_W (entry)
     a_in = 2 * math.pi - math.acos(c_lo)
-    a_out = 2 * math.pi - math.acos(c_hi)
-    ph = np.mod(phi + (spec.tooth - 1) * 2 * math.pi / spec.z, 2 * math.pi)
-    inside = (ph >= a_in) & (ph <= a_out) & (t >= spec.t_break)
-    idx = np.flatnonzero(inside)
-    return float(t[idx[0]]) if idx.size else None
+    ph = np.asarray(phi) + (spec.tooth - 1) * 2 * math.pi / spec.z - a_in
+    turns = np.floor(ph / (2 * math.pi))  # increments by 1 when the tooth crosses the entry angle
+    k0 = int(np.searchsorted(t, spec.t_break - 1e-12))
+    if k0 >= len(t):
+        return None
+    idx = np.flatnonzero(turns[k0:] > turns[k0])
+    if not idx.size:
+        return None
+    k = k0 + idx[0]
+    # interpolate the crossing inside the sample interval
+    p0, p1 = ph[k - 1] - turns[k] * 2 * math.pi, ph[k] - turns[k] * 2 * math.pi
+    frac = 0.0 if p1 == p0 else min(1.0, max(0.0, -p0 / (p1 - p0)))
+    return float(t[k - 1] + frac * (t[k] - t[k - 1]))
 
 
 def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: dict, *, bag: bool = False,
@@ -534,8 +548,7 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
     full = {k: v[idx] for k, v in sig.items()}
     full.update(out)
     t = res.t[idx]
-    info = {"y_A0": scn.process.y_A0, "y_W": scn.process.y_W}
-    onset = _onset(spec, res.t, sig["spindle.phi_SH"], info)
+    onset = onset_time(spec, res.t, sig["spindle.phi_SH"], scn.process.y_A0, scn.process.y_W)
     cut = np.flatnonzero(sig["process.M"] > 0)
     spec = replace(spec, t_onset=None if onset is None else round(onset, 6),
                    t_first_contact=float(res.t[cut[0]]) if cut.size else None,
@@ -617,8 +630,8 @@ def _map(fn, jobs: list, workers: int, progress: bool) -> list:
         res = []
         for i, j in enumerate(jobs):
             res.append(fn(j))
-            if progress:
-                print(f"\r{i + 1}/{len(jobs)} runs", end="", file=sys.stderr, flush=True)
+            if progress and ((i + 1) % 20 == 0 or i + 1 == len(jobs)):
+                print(f"{i + 1}/{len(jobs)} runs", file=sys.stderr, flush=True)
     else:
         import multiprocessing as mp
 
@@ -627,10 +640,8 @@ def _map(fn, jobs: list, workers: int, progress: bool) -> list:
         with ctx.Pool(min(workers, len(jobs))) as pool:
             for i, r in enumerate(pool.imap(fn, jobs, chunksize=1)):
                 res.append(r)
-                if progress:
-                    print(f"\r{i + 1}/{len(jobs)} runs", end="", file=sys.stderr, flush=True)
-    if progress:
-        print(file=sys.stderr)
+                if progress and ((i + 1) % 20 == 0 or i + 1 == len(jobs)):
+                    print(f"{i + 1}/{len(jobs)} runs", file=sys.stderr, flush=True)
     return res
 
 

@@ -1,0 +1,545 @@
+"""Tool-breakage detection from drive currents, synchronous with the spindle angle.
+
+Pure numpy, no rclpy: a diagnosis node feeds :meth:`BreakageDetector.update` one sample
+per message; :func:`detect` runs the very same code over recorded arrays, so streaming
+and offline results are identical.
+
+**Inputs** (what a real control knows; never cutting forces or ground truth), one sample
+at a time, keyed by the mc-sim signal names:
+
+* ``spindle.I_A``: main (spindle) drive armature current, measured, A;
+* ``feed_x.I_MF``: x feed motor current, measured, A;
+* ``spindle.phi_SH``: spindle angle from the spindle encoder, rad (tooth 1 at phi);
+* ``nc.omega_M_set``: NC main motor speed set point, rad/s (spindle set point times
+  ``motor_per_spindle`` = i_B i_G);
+* ``nc.v_set``: NC feed velocity set point of x, m/s;
+* optional ``spindle.omega_SH`` (spindle speed as the drive measures it, rad/s; else it is
+  estimated from the angle increments).
+
+**Algorithm** (state of the art: Altintas & Yellowley 1989 / Altintas 1992 tooth-period
+averaging and time-series residuals of the feed-drive current; Tarng & Lee 1992
+model-based thresholds; revolution-synchronous averaging against run-out):
+
+1. *Angle-synchronous tooth-period features.* Each current is integrated over the spindle
+   angle (trapezoidal, linear interpolation between samples) in sectors one tooth pitch
+   ``2 pi / z`` wide: ``F_k = (z / 2 pi) * integral of I dphi over sector k``. Sector
+   ``k`` is centred on the angle at which the current response of one tooth peaks: the
+   tooth at the middle of its engagement arc (``engage_center_deg``) plus the channel's
+   response lag ``lag_*_s`` times the spindle speed set point. Sector ``k`` thereby
+   belongs to tooth ``1 + (-k mod z)`` (spec A.3.1 numbering). Averaging over the angle
+   (not over a fixed number of samples) makes the feature independent of where the
+   1 kHz samples fall.
+2. *Run-out cancellation.* ``r_k = F_k - F_(k-z)``: the same tooth one revolution earlier.
+   Radial run-out is a static per-tooth pattern and cancels.
+3. *Transient cancellation.* Entry and exit transients, flux weakening and the settling
+   tails after set-point changes move all teeth alike: the robust one-revolution trend
+   ``m_k = median(r_(k-z) .. r_(k-1))`` is removed, ``d_k = r_k - m_k``. Together,
+   ``F_(k-z) + m_k`` is a robust one-revolution-periodic predictor of ``F_k`` and ``d_k``
+   its residual (the role of the first-order adaptive AR filter of Altintas 1992, with a
+   median so that one broken tooth does not pull the trend).
+4. *Threshold* per channel: ``thr = max(k_sigma * sigma, rel * L, abs_min)``, where
+   ``sigma`` is the residual's robust scale learned while cutting (EWMA of ``|d|``,
+   frozen above the warning level), ``L`` the cutting share of the current (last
+   revolution's mean minus the idle current learned while the spindle turns with the
+   feed at rest) and ``rel`` a model-based fraction: a lost tooth takes away about one
+   tooth's share of the load, i.e. of ``L`` in its sector (Tarng & Lee). A breakage is
+   a **drop**: score ``s = -d / thr``. Both currents see the same tooth in sector ``k``
+   (their grids differ only by the response lag) with independent noise: an alarm when
+   ``s >= 1`` on either channel or ``s_I_A + s_I_MF >= k_combined`` for the same sector.
+5. *NC awareness.* Every change of a set point suspends the detector (the control knows
+   its set points): ``settle_spindle_s`` after a spindle speed change, ``settle_feed_s``
+   after a feed change, and until the measured spindle speed is within ``speed_tol``
+   of its set point; then the histories refill (two revolutions). Without feed into
+   the workpiece (``v_set <= 0``, e.g. rapid retract) or spindle at rest it is idle.
+   Detection needs a cutting level ``L >= min_level_*`` on the channel.
+
+Outputs: :class:`DetectionEvent` (time, estimated tooth, channel, feature values) and a
+:class:`DetectorStatus` (``OK``/``WARN``/``ERROR`` plus key-values) for a
+``diagnostic_msgs/DiagnosticStatus``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from mc_sim_core.errors import ConfigError
+from mc_sim_core.params import from_mapping, param
+
+TWO_PI = 2.0 * math.pi
+CHANNELS = ("spindle.I_A", "feed_x.I_MF")
+SHORT = {"spindle.I_A": "I_A", "feed_x.I_MF": "I_MF", "combined": "I_A+I_MF"}
+REQUIRED = ("spindle.I_A", "feed_x.I_MF", "spindle.phi_SH", "nc.omega_M_set", "nc.v_set")
+
+OK, WARN, ERROR = "OK", "WARN", "ERROR"
+
+
+@dataclass(frozen=True)
+class BreakageDetectorParams:
+    """Detector settings; [PROP] values tuned on a development set (seed 12345) of the
+    mc_sim_diag.dataset generator, checked on the benchmark set (seed 2024)."""
+
+    engage_center_deg: float = param("deg", "tooth angle phi_i at the middle of the engagement arc (270: "
+                                     "cutter axis centred on the workpiece, spec A.7)", ge=0, lt=360, default=270.0)
+    lag_I_A_s: float = param("s", "response lag of the spindle current to a tooth's load, time part [PROP]", ge=0,
+                             le=0.05, default=6.0e-3)
+    lag_I_MF_s: float = param("s", "response lag of the feed current to a tooth's load, time part [PROP]", ge=0,
+                              le=0.05, default=3.0e-3)
+    lag_I_A_deg: float = param("deg", "response lag of the spindle current, angle part (spindle angle) [PROP]",
+                               ge=0, le=180, default=35.0)
+    lag_I_MF_deg: float = param("deg", "response lag of the feed current, angle part (spindle angle) [PROP]",
+                                ge=0, le=180, default=20.0)
+    settle_spindle_s: float = param("s", "suspension after a spindle speed set-point change [PROP]", ge=0, le=10,
+                                    default=0.3)
+    settle_feed_s: float = param("s", "suspension after a feed set-point change [PROP]", ge=0, le=10,
+                                 default=0.25)
+    speed_tol: float = param("-", "relative spindle speed error below which the spindle counts as settled",
+                             gt=0, le=1, default=0.02)
+    k_sigma: float = param("-", "threshold in units of the learned residual scale [PROP]", ge=0, default=4.5)
+    rel_I_A: float = param("-", "model-based threshold: fraction of the spindle cutting current [PROP]", ge=0,
+                           le=2, default=0.40)
+    rel_I_MF: float = param("-", "model-based threshold: fraction of the feed cutting current [PROP]", ge=0,
+                            le=2, default=0.13)
+    k_combined: float = param("-", "alarm also when the two channels' scores of the same tooth sector sum to "
+                              "at least this [PROP]", gt=0, default=1.2)
+    abs_min_I_A: float = param("A", "smallest threshold, spindle current [PROP]", gt=0, default=0.05)
+    abs_min_I_MF: float = param("A", "smallest threshold, feed current [PROP]", gt=0, default=0.01)
+    min_level_I_A: float = param("A", "cutting current below which the spindle channel does not decide", ge=0,
+                                 default=0.2)
+    min_level_I_MF: float = param("A", "cutting current below which the feed channel does not decide", ge=0,
+                                  default=0.05)
+    sigma_alpha: float = param("-", "EWMA weight of a new |d| in the residual scale (per sector)", gt=0, le=1,
+                               default=0.02)
+    learn_rev: float = param("rev", "revolutions of residuals that initialise the scale after the first arming",
+                             ge=0, le=20, default=1.0)
+    learn_sectors: int = param("-", "residuals of a scale estimate: the last ones in the air, and the fewest at "
+                               "the first arming when no air estimate exists [PROP]", ge=1, kind=int, default=12)
+    ref_suspect: float = param("-", "one-revolution score of the reference sector above which the sector is also "
+                               "compared two revolutions back [PROP]", ge=0, default=0.3)
+    air_speed_tol: float = param("-", "relative spindle speed error within which air sectors count for the noise "
+                                 "estimate [PROP]", gt=0, le=1, default=0.003)
+    warn_ratio: float = param("-", "score above which the status is WARN", gt=0, le=1, default=0.6)
+    latch: bool = param("-", "stay in ERROR after the first detection (false: re-learn and go on; "
+                        "benchmarks count every alarm)", kind=bool, default=True)
+
+    def lag(self, ch: str) -> float:
+        return self.lag_I_A_s if ch == "spindle.I_A" else self.lag_I_MF_s
+
+    def lag_angle(self, ch: str) -> float:
+        return math.radians(self.lag_I_A_deg if ch == "spindle.I_A" else self.lag_I_MF_deg)
+
+    def rel(self, ch: str) -> float:
+        return self.rel_I_A if ch == "spindle.I_A" else self.rel_I_MF
+
+    def abs_min(self, ch: str) -> float:
+        return self.abs_min_I_A if ch == "spindle.I_A" else self.abs_min_I_MF
+
+    def min_level(self, ch: str) -> float:
+        return self.min_level_I_A if ch == "spindle.I_A" else self.min_level_I_MF
+
+
+def load_params(data: Any, source: str = "detector", prefix: str = "detector") -> BreakageDetectorParams:
+    """Validate a mapping of detector settings (unknown / out-of-range keys: ConfigError)."""
+    return from_mapping(BreakageDetectorParams, data, source, prefix)
+
+
+@dataclass(frozen=True)
+class DetectionEvent:
+    """One detected breakage.
+
+    Attributes:
+        t: time of the sample at which it was detected, s.
+        t_sector: end of the tooth sector that showed the drop, s (interpolated).
+        tooth: estimated broken tooth (1-based, spec A.3.1 numbering).
+        channel: signal that decided (``spindle.I_A`` or ``feed_x.I_MF``).
+        score: ``-d / threshold`` (>= 1).
+        d: trend-free revolution residual of the sector feature, A.
+        threshold: the threshold used, A.
+        level: cutting share of the current, A.
+        sigma: learned residual scale, A.
+        phi_SH: spindle angle at detection, rad.
+        sector: sector counter of the channel.
+    """
+
+    t: float
+    t_sector: float
+    tooth: int
+    channel: str
+    score: float
+    d: float
+    threshold: float
+    level: float
+    sigma: float
+    phi_SH: float
+    sector: int
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class DetectorStatus:
+    """Diagnostic status: ``level`` OK / WARN / ERROR, a message and key-values."""
+
+    level: str = OK
+    message: str = "idle"
+    values: dict[str, Any] = field(default_factory=dict)
+
+    def key_values(self) -> list[tuple[str, str]]:
+        """(key, value) strings, as in ``diagnostic_msgs/KeyValue``."""
+        return [(k, f"{v:.6g}" if isinstance(v, float) else str(v)) for k, v in self.values.items()]
+
+
+def _median(values: deque) -> float:
+    srt = sorted(values)
+    n = len(srt)
+    return srt[n // 2] if n % 2 else 0.5 * (srt[n // 2 - 1] + srt[n // 2])
+
+
+class _Channel:
+    """Sector integration and residual logic of one current channel."""
+
+    def __init__(self, name: str, z: int, p: BreakageDetectorParams) -> None:
+        self.name = name
+        self.z = z
+        self.p = p
+        self.w = TWO_PI / z
+        self.idle: float | None = None
+        self.abs_mean: float | None = None  # EWMA of |d| (sigma / 1.2533)
+        self.n_learn = 0
+        self.air: deque = deque(maxlen=p.learn_sectors)  # last |d| in the air (spindle at speed, no feed)
+        self.air_T = 0.0  # their sector duration, s
+        self.learn: list[float] = []  # |d| of the first arming
+        self.reset_grid(0.0)
+
+    # --- sector grid ---
+    def reset_grid(self, b0: float) -> None:
+        """New sector grid with boundaries at b0 + k w; histories and the partial sector dropped."""
+        self.b0 = b0
+        self.k_next: int | None = None  # index of the next boundary
+        self.acc = 0.0
+        self.complete = False
+        self.F: deque = deque(maxlen=3 * self.z + 1)
+        self.r: deque = deque(maxlen=self.z)
+        self.r2: deque = deque(maxlen=self.z)
+        self.s1: deque = deque(maxlen=self.z)  # one-revolution scores of the last z sectors
+        self.ident: deque = deque(maxlen=self.z)  # (k, d) of the last z sectors (identification grid)
+        self.last: dict[str, float] = {}
+
+    def feed(self, t0: float, phi0: float, x0: float, t1: float, phi1: float, x1: float) -> list:
+        """Integrate the interval; returns closed sectors as (k, F, t_end)."""
+        out = []
+        if not phi1 > phi0:
+            return out
+        if self.k_next is None:
+            self.k_next = int(math.floor((phi0 - self.b0) / self.w)) + 1
+        while True:
+            pb = self.b0 + self.k_next * self.w
+            if pb > phi1:
+                break
+            frac = (pb - phi0) / (phi1 - phi0)
+            xb = x0 + (x1 - x0) * frac
+            tb = t0 + (t1 - t0) * frac
+            self.acc += 0.5 * (x0 + xb) * (pb - phi0)
+            if self.complete:
+                out.append((self.k_next - 1, self.acc / self.w, tb))
+            self.complete = True
+            self.acc = 0.0
+            phi0, x0, t0 = pb, xb, tb
+            self.k_next += 1
+        self.acc += 0.5 * (x0 + x1) * (phi1 - phi0)
+        return out
+
+    # --- residuals ---
+    def level(self) -> float:
+        if len(self.F) < self.z + 1:
+            return float("nan")
+        prev = list(self.F)[-self.z - 1:-1]
+        return abs(sum(prev) / self.z - (self.idle or 0.0))
+
+    def sigma(self) -> float:
+        return 1.2533 * self.abs_mean if self.abs_mean is not None else 0.0
+
+    def air_sigma(self, T_sector: float) -> float:
+        """Residual scale of the noise measured in the air (robust: 1.4826 x the median |d|
+        of the last ``learn_sectors`` air sectors, after the spindle's start-up transient),
+        scaled to sectors of ``T_sector`` s (a sector mean of white noise scales with
+        1 / sqrt(samples per sector))."""
+        if len(self.air) < self.p.learn_sectors:
+            return 0.0
+        return 1.4826 * _median(self.air) * math.sqrt(self.air_T / T_sector)
+
+
+class BreakageDetector:
+    """Streaming tool-breakage detector for a z-tooth cutter.
+
+    Args:
+        params: detector settings.
+        z: number of teeth (equally spaced).
+        motor_per_spindle: ratio main motor speed / spindle speed (i_B i_G; 1.5 for the MC5).
+        trace: keep every sector's values in :attr:`trace` (tuning, plots).
+    """
+
+    def __init__(self, params: BreakageDetectorParams | None = None, z: int = 6, motor_per_spindle: float = 1.5,
+                 *, trace: bool = False) -> None:
+        if not (isinstance(z, (int, np.integer)) and 1 <= int(z) <= 64):
+            raise ConfigError("detector", "z", f"{z!r}: expected a whole number of teeth in [1, 64]")
+        if not motor_per_spindle > 0:
+            raise ConfigError("detector", "motor_per_spindle", f"{motor_per_spindle!r}: expected a ratio > 0")
+        self.p = params or BreakageDetectorParams()
+        self.z = int(z)
+        self.ratio = float(motor_per_spindle)
+        self.trace: list[dict] | None = [] if trace else None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (histories, idle currents, learned scales, alarms)."""
+        self.ch = {c: _Channel(c, self.z, self.p) for c in CHANNELS}
+        # identification grids (time lag only): the sector with the largest drop names the tooth
+        self.tid = {c: _Channel(c, self.z, self.p) for c in CHANNELS}
+        self.prev: tuple | None = None  # (t, phi, {channel: value})
+        self.sp: tuple | None = None  # (omega_M_set, v_set)
+        self.suspend_until = -math.inf
+        self._stale = True
+        self._settled = False
+        self.state = "IDLE"
+        self.events: list[DetectionEvent] = []
+        self._t = 0.0
+        self._event_now: DetectionEvent | None = None
+        self.learned = False
+        self._pending: dict[int, dict[str, float]] = {}
+        self._w_set = 0.0
+        self._t_unsteady = math.inf
+
+    # ------------------------------------------------------------------
+    def _rearm(self, w_set: float) -> None:
+        self._w_set = w_set
+        c0 = math.radians(self.p.engage_center_deg)
+        w = TWO_PI / self.z
+        for name, ch in self.ch.items():
+            ch.reset_grid(c0 + self.p.lag_angle(name) + w_set * self.p.lag(name) - 0.5 * w)
+            self.tid[name].reset_grid(c0 + w_set * self.p.lag(name) - 0.5 * w)
+        self._pending.clear()
+
+    def _identify(self, tch: _Channel, k: int, F: float) -> None:
+        """Identification grid: trend-free one-revolution residual of the sector, kept for a revolution."""
+        z = self.z
+        tch.F.append(F)
+        if len(tch.F) <= z:
+            return
+        r = F - tch.F[-1 - z]
+        if len(tch.r) == z:
+            tch.ident.append((k, r - _median(tch.r)))
+        tch.r.append(r)
+
+    def _tooth(self, name: str, k: int) -> int:
+        """Estimated broken tooth: the identification sector with the largest drop within the
+        last revolution of the deciding channel (the feed current for a combined decision);
+        sector k of a grid belongs to tooth 1 + (-k mod z)."""
+        tch = self.tid["feed_x.I_MF" if name == "combined" else name]
+        if tch.ident:
+            k = min(tch.ident, key=lambda e: e[1])[0]
+        return 1 + ((-k) % self.z)
+
+    def update(self, t: float, sample: Mapping[str, float]) -> DetectionEvent | None:
+        """Process one sample (time ``t`` in s); returns an event on a new detection."""
+        try:
+            phi = float(sample["spindle.phi_SH"])
+            w_m_set = float(sample["nc.omega_M_set"])
+            v_set = float(sample["nc.v_set"])
+            x = {c: float(sample[c]) for c in CHANNELS}
+        except KeyError as exc:
+            raise KeyError(f"sample lacks {exc.args[0]!r}; needed: {', '.join(REQUIRED)}") from None
+        p = self.p
+        w_set = w_m_set / self.ratio  # spindle speed set point, rad/s
+        omega = sample.get("spindle.omega_SH")
+        if omega is None and self.prev is not None and t > self.prev[0]:
+            omega = (phi - self.prev[1]) / (t - self.prev[0])
+        omega = float(omega) if omega is not None else 0.0
+        # --- set-point changes -> suspend; a new sector grid when monitoring resumes
+        sp = (w_m_set, v_set)
+        if sp != self.sp:
+            spindle_changed = self.sp is None or sp[0] != self.sp[0]
+            settle = p.settle_spindle_s if spindle_changed else p.settle_feed_s
+            self.suspend_until = max(self.suspend_until, t + settle)
+            self.sp = sp
+            self._stale = True
+            self._settled = False
+        # settled: once per change, when the settling time is over and the speed is on target
+        # (afterwards speed deviations, e.g. from a breakage itself, do not suspend)
+        if not self._settled and w_set > 0 and t >= self.suspend_until and abs(omega - w_set) <= p.speed_tol * w_set:
+            self._settled = True
+        settled = self._settled and w_set > 0
+        if not (w_set > 0 and abs(omega - w_set) <= p.air_speed_tol * w_set):
+            self._t_unsteady = t
+        if self.state == "ALARM" and p.latch:
+            mode = "ALARM"
+        elif not settled:
+            mode = "SUSPENDED" if w_set > 0 else "IDLE"
+        elif v_set <= 0:
+            mode = "IDLE_SPINDLE"  # spindle at speed, no feed into the workpiece: learn idle currents
+        else:
+            mode = "ARMED"
+        feeding = mode in ("ARMED", "IDLE_SPINDLE")
+        if feeding and (self._stale or self.state not in ("ARMED", "IDLE_SPINDLE")):
+            self._rearm(w_set)
+            self._stale = False
+        if mode != "ALARM":
+            self.state = mode
+        event = None
+        if self.prev is not None and feeding:
+            t0, phi0, x0 = self.prev
+            for name, ch in self.ch.items():
+                if mode == "ARMED":
+                    tch = self.tid[name]
+                    for k, F, _t in tch.feed(t0, phi0, x0[name], t, phi, x[name]):
+                        self._identify(tch, k, F)
+                for k, F, t_end in ch.feed(t0, phi0, x0[name], t, phi, x[name]):
+                    ev = self._sector(ch, k, F, t_end, t, phi, mode)
+                    if ev is not None and event is None:
+                        event = ev
+        self.prev = (t, phi, x)
+        if event is not None:
+            self.events.append(event)
+            if p.latch:
+                self.state = "ALARM"
+            else:
+                for ch in (*self.ch.values(), *self.tid.values()):  # re-learn: fresh histories, same grid
+                    ch.reset_grid(ch.b0)
+                self._pending.clear()
+        self._t = float(t)
+        self._event_now = event
+        return event
+
+    @property
+    def status(self) -> DetectorStatus:
+        """Current diagnostic status (built on demand: level, message, key-values)."""
+        return self._build_status(self._t, self._event_now)
+
+    def _sector(self, ch: _Channel, k: int, F: float, t_end: float, t: float, phi: float, mode: str):
+        p = self.p
+        z = self.z
+        if mode == "IDLE_SPINDLE":
+            # spindle at speed in the air: idle current, and the residual scale of pure noise
+            ch.F.append(F)
+            if len(ch.F) >= z:
+                m = sum(list(ch.F)[-z:]) / z
+                ch.idle = m if ch.idle is None else 0.8 * ch.idle + 0.2 * m
+            if len(ch.F) > z:
+                r = F - ch.F[-1 - z]
+                T_sec = TWO_PI / self.z / self._w_set
+                # only sectors whose whole history (2 revolutions + 1 sector) had the spindle
+                # within air_speed_tol of its set point: after the start-up transient
+                if len(ch.r) == z and t_end - self._t_unsteady >= (2 * z + 1) * T_sec:
+                    ch.air.append(abs(r - _median(ch.r)))
+                    ch.air_T = T_sec
+                ch.r.append(r)
+            return None
+        ch.F.append(F)
+        if len(ch.F) <= z:
+            return None
+        r = F - ch.F[-1 - z]
+        r2 = F - ch.F[-1 - 2 * z] if len(ch.F) > 2 * z else None
+        event = None
+        rec = None
+        if len(ch.r) == z:
+            d1 = r - _median(ch.r)
+            L = ch.level()
+            sig = max(ch.sigma(), ch.air_sigma(TWO_PI / z / self._w_set))
+            thr = max(p.k_sigma * sig, p.rel(ch.name) * L, p.abs_min(ch.name))
+            d = d1
+            # a breakage during a pass spoils the one-revolution reference of the next pass:
+            # if that reference sector already dropped, compare two revolutions back as well
+            if r2 is not None and len(ch.r2) == z and len(ch.s1) == z and ch.s1[0] >= p.ref_suspect:
+                d = min(d1, r2 - _median(ch.r2))
+            score = -d / thr
+            ch.s1.append(-d1 / thr)
+            deciding = self.learned and L >= p.min_level(ch.name)
+            ch.last = {"F": F, "d": d, "d1": d1, "thr": thr, "L": L, "sigma": sig, "score": score, "t": t_end, "k": k}
+            if deciding:
+                pend = self._pending.setdefault(k, {})
+                pend[ch.name] = score
+                total = sum(pend.values()) if len(pend) == len(CHANNELS) else -math.inf
+                for old_k in [q for q in self._pending if q < k - z]:
+                    del self._pending[old_k]
+                if score >= 1.0 or total >= p.k_combined:
+                    name = ch.name if score >= 1.0 else "combined"
+                    event = DetectionEvent(t=float(t), t_sector=float(t_end), tooth=self._tooth(name, k), channel=name,
+                                           score=float(score if score >= 1.0 else total / p.k_combined), d=float(d),
+                                           threshold=float(thr), level=float(L), sigma=float(sig),
+                                           phi_SH=float(phi), sector=int(k))
+            # residual scale: learn while below the warning level
+            if abs(-d1 / thr) < p.warn_ratio or not self.learned:
+                a = abs(d1)
+                if not self.learned:
+                    ch.learn.append(a)  # robust start: 1.4826 x median |d| (as sigma = 1.2533 x mean |d|)
+                    ch.n_learn = len(ch.learn)
+                    ch.abs_mean = 1.4826 / 1.2533 * _median(ch.learn)
+                else:
+                    ch.abs_mean = a if ch.abs_mean is None else (1 - p.sigma_alpha) * ch.abs_mean + p.sigma_alpha * a
+            if not self.learned and all(c.n_learn >= max(p.learn_rev * z, 0 if len(c.air) >= p.learn_sectors
+                                                         else p.learn_sectors) for c in self.ch.values()):
+                self.learned = True
+            rec = ch.last
+        ch.r.append(r)
+        if r2 is not None:
+            ch.r2.append(r2)
+        if self.trace is not None and rec is not None:
+            self.trace.append({"channel": ch.name, **rec})
+        return event
+
+    def _build_status(self, t: float, event: DetectionEvent | None) -> DetectorStatus:
+        vals: dict[str, Any] = {"state": self.state, "t": float(t)}
+        for name, ch in self.ch.items():
+            s = SHORT[name]
+            if ch.last:
+                vals[f"score_{s}"] = ch.last["score"]
+                vals[f"threshold_{s}"] = ch.last["thr"]
+                vals[f"level_{s}"] = ch.last["L"]
+            if ch.idle is not None:
+                vals[f"idle_{s}"] = ch.idle
+        if self.events:
+            e = self.events[-1]
+            vals.update({"t_detect": e.t, "tooth": e.tooth, "channel": e.channel, "detections": len(self.events)})
+        if self.state == "ALARM":
+            e = self.events[-1]
+            return DetectorStatus(ERROR, f"tool breakage: tooth {e.tooth} at t = {e.t:.4f} s "
+                                  f"({SHORT[e.channel]} score {e.score:.2f})", vals)
+        if event is not None:  # not latched: report this sample, then go on
+            return DetectorStatus(ERROR, f"tool breakage: tooth {event.tooth} at t = {event.t:.4f} s", vals)
+        top = max((ch.last.get("score", 0.0) for ch in self.ch.values() if ch.last), default=0.0)
+        if self.state == "ARMED" and self.learned and top >= self.p.warn_ratio:
+            return DetectorStatus(WARN, f"tooth-load drop at {top:.0%} of the threshold", vals)
+        msg = {"ARMED": "monitoring" if self.learned else "learning", "SUSPENDED": "suspended after a set-point "
+               "change", "IDLE": "idle (spindle at rest)", "IDLE_SPINDLE": "idle (no feed), learning idle "
+               "currents"}[self.state]
+        return DetectorStatus(OK, msg, vals)
+
+
+def detect(t: Sequence[float] | np.ndarray, signals: Mapping[str, np.ndarray], z: int,
+           params: BreakageDetectorParams | None = None, motor_per_spindle: float = 1.5,
+           detector: BreakageDetector | None = None) -> list[DetectionEvent]:
+    """Run a fresh detector over recorded arrays; identical to streaming the samples.
+
+    Args:
+        t: sample times, s, shape (n,).
+        signals: arrays (n,) for the keys in :data:`REQUIRED` (``spindle.omega_SH`` optional).
+        z: number of teeth.
+        params: detector settings.
+        motor_per_spindle: i_B i_G.
+        detector: use this (fresh) detector instead, e.g. one with ``trace=True``.
+    """
+    det = detector or BreakageDetector(params, z, motor_per_spindle)
+    keys = [k for k in (*REQUIRED, "spindle.omega_SH") if k in signals]
+    missing = [k for k in REQUIRED if k not in signals]
+    if missing:
+        raise KeyError(f"signals lack {', '.join(missing)}")
+    cols = [np.asarray(signals[k], dtype=float).tolist() for k in keys]
+    tt = np.asarray(t, dtype=float).tolist()
+    for i, ti in enumerate(tt):
+        det.update(ti, {k: c[i] for k, c in zip(keys, cols)})
+    return list(det.events)
