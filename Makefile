@@ -59,6 +59,8 @@ test: install
 
 bench: install
 	$(ROS_ENV) $(VPY) benchmarks/bench_engine.py $(BENCH_ARGS)
+	$(ROS_ENV) $(VPY) benchmarks/bench_coupling.py
+	$(ROS_ENV) $(VPY) benchmarks/bench_graph.py
 
 clean:
 	rm -rf $(foreach p,$(PACKAGES),src/$(p)/build src/$(p)/$(p).egg-info) \

@@ -1,0 +1,55 @@
+"""Benchmark: the cost of splitting the machine into lockstep nodes.
+
+Compares the lockstep engine (the node graph's coupling at the default communication step,
+identical to the node graph by test) with the direct engine's tight coupling (models
+coupled at every 20 us integration step), both at the default step, and prints the RMS
+deviation of armature current, spindle speed, table position and spindle torque (plus
+feed current and F_x) in the stationary windows of Examples 1 and 2, relative to each
+signal's RMS. Target: under 2 %.
+
+    .venv/bin/python benchmarks/bench_coupling.py
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mc_sim_bringup.engine import DirectEngine
+from mc_sim_bringup.lockstep import LockstepEngine
+from mc_sim_bringup.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+WINDOWS = {"example1": [(0.92, 1.1), (1.25, 1.4), (1.62, 1.7)], "example2": [(0.75, 1.0), (1.1, 1.4)]}
+SIGNALS = ("spindle.I_A", "spindle.omega_SH", "feed_x.x_T", "process.M", "feed_x.I_MF", "process.Fx")
+
+
+def deviations(name: str) -> dict[tuple[float, float], dict[str, float]]:
+    """{window: {signal: RMS deviation / RMS of the tight-coupling signal}}."""
+    scn = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
+    tight = DirectEngine(scn).run(bag=False)
+    split = LockstepEngine(scn).run(bag=False)
+    assert np.allclose(tight.t, split.t)
+    out = {}
+    for w in WINDOWS[name]:
+        m = (tight.t >= w[0]) & (tight.t < w[1])
+        out[w] = {}
+        for sig in SIGNALS:
+            a, b = tight.signals[sig][m], split.signals[sig][m]
+            out[w][sig] = float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(a**2)))
+    return out
+
+
+def main() -> None:
+    print("scenario | window s    | " + " | ".join(f"{s:>16s}" for s in SIGNALS))
+    worst = 0.0
+    for name in WINDOWS:
+        for w, devs in deviations(name).items():
+            worst = max(worst, *devs.values())
+            print(f"{name:8s} | {w[0]:4.2f}-{w[1]:4.2f} | " + " | ".join(f"{100 * devs[s]:15.3f}%" for s in SIGNALS))
+    print(f"worst RMS deviation: {100 * worst:.3f} % (target < 2 %)")
+
+
+if __name__ == "__main__":
+    main()

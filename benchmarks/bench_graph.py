@@ -1,0 +1,68 @@
+"""Benchmark: real-time factor of the ROS 2 node graph, next to its lockstep floor.
+
+For Example 1 (and optionally Example 2) it runs, in this one run and side by side:
+(a) the in-process harness (all nodes, one process, one EventsExecutor) with full physics
+and with the physics replaced by pass-through (the lockstep floor), and (b) one OS process
+per node, again with physics and pass-through. The real-time factor is simulated time /
+wall time from the first to the last /clock tick, as sim_clock measures it (start-up of
+the processes excluded). Each figure is the best of --repeat runs. The recorder runs too.
+
+    .venv/bin/python benchmarks/bench_graph.py [--repeat 2] [--scenario example1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import tempfile
+from pathlib import Path
+
+from mc_sim_bringup.graph import InProcessGraph
+from mc_sim_bringup.scenario import load_scenario
+from mc_sim_bringup.supervisor import run_processes
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def in_process(scn, passthrough: bool, domain: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        with InProcessGraph(scn, bag=Path(tmp) / "bag", passthrough=passthrough, domain_id=domain) as g:
+            res = g.run(wall_limit=600)
+    assert res.exit_code == 0, res.error
+    return scn.duration / res.wall_s
+
+
+def processes(scn, passthrough: bool, domain: int) -> float:
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    with tempfile.TemporaryDirectory() as tmp:
+        res = run_processes(scn, bag=Path(tmp) / "bag", log_dir=Path(tmp) / "logs", passthrough=passthrough)
+        log = (Path(tmp) / "logs" / "sim_clock.log").read_text()
+    m = re.search(r"in ([0-9.]+) s wall", log)
+    assert m, log
+    return scn.duration / float(m.group(1))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--scenario", action="append", help="built-in scenario name (default: example1)")
+    args = ap.parse_args()
+    base = int(os.environ.get("ROS_DOMAIN_ID", "77"))
+    domain = [base]
+
+    def next_domain() -> int:
+        domain[0] = domain[0] % 200 + 1
+        return domain[0]
+
+    print("scenario | mode            | physics RTF | floor RTF | physics / floor")
+    for name in args.scenario or ["example1"]:
+        scn = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
+        for label, fn in (("in-process", in_process), ("process per node", processes)):
+            phys = max(fn(scn, False, next_domain()) for _ in range(args.repeat))
+            floor = max(fn(scn, True, next_domain()) for _ in range(args.repeat))
+            print(f"{name:8s} | {label:15s} | {phys:10.2f}x | {floor:8.2f}x | {phys / floor:14.2f}")
+
+
+if __name__ == "__main__":
+    main()
