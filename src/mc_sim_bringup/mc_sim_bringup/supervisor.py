@@ -73,6 +73,9 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("PYTHONUNBUFFERED", "1")
+    # Fast DDS over UDP loopback only: measured faster than its shared-memory transport for
+    # this many small messages (benchmarks/bench_graph.py), and immune to stale /dev/shm locks.
+    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     names = [n for n in START_ORDER if n != "bag_recorder" or bag is not None]
     procs: dict[str, subprocess.Popen] = {}
     logs = {}

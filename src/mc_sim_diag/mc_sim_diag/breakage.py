@@ -93,6 +93,14 @@ class BreakageDetectorParams:
                                ge=0, le=180, default=35.0)
     lag_I_MF_deg: float = param("deg", "response lag of the feed current, angle part (spindle angle) [PROP]",
                                 ge=0, le=180, default=20.0)
+    drop_I_A_deg: float = param("deg", "where a lost tooth shows in the spindle current: spindle angle past the "
+                                "tooth's engagement centre, angle part (names the tooth, pairs the channels) "
+                                "[PROP, fitted]", ge=-180, le=180, default=-10.0)
+    drop_I_A_s: float = param("s", "the same, time part (times the spindle speed set point) [PROP, fitted]", ge=0,
+                              le=0.05, default=11.5e-3)
+    drop_I_MF_deg: float = param("deg", "where a lost tooth shows in the feed current, angle part [PROP, fitted]",
+                                 ge=-180, le=180, default=-40.0)
+    drop_I_MF_s: float = param("s", "the same, time part [PROP, fitted]", ge=0, le=0.05, default=8.0e-3)
     settle_spindle_s: float = param("s", "suspension after a spindle speed set-point change [PROP]", ge=0, le=10,
                                     default=0.3)
     settle_feed_s: float = param("s", "suspension after a feed set-point change [PROP]", ge=0, le=10,
@@ -131,6 +139,12 @@ class BreakageDetectorParams:
 
     def lag_angle(self, ch: str) -> float:
         return math.radians(self.lag_I_A_deg if ch == "spindle.I_A" else self.lag_I_MF_deg)
+
+    def drop_angle(self, ch: str, omega: float) -> float:
+        """Spindle angle (rad) past a tooth's engagement centre at which its loss shows in ``ch``."""
+        if ch == "spindle.I_A":
+            return math.radians(self.drop_I_A_deg) + omega * self.drop_I_A_s
+        return math.radians(self.drop_I_MF_deg) + omega * self.drop_I_MF_s
 
     def rel(self, ch: str) -> float:
         return self.rel_I_A if ch == "spindle.I_A" else self.rel_I_MF
@@ -214,12 +228,14 @@ class _Channel:
         self.air: deque = deque(maxlen=p.learn_sectors)  # last |d| in the air (spindle at speed, no feed)
         self.air_T = 0.0  # their sector duration, s
         self.learn: list[float] = []  # |d| of the first arming
-        self.reset_grid(0.0)
+        self.reset_grid(0.0, 0)
 
     # --- sector grid ---
-    def reset_grid(self, b0: float) -> None:
-        """New sector grid with boundaries at b0 + k w; histories and the partial sector dropped."""
+    def reset_grid(self, b0: float, shift: int = 0) -> None:
+        """New sector grid with boundaries at b0 + k w; histories and the partial sector dropped.
+        Sector k belongs to tooth 1 + (-(k + shift) mod z)."""
         self.b0 = b0
+        self.shift = shift
         self.k_next: int | None = None  # index of the next boundary
         self.acc = 0.0
         self.complete = False
@@ -227,7 +243,6 @@ class _Channel:
         self.r: deque = deque(maxlen=self.z)
         self.r2: deque = deque(maxlen=self.z)
         self.s1: deque = deque(maxlen=self.z)  # one-revolution scores of the last z sectors
-        self.ident: deque = deque(maxlen=self.z)  # (k, d) of the last z sectors (identification grid)
         self.last: dict[str, float] = {}
 
     def feed(self, t0: float, phi0: float, x0: float, t1: float, phi1: float, x1: float) -> list:
@@ -299,8 +314,6 @@ class BreakageDetector:
     def reset(self) -> None:
         """Forget everything (histories, idle currents, learned scales, alarms)."""
         self.ch = {c: _Channel(c, self.z, self.p) for c in CHANNELS}
-        # identification grids (time lag only): the sector with the largest drop names the tooth
-        self.tid = {c: _Channel(c, self.z, self.p) for c in CHANNELS}
         self.prev: tuple | None = None  # (t, phi, {channel: value})
         self.sp: tuple | None = None  # (omega_M_set, v_set)
         self.suspend_until = -math.inf
@@ -321,29 +334,10 @@ class BreakageDetector:
         c0 = math.radians(self.p.engage_center_deg)
         w = TWO_PI / self.z
         for name, ch in self.ch.items():
-            ch.reset_grid(c0 + self.p.lag_angle(name) + w_set * self.p.lag(name) - 0.5 * w)
-            self.tid[name].reset_grid(c0 + w_set * self.p.lag(name) - 0.5 * w)
+            theta = self.p.lag_angle(name) + w_set * self.p.lag(name)  # sector centre past a tooth's centre
+            # sector k shows the tooth whose centre + drop angle is nearest to the sector centre
+            ch.reset_grid(c0 + theta - 0.5 * w, int(round((theta - self.p.drop_angle(name, w_set)) / w)))
         self._pending.clear()
-
-    def _identify(self, tch: _Channel, k: int, F: float) -> None:
-        """Identification grid: trend-free one-revolution residual of the sector, kept for a revolution."""
-        z = self.z
-        tch.F.append(F)
-        if len(tch.F) <= z:
-            return
-        r = F - tch.F[-1 - z]
-        if len(tch.r) == z:
-            tch.ident.append((k, r - _median(tch.r)))
-        tch.r.append(r)
-
-    def _tooth(self, name: str, k: int) -> int:
-        """Estimated broken tooth: the identification sector with the largest drop within the
-        last revolution of the deciding channel (the feed current for a combined decision);
-        sector k of a grid belongs to tooth 1 + (-k mod z)."""
-        tch = self.tid["feed_x.I_MF" if name == "combined" else name]
-        if tch.ident:
-            k = min(tch.ident, key=lambda e: e[1])[0]
-        return 1 + ((-k) % self.z)
 
     def update(self, t: float, sample: Mapping[str, float]) -> DetectionEvent | None:
         """Process one sample (time ``t`` in s); returns an event on a new detection."""
@@ -394,10 +388,6 @@ class BreakageDetector:
         if self.prev is not None and feeding:
             t0, phi0, x0 = self.prev
             for name, ch in self.ch.items():
-                if mode == "ARMED":
-                    tch = self.tid[name]
-                    for k, F, _t in tch.feed(t0, phi0, x0[name], t, phi, x[name]):
-                        self._identify(tch, k, F)
                 for k, F, t_end in ch.feed(t0, phi0, x0[name], t, phi, x[name]):
                     ev = self._sector(ch, k, F, t_end, t, phi, mode)
                     if ev is not None and event is None:
@@ -408,8 +398,8 @@ class BreakageDetector:
             if p.latch:
                 self.state = "ALARM"
             else:
-                for ch in (*self.ch.values(), *self.tid.values()):  # re-learn: fresh histories, same grid
-                    ch.reset_grid(ch.b0)
+                for ch in self.ch.values():  # re-learn the new pattern: fresh histories, same grid
+                    ch.reset_grid(ch.b0, ch.shift)
                 self._pending.clear()
         self._t = float(t)
         self._event_now = event
@@ -461,14 +451,15 @@ class BreakageDetector:
             deciding = self.learned and L >= p.min_level(ch.name)
             ch.last = {"F": F, "d": d, "d1": d1, "thr": thr, "L": L, "sigma": sig, "score": score, "t": t_end, "k": k}
             if deciding:
-                pend = self._pending.setdefault(k, {})
+                q = k + ch.shift  # tooth pass index: the same tooth pass in both channels
+                pend = self._pending.setdefault(q, {})
                 pend[ch.name] = score
                 total = sum(pend.values()) if len(pend) == len(CHANNELS) else -math.inf
-                for old_k in [q for q in self._pending if q < k - z]:
-                    del self._pending[old_k]
+                for old_q in [j for j in self._pending if j < q - z]:
+                    del self._pending[old_q]
                 if score >= 1.0 or total >= p.k_combined:
                     name = ch.name if score >= 1.0 else "combined"
-                    event = DetectionEvent(t=float(t), t_sector=float(t_end), tooth=self._tooth(name, k), channel=name,
+                    event = DetectionEvent(t=float(t), t_sector=float(t_end), tooth=int(1 + ((-q) % z)), channel=name,
                                            score=float(score if score >= 1.0 else total / p.k_combined), d=float(d),
                                            threshold=float(thr), level=float(L), sigma=float(sig),
                                            phi_SH=float(phi), sector=int(k))
