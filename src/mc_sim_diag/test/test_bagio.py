@@ -35,7 +35,7 @@ def shared_bag(factory: pytest.TempPathFactory) -> Path:
     path = base / "scenarios" / "example2_short.yaml"
     path.write_text(yaml.safe_dump(scn, sort_keys=False))
     exe = Path(sys.prefix) / "bin" / "mc-sim"
-    proc = subprocess.run([str(exe), "run", str(path), "--out", str(bag)], capture_output=True, text=True,
+    proc = subprocess.run([str(exe), "run", str(path), "--engine", "direct", "--out", str(bag)], capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     return bag

@@ -39,7 +39,7 @@ def shared_bag(factory: pytest.TempPathFactory) -> Path:
     scn["duration"] = 1.2
     path = base / "scenarios" / "example2_short.yaml"
     path.write_text(yaml.safe_dump(scn, sort_keys=False))
-    proc = subprocess.run([str(Path(sys.prefix) / "bin" / "mc-sim"), "run", str(path), "--out", str(bag)],
+    proc = subprocess.run([str(Path(sys.prefix) / "bin" / "mc-sim"), "run", str(path), "--engine", "direct", "--out", str(bag)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     return bag
