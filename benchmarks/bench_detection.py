@@ -2,7 +2,7 @@
 
 Run with ``.venv/bin/python benchmarks/bench_detection.py`` (after ``make install``).
 Generates ``--n`` runs (default 200; half healthy, half with a breakage of a random tooth
-at a random time in the stationary cut) with :mod:`mc_sim_diag.dataset` on ``--workers``
+at a random time in the stationary cut) with :mod:`mc_sim_bringup.dataset` on ``--workers``
 processes (default 2), runs :class:`mc_sim_diag.breakage.BreakageDetector` over each
 run's 1 kHz measured signals (non-latching, so every alarm counts), and prints:
 
@@ -34,7 +34,7 @@ from dataclasses import replace
 import numpy as np
 
 from mc_sim_diag.breakage import BreakageDetectorParams, detect
-from mc_sim_diag.dataset import DatasetConfig, RunRecord, generate
+from mc_sim_bringup.dataset import DatasetConfig, RunRecord, generate, load_sensor_profile
 
 
 def evaluate(rec: RunRecord, params: BreakageDetectorParams) -> dict:
@@ -156,10 +156,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stationary-s", type=float, default=1.0,
                     help="shortest stationary phase per run, s (default 1.0: more cutting time for the false-alarm "
                          "rate than the data-set default 0.25)")
+    ap.add_argument("--profile", default="default", help="sensor profile of config/sensors.yaml (default "
+                    "'default'; 'noise-free')")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     recs = generate(args.n, args.seed, out=args.out, bags=False, workers=args.workers, cfg=replace(DatasetConfig(), stationary_min_s=args.stationary_s),
-                    progress=True)
+                    sensors=load_sensor_profile(None, args.profile), progress=True)
     t1 = time.perf_counter()
     params = replace(BreakageDetectorParams(), latch=False)
     jobs = [(r, params) for r in recs]

@@ -189,26 +189,30 @@ def test_invalid_runtime_setpoints_are_rejected(tmp_path):
         intruder = rclpy.create_node("intruder", namespace="mc5", context=ctx)
         from mc_sim_core.ros import LOCKSTEP_QOS
 
+        from rosgraph_msgs.msg import Clock
+
+        from mc_sim_core.ros import CLOCK_QOS
+
         pub = intruder.create_publisher(JointState, "nc/setpoints", LOCKSTEP_QOS)
         sent = []
 
-        def inject() -> None:
-            k = len(sent) + 1
+        def inject(clock: Clock) -> None:
+            """On every tick, a bogus set point stamped like the NC's (NaN or beyond n_max)."""
             msg = JointState()
-            msg.header.stamp.nanosec = k * 1_000_000  # claims ticks 1, 2, ... as the NC's
+            msg.header.stamp = clock.clock
             msg.name = ["spindle_motor", "x"]
             msg.position = [float("nan"), 0.0]
-            msg.velocity = [float("nan") if k % 2 else 1e6, 0.0]
+            msg.velocity = [float("nan") if len(sent) % 2 else 1e6, 0.0]
             msg.effort = [0.0, 0.0]
             pub.publish(msg)
-            sent.append(k)
+            sent.append(msg)
 
-        intruder.create_timer(0.001, inject)
+        intruder.create_subscription(Clock, "/clock", inject, CLOCK_QOS)
         with InProcessGraph(scn, bag=tmp_path / "bag", context=ctx, extra_nodes=(intruder,)) as g:
             res = g.run(wall_limit=120)
             rejected = g.nodes["spindle_drive"].rejected["nc/setpoints"]
         assert res.exit_code == 0
-        assert rejected >= 1
+        assert len(sent) >= 100 and rejected >= len(sent) // 2
         ref = LockstepEngine(scn).run(bag=False)
         got = np.array([m.vector.x for _, m in read(tmp_path / "bag")["/mc5/spindle/current"]])
         np.testing.assert_array_equal(got, ref.signals["spindle.I_A"])

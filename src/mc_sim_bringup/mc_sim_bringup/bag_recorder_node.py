@@ -7,7 +7,9 @@ held until it arrives, then written if stamped at or after it). The bag is close
 destruction, so every message received up to then is in it. Parameters: ``bag`` (output
 directory, must not exist), ``storage`` (mcap | sqlite3), ``topics`` (relative or absolute
 names; empty: every topic of the topic table plus /clock), ``metadata`` (JSON object of
-custom metadata strings, e.g. the scenario).
+custom metadata strings, e.g. the scenario). Once every recorded topic has a publisher,
+the node creates a publisher on ``~/ready`` (std_msgs/Empty, never published): sim_clock
+(``wait_for``) starts only then, so the first ticks are never missed.
 """
 
 from __future__ import annotations
@@ -85,11 +87,27 @@ class BagRecorderNode(Node):
         self._clock_ns = 0
         self.counts: dict[str, int] = {}
         self._conns = {}
+        self._subs = []
         for topic, msgtype in topics:
             self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
             self.counts[topic] = 0
             cb = self._on_clock if topic == "/clock" else (lambda data, t=topic: self._on_msg(t, data))
-            self.create_subscription(message_class(msgtype), topic, cb, LOCKSTEP_QOS, raw=True)
+            self._subs.append(self.create_subscription(message_class(msgtype), topic, cb, LOCKSTEP_QOS, raw=True))
+        # Ready = every recorded topic has a matched publisher; sim_clock waits for the
+        # publisher of ~/ready (parameter wait_for) before tick 0, so nothing is missed.
+        self.ready = False
+        from rclpy.clock import Clock, ClockType
+
+        # wall-clock timer: this node runs on sim time, which stands still until tick 0
+        self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _check_ready(self) -> None:
+        if all(sub.get_publisher_count() >= 1 for sub in self._subs):
+            from std_msgs.msg import Empty
+
+            self._ready_pub = self.create_publisher(Empty, "~/ready", LOCKSTEP_QOS)
+            self.ready = True
+            self._ready_timer.cancel()
 
     def _on_clock(self, data: bytes) -> None:
         sec, nsec = struct.unpack_from("<iI", data, 4)

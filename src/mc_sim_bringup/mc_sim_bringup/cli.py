@@ -183,7 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_params)
     from mc_sim_diag.plots import add_parser as add_plot_parser
 
+    from mc_sim_bringup.dataset import add_parser as add_dataset_parser
+
     add_plot_parser(sub)
+    add_dataset_parser(sub)
     return ap
 
 

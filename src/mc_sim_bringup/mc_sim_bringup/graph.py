@@ -68,6 +68,7 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
                       "timeout": timeout, "real_time_factor": real_time_factor, "autostart": autostart},
     }
     if bag is not None:
+        out["sim_clock"]["wait_for"] = ["bag_recorder/ready"]
         meta = bag_metadata(scn)
         meta["mc_sim.engine"] = "node_graph"
         meta["mc_sim.comm_step"] = repr(scn.comm_step)

@@ -42,6 +42,8 @@ class SimClockNode(Node):
         declare(self, "real_time_factor", 0.0, "0: as fast as possible; > 0: pace sim time to this multiple of "
                 "wall time, [0, 1000]", read_only=False)
         declare(self, "autostart", True, "start ticking as soon as every participant is up (else wait for ~/start)")
+        declare(self, "wait_for", [""], "further topics that must have a publisher before tick 0 "
+                "(e.g. bag_recorder/ready)")
         declare(self, "startup_timeout", 120.0, "wall-clock seconds to wait for every participant to come up "
                 "(a publisher on its watched topic), (0, 3600]")
         self.comm_ns = int(round(number(self, "comm_step", gt=0.0, le=0.1, unit="s") * NS))
@@ -60,6 +62,7 @@ class SimClockNode(Node):
                                   f"({', '.join(sorted(TOPIC_BY_NAME))})")
             types.append(message_class(tp.msgtype))
         self.participants = [self.resolve_topic_name(p) for p in parts]
+        self.wait_for = [self.resolve_topic_name(t) for t in self.get_parameter("wait_for").value if t]
         self.done = Future()
         self.exit_code = 0
         self.error: str | None = None
@@ -91,7 +94,7 @@ class SimClockNode(Node):
         if self.running or self.done.done():
             self._startup_timer.cancel()
             return
-        missing = [t for t in self.participants if self.count_publishers(t) < 1]
+        missing = [t for t in self.participants + self.wait_for if self.count_publishers(t) < 1]
         if not missing:
             if self._autostart:
                 self._startup_timer.cancel()
@@ -115,7 +118,7 @@ class SimClockNode(Node):
         self._publish(0)
 
     def _srv_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        missing = [t for t in self.participants if self.count_publishers(t) < 1]
+        missing = [t for t in self.participants + self.wait_for if self.count_publishers(t) < 1]
         res.success = not self.running and not missing
         res.message = ("started" if res.success else "already running" if self.running
                        else f"participants not up: {', '.join(missing)}")

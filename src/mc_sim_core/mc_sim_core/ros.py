@@ -227,8 +227,6 @@ class LockstepParticipant(Node):
     def _on_input(self, topic: str, msg: Any) -> None:
         ns = msg.stamp_ns
         buf = self._inputs[topic]
-        if ns in buf:
-            return  # first message per stamp wins
         # An input of tick j is published after /clock j, so it can be at most one tick ahead
         # of the newest clock we know, and not older than the tick we need next: anything
         # else is stale history of an earlier run (transient-local) or foreign, and dropped.
@@ -239,8 +237,11 @@ class LockstepParticipant(Node):
         reason = check(msg) if check is not None else None
         if reason is not None:
             self.rejected[topic] += 1
-            self.get_logger().warning(f"rejected message on '{topic}' stamped {ns * 1e-9:.6f} s: {reason}")
+            self.get_logger().warning(f"rejected message on '{topic}' stamped {ns * 1e-9:.6f} s: {reason}",
+                                      throttle_duration_sec=1.0)
             return
+        if ns in buf:
+            return  # the first valid message per stamp wins
         buf[ns] = msg
         self._try_ticks()
 

@@ -22,36 +22,51 @@ model-based thresholds; revolution-synchronous averaging against run-out):
 
 1. *Angle-synchronous tooth-period features.* Each current is integrated over the spindle
    angle (trapezoidal, linear interpolation between samples) in sectors one tooth pitch
-   ``2 pi / z`` wide: ``F_k = (z / 2 pi) * integral of I dphi over sector k``. Sector
-   ``k`` is centred on the angle at which the current response of one tooth peaks: the
-   tooth at the middle of its engagement arc (``engage_center_deg``) plus the channel's
-   response lag ``lag_*_s`` times the spindle speed set point. Sector ``k`` thereby
-   belongs to tooth ``1 + (-k mod z)`` (spec A.3.1 numbering). Averaging over the angle
-   (not over a fixed number of samples) makes the feature independent of where the
+   ``w = 2 pi / z`` wide: ``F_k = (1 / w) * integral of I dphi over sector k``. The grid
+   of a channel is centred ``theta = lag_*_deg + omega_set * lag_*_s`` past the angle at
+   which a tooth is in the middle of its engagement arc (``engage_center_deg``): the
+   current responds to a tooth's load with a lag (drive dynamics). Averaging over the
+   angle, not over a number of samples, makes the feature independent of where the
    1 kHz samples fall.
 2. *Run-out cancellation.* ``r_k = F_k - F_(k-z)``: the same tooth one revolution earlier.
    Radial run-out is a static per-tooth pattern and cancels.
 3. *Transient cancellation.* Entry and exit transients, flux weakening and the settling
    tails after set-point changes move all teeth alike: the robust one-revolution trend
    ``m_k = median(r_(k-z) .. r_(k-1))`` is removed, ``d_k = r_k - m_k``. Together,
-   ``F_(k-z) + m_k`` is a robust one-revolution-periodic predictor of ``F_k`` and ``d_k``
-   its residual (the role of the first-order adaptive AR filter of Altintas 1992, with a
-   median so that one broken tooth does not pull the trend).
-4. *Threshold* per channel: ``thr = max(k_sigma * sigma, rel * L, abs_min)``, where
-   ``sigma`` is the residual's robust scale learned while cutting (EWMA of ``|d|``,
-   frozen above the warning level), ``L`` the cutting share of the current (last
-   revolution's mean minus the idle current learned while the spindle turns with the
-   feed at rest) and ``rel`` a model-based fraction: a lost tooth takes away about one
-   tooth's share of the load, i.e. of ``L`` in its sector (Tarng & Lee). A breakage is
-   a **drop**: score ``s = -d / thr``. Both currents see the same tooth in sector ``k``
-   (their grids differ only by the response lag) with independent noise: an alarm when
-   ``s >= 1`` on either channel or ``s_I_A + s_I_MF >= k_combined`` for the same sector.
-5. *NC awareness.* Every change of a set point suspends the detector (the control knows
+   ``F_(k-z) + m_k`` is a robust revolution-periodic predictor of ``F_k`` and ``d_k`` its
+   residual (the role of the first-order adaptive AR filter of Altintas 1992, with a
+   median so that one broken tooth does not pull the trend). A tooth that breaks in the
+   middle of a pass spoils the reference of its next pass: when the reference sector
+   itself dropped (score >= ``ref_suspect``), the sector is also compared with the same
+   tooth two revolutions back and the larger drop counts.
+4. *Threshold* per channel: ``thr = max(k_sigma * sigma, rel * L, abs_min)``. ``sigma``
+   is the residual's robust scale: learned in the air (spindle at speed, feed at rest:
+   1.4826 x median ``|d|``, scaled to the sector length, a floor), then at the first
+   arming (median) and while cutting (EWMA of ``|d|``, frozen above the warning level).
+   ``L`` is the cutting share of the current (last revolution's mean minus the idle
+   current learned in the air) and ``rel`` a model-based fraction: a lost tooth takes
+   away about one tooth's share of the load, i.e. of ``L`` in its sector (Tarng & Lee).
+   A breakage is a **drop**: score ``s = -d / thr``.
+5. *Decision.* An alarm when ``s >= 1`` on either channel, or when the scores of both
+   channels for the same tooth pass sum to ``k_combined`` or more (independent noise).
+   Sector ``k`` of a channel shows the tooth pass ``q = k + round((theta - delta) / w)``
+   and tooth ``1 + (-q mod z)`` (spec A.3.1 numbering), where ``delta = drop_*_deg +
+   omega_set * drop_*_s`` is where a lost tooth's drop peaks in that current (fitted).
+   The tooth is named by the pass with the larger summed drop of the detecting pass and
+   the next one (refined one pass after the alarm, :class:`DetectionEvent`).
+6. *NC awareness.* Every change of a set point suspends the detector (the control knows
    its set points): ``settle_spindle_s`` after a spindle speed change, ``settle_feed_s``
    after a feed change, and until the measured spindle speed is within ``speed_tol``
    of its set point; then the histories refill (two revolutions). Without feed into
-   the workpiece (``v_set <= 0``, e.g. rapid retract) or spindle at rest it is idle.
-   Detection needs a cutting level ``L >= min_level_*`` on the channel.
+   the workpiece (``v_set <= 0``, e.g. a retract) or with the spindle at rest it is
+   idle. A channel decides only with a cutting level ``L >= min_level_*``.
+
+The table position (``feed_x.x_T``) may be in the samples; it is not needed.
+
+Limits (see ``benchmarks/bench_detection.py``): blind during ``settle_*`` + two
+revolutions after each set-point change and during the first learning revolution(s)
+of a cut; the feed level ``L`` includes the table's sliding friction (the idle feed
+current is learned at rest), which makes the feed threshold conservative for light cuts.
 
 Outputs: :class:`DetectionEvent` (time, estimated tooth, channel, feature values) and a
 :class:`DetectorStatus` (``OK``/``WARN``/``ERROR`` plus key-values) for a
@@ -62,7 +77,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -80,8 +95,14 @@ OK, WARN, ERROR = "OK", "WARN", "ERROR"
 
 @dataclass(frozen=True)
 class BreakageDetectorParams:
-    """Detector settings; [PROP] values tuned on a development set (seed 12345) of the
-    mc_sim_diag.dataset generator, checked on the benchmark set (seed 2024)."""
+    """Detector settings ([PROP]: no paper gives them).
+
+    Tuned on a development set (120 runs, seed 12345) of :mod:`mc_sim_bringup.dataset`: the
+    thresholds so that the worst healthy score and the weakest breakage score lie about
+    equally far below / above 1 (0.58 and 1.68 there), the lags for the best separation,
+    the ``drop_*`` positions by a fit of where the drop peaks. Checked on other seeds with
+    ``benchmarks/bench_detection.py``. Also in ``config/diagnosis.yaml`` (``detector:``).
+    """
 
     engage_center_deg: float = param("deg", "tooth angle phi_i at the middle of the engagement arc (270: "
                                      "cutter axis centred on the workpiece, spec A.7)", ge=0, lt=360, default=270.0)
@@ -95,12 +116,12 @@ class BreakageDetectorParams:
                                 ge=0, le=180, default=20.0)
     drop_I_A_deg: float = param("deg", "where a lost tooth shows in the spindle current: spindle angle past the "
                                 "tooth's engagement centre, angle part (names the tooth, pairs the channels) "
-                                "[PROP, fitted]", ge=-180, le=180, default=-10.0)
+                                "[PROP, fitted]", ge=-180, le=180, default=-7.5)
     drop_I_A_s: float = param("s", "the same, time part (times the spindle speed set point) [PROP, fitted]", ge=0,
-                              le=0.05, default=11.5e-3)
+                              le=0.05, default=11.0e-3)
     drop_I_MF_deg: float = param("deg", "where a lost tooth shows in the feed current, angle part [PROP, fitted]",
-                                 ge=-180, le=180, default=-40.0)
-    drop_I_MF_s: float = param("s", "the same, time part [PROP, fitted]", ge=0, le=0.05, default=8.0e-3)
+                                 ge=-180, le=180, default=-32.5)
+    drop_I_MF_s: float = param("s", "the same, time part [PROP, fitted]", ge=0, le=0.05, default=9.0e-3)
     settle_spindle_s: float = param("s", "suspension after a spindle speed set-point change [PROP]", ge=0, le=10,
                                     default=0.3)
     settle_feed_s: float = param("s", "suspension after a feed set-point change [PROP]", ge=0, le=10,
@@ -112,8 +133,8 @@ class BreakageDetectorParams:
                            le=2, default=0.40)
     rel_I_MF: float = param("-", "model-based threshold: fraction of the feed cutting current [PROP]", ge=0,
                             le=2, default=0.13)
-    k_combined: float = param("-", "alarm also when the two channels' scores of the same tooth sector sum to "
-                              "at least this [PROP]", gt=0, default=1.2)
+    k_combined: float = param("-", "alarm also when the two channels' scores of the same tooth pass sum to at "
+                              "least this [PROP]", gt=0, default=1.2)
     abs_min_I_A: float = param("A", "smallest threshold, spindle current [PROP]", gt=0, default=0.05)
     abs_min_I_MF: float = param("A", "smallest threshold, feed current [PROP]", gt=0, default=0.01)
     min_level_I_A: float = param("A", "cutting current below which the spindle channel does not decide", ge=0,
@@ -161,6 +182,16 @@ def load_params(data: Any, source: str = "detector", prefix: str = "detector") -
     return from_mapping(BreakageDetectorParams, data, source, prefix)
 
 
+def load_params_file(path: str, section: str = "detector") -> BreakageDetectorParams:
+    """Detector settings from section ``section`` of a YAML file (``config/diagnosis.yaml``)."""
+    from mc_sim_core.yamlio import load_yaml, require_mapping
+
+    data = require_mapping(load_yaml(path), str(path), "")
+    if section not in data:
+        raise ConfigError(str(path), section, "missing section with the breakage detector settings")
+    return load_params(data[section] or {}, str(path), section)
+
+
 @dataclass(frozen=True)
 class DetectionEvent:
     """One detected breakage.
@@ -168,7 +199,12 @@ class DetectionEvent:
     Attributes:
         t: time of the sample at which it was detected, s.
         t_sector: end of the tooth sector that showed the drop, s (interpolated).
-        tooth: estimated broken tooth (1-based, spec A.3.1 numbering).
+        tooth: estimated broken tooth (1-based, spec A.3.1 numbering): the tooth pass with
+            the larger drop (sum of both channels' scores) of the detecting pass and the next
+            one; refined in :attr:`BreakageDetector.events` and the status once that next
+            pass is seen (about one tooth pass after the alarm). The event returned by
+            ``update`` at the moment of detection carries ``tooth_at_detection``.
+        tooth_at_detection: estimate at the moment of detection (the detecting pass).
         channel: signal that decided (``spindle.I_A`` or ``feed_x.I_MF``).
         score: ``-d / threshold`` (>= 1).
         d: trend-free revolution residual of the sector feature, A.
@@ -190,6 +226,7 @@ class DetectionEvent:
     sigma: float
     phi_SH: float
     sector: int
+    tooth_at_detection: int = 0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -325,6 +362,8 @@ class BreakageDetector:
         self._event_now: DetectionEvent | None = None
         self.learned = False
         self._pending: dict[int, dict[str, float]] = {}
+        self._ident: dict | None = None  # tooth identification after a detection
+        self._relearn = False
         self._w_set = 0.0
         self._t_unsteady = math.inf
 
@@ -338,6 +377,19 @@ class BreakageDetector:
             # sector k shows the tooth whose centre + drop angle is nearest to the sector centre
             ch.reset_grid(c0 + theta - 0.5 * w, int(round((theta - self.p.drop_angle(name, w_set)) / w)))
         self._pending.clear()
+
+    def _refine(self, q_new: int) -> None:
+        """After a detection at pass q: once pass q + 1 is scored on both channels (or a
+        channel is past it), name the tooth by the pass with the larger summed drop."""
+        q0 = self._ident["q"]
+        nxt = self._pending.get(q0 + 1, {})
+        if q_new < q0 + 1 or (len(nxt) < len(CHANNELS) and q_new < q0 + 2):
+            return
+        best = max((q0, q0 + 1), key=lambda j: sum(self._pending.get(j, {}).values()))
+        i = self._ident["index"]
+        self.events[i] = replace(self.events[i], tooth=int(1 + ((-best) % self.z)))
+        self._ident = None
+        self._relearn = not self.p.latch  # fresh histories at the end of this update
 
     def update(self, t: float, sample: Mapping[str, float]) -> DetectionEvent | None:
         """Process one sample (time ``t`` in s); returns an event on a new detection."""
@@ -378,12 +430,16 @@ class BreakageDetector:
             mode = "IDLE_SPINDLE"  # spindle at speed, no feed into the workpiece: learn idle currents
         else:
             mode = "ARMED"
+        if mode == "ALARM" and self._ident is not None and not self._stale:
+            mode = "ARMED"  # keep integrating until the tooth is named
         feeding = mode in ("ARMED", "IDLE_SPINDLE")
-        if feeding and (self._stale or self.state not in ("ARMED", "IDLE_SPINDLE")):
+        if feeding and (self._stale or self.state not in ("ARMED", "IDLE_SPINDLE", "ALARM")):
             self._rearm(w_set)
             self._stale = False
-        if mode != "ALARM":
+        if mode != "ALARM" and not (self.state == "ALARM" and p.latch):
             self.state = mode
+        if self._ident is not None and mode != "ARMED":  # suspended before the next pass: keep the estimate
+            self._ident = None
         event = None
         if self.prev is not None and feeding:
             t0, phi0, x0 = self.prev
@@ -393,14 +449,15 @@ class BreakageDetector:
                     if ev is not None and event is None:
                         event = ev
         self.prev = (t, phi, x)
+        if self._relearn:  # not latched: re-learn the new pattern (fresh histories, same grid)
+            self._relearn = False
+            for ch in self.ch.values():
+                ch.reset_grid(ch.b0, ch.shift)
+            self._pending.clear()
         if event is not None:
             self.events.append(event)
             if p.latch:
                 self.state = "ALARM"
-            else:
-                for ch in self.ch.values():  # re-learn the new pattern: fresh histories, same grid
-                    ch.reset_grid(ch.b0, ch.shift)
-                self._pending.clear()
         self._t = float(t)
         self._event_now = event
         return event
@@ -449,7 +506,8 @@ class BreakageDetector:
             score = -d / thr
             ch.s1.append(-d1 / thr)
             deciding = self.learned and L >= p.min_level(ch.name)
-            ch.last = {"F": F, "d": d, "d1": d1, "thr": thr, "L": L, "sigma": sig, "score": score, "t": t_end, "k": k}
+            ch.last = rec = {"F": F, "d": d, "d1": d1, "thr": thr, "L": L, "sigma": sig, "score": score, "t": t_end,
+                             "k": k}
             if deciding:
                 q = k + ch.shift  # tooth pass index: the same tooth pass in both channels
                 pend = self._pending.setdefault(q, {})
@@ -457,12 +515,16 @@ class BreakageDetector:
                 total = sum(pend.values()) if len(pend) == len(CHANNELS) else -math.inf
                 for old_q in [j for j in self._pending if j < q - z]:
                     del self._pending[old_q]
-                if score >= 1.0 or total >= p.k_combined:
+                if self._ident is not None:
+                    self._refine(q)
+                elif score >= 1.0 or total >= p.k_combined:
                     name = ch.name if score >= 1.0 else "combined"
-                    event = DetectionEvent(t=float(t), t_sector=float(t_end), tooth=int(1 + ((-q) % z)), channel=name,
+                    tooth = int(1 + ((-q) % z))
+                    event = DetectionEvent(t=float(t), t_sector=float(t_end), tooth=tooth, channel=name,
                                            score=float(score if score >= 1.0 else total / p.k_combined), d=float(d),
                                            threshold=float(thr), level=float(L), sigma=float(sig),
-                                           phi_SH=float(phi), sector=int(k))
+                                           phi_SH=float(phi), sector=int(k), tooth_at_detection=tooth)
+                    self._ident = {"q": q, "index": len(self.events)}
             # residual scale: learn while below the warning level
             if abs(-d1 / thr) < p.warn_ratio or not self.learned:
                 a = abs(d1)
@@ -475,7 +537,6 @@ class BreakageDetector:
             if not self.learned and all(c.n_learn >= max(p.learn_rev * z, 0 if len(c.air) >= p.learn_sectors
                                                          else p.learn_sectors) for c in self.ch.values()):
                 self.learned = True
-            rec = ch.last
         ch.r.append(r)
         if r2 is not None:
             ch.r2.append(r2)

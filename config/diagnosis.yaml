@@ -1,0 +1,69 @@
+# Tool-breakage diagnosis: detector settings (mc_sim_diag.breakage.BreakageDetectorParams)
+# and data-set generator ranges (mc_sim_diag.dataset.DatasetConfig). Every key is optional;
+# absent keys take the defaults shown. All values are [PROP]: tuned on a development set
+# (seed 12345) and checked with benchmarks/bench_detection.py on other seeds.
+# Load with mc_sim_diag.breakage.load_params_file(path) / mc_sim_diag.dataset.load_config(path),
+# or `mc-sim dataset --config config/diagnosis.yaml`.
+
+detector:
+  engage_center_deg: 270.0      # deg, tooth angle phi_i at the middle of the engagement arc (270: cutter axis centred on the workpiece, spec A.7)
+  lag_I_A_s: 0.006      # s, response lag of the spindle current to a tooth's load, time part [PROP]
+  lag_I_MF_s: 0.003      # s, response lag of the feed current to a tooth's load, time part [PROP]
+  lag_I_A_deg: 35.0       # deg, response lag of the spindle current, angle part (spindle angle) [PROP]
+  lag_I_MF_deg: 20.0       # deg, response lag of the feed current, angle part (spindle angle) [PROP]
+  drop_I_A_deg: -7.5       # deg, where a lost tooth shows in the spindle current: spindle angle past the tooth's engagement centre, angle part (names the tooth, pairs the channels) [PROP, fitted]
+  drop_I_A_s: 0.011      # s, the same, time part (times the spindle speed set point) [PROP, fitted]
+  drop_I_MF_deg: -32.5      # deg, where a lost tooth shows in the feed current, angle part [PROP, fitted]
+  drop_I_MF_s: 0.009      # s, the same, time part [PROP, fitted]
+  settle_spindle_s: 0.3        # s, suspension after a spindle speed set-point change [PROP]
+  settle_feed_s: 0.25       # s, suspension after a feed set-point change [PROP]
+  speed_tol: 0.02       # -, relative spindle speed error below which the spindle counts as settled
+  k_sigma: 4.5        # -, threshold in units of the learned residual scale [PROP]
+  rel_I_A: 0.4        # -, model-based threshold: fraction of the spindle cutting current [PROP]
+  rel_I_MF: 0.13       # -, model-based threshold: fraction of the feed cutting current [PROP]
+  k_combined: 1.2        # -, alarm also when the two channels' scores of the same tooth pass sum to at least this [PROP]
+  abs_min_I_A: 0.05       # A, smallest threshold, spindle current [PROP]
+  abs_min_I_MF: 0.01       # A, smallest threshold, feed current [PROP]
+  min_level_I_A: 0.2        # A, cutting current below which the spindle channel does not decide
+  min_level_I_MF: 0.05       # A, cutting current below which the feed channel does not decide
+  sigma_alpha: 0.02       # -, EWMA weight of a new |d| in the residual scale (per sector)
+  learn_rev: 1.0        # rev, revolutions of residuals that initialise the scale after the first arming
+  learn_sectors: 12         # -, residuals of a scale estimate: the last ones in the air, and the fewest at the first arming when no air estimate exists [PROP]
+  ref_suspect: 0.3        # -, one-revolution score of the reference sector above which the sector is also compared two revolutions back [PROP]
+  air_speed_tol: 0.003      # -, relative spindle speed error within which air sectors count for the noise estimate [PROP]
+  warn_ratio: 0.6        # -, score above which the status is WARN
+  latch: true       # -, stay in ERROR after the first detection (false: re-learn and go on; benchmarks count every alarm)
+
+# Data-set generator (mc-sim dataset); speeds with n z / 60 <= tooth_freq_max (1 kHz recording).
+dataset:
+  broken_fraction: 0.5        # -, fraction of runs with a tooth breakage
+  z_min: 2          # -, fewest teeth
+  z_max: 8          # -, most teeth
+  radius_mm: 25.0       # mm, nominal tooth radius
+  runout_max_um: 20.0       # um, radial run-out per tooth, uniform in [0, max]
+  rpm_min: 400.0      # rpm, lowest spindle speed (also after a change)
+  rpm_max: 2000.0     # rpm, highest spindle speed (also after a change)
+  tooth_freq_max: 180.0      # Hz, highest tooth-passing frequency n z / 60 (1 kHz recording)
+  fz_min_mm: 0.05       # mm, smallest feed per tooth (also after a change)
+  fz_max_mm: 0.25       # mm, largest feed per tooth (also after a change)
+  a_p_min_mm: 0.5        # mm, smallest depth of cut
+  a_p_max_mm: 2.0        # mm, largest depth of cut
+  v_min_mm_s: 3.0        # mm/s, slowest feed velocity (entry length 5.5 mm / v)
+  power_max_kw: 7.0        # kW, highest mean cutting power (10 kW main drive)
+  change_probability: 0.6        # -, probability of a set-point change in the cut
+  speed_change_share: 0.5        # -, share of the changes that are spindle speed steps (rest: feed)
+  change_min: 0.1        # -, smallest relative size of a set-point change
+  change_max: 0.25       # -, largest relative size of a set-point change
+  exit_probability: 0.3        # -, probability of an exit (feed reversal) at the end
+  noise_scale_min: 0.0        # -, smallest factor on the sensor profile's rms noise
+  noise_scale_max: 2.0        # -, largest factor on the sensor profile's rms noise
+  t_spindle: 0.01       # s, spindle start
+  t_feed: 0.8        # s, feed start (spindle idle before)
+  stationary_min_s: 0.25       # s, shortest stationary phase
+  stationary_min_rev: 5.0        # rev, shortest stationary phase in spindle revolutions
+  settle_s: 0.35       # s, settling time after a set-point change (no breakage within settle_s + arm_rev revolutions)
+  arm_rev: 2.0        # rev, revolutions after settle_s (and after the entry) before the stationary cut starts
+  margin_rev: 2.0        # rev, revolutions between a breakage and the next change / the end
+  exit_s: 0.3        # s, simulated time after the exit starts
+  record_rate: 10000.0    # Hz, engine recording rate (sensor-model input)
+  sample_rate: 1000.0     # Hz, ADC / bag sampling rate of the data set

@@ -1,0 +1,40 @@
+# Current measurement models (mc_sim_drives.measurement.CurrentSensorParams), per channel.
+# Chain per input sample: first-order low-pass (sensor bandwidth / anti-alias filter),
+# sample and hold at sample_rate, additive Gaussian noise, clipping to +-full_scale,
+# quantisation to lsb. Every effect is off at 0; the profile `noise-free` switches all off.
+# Noise seeds: channel c (order spindle.I_A = 0, feed_x.I_MF = 1) of a run with seed s
+# uses seed s + c (mc_sim_drives.measurement.channel_seed).
+#
+# All values are [PROP] (no paper gives them); reasoning:
+# * transducers: closed-loop Hall-effect current transducers (LEM LA-type) have > 100 kHz
+#   bandwidth and ~0.5 % accuracy, so the measured bandwidth is the analogue RC
+#   anti-alias filter in front of the control's ADC: first order at 300 Hz for a 1 kHz
+#   monitoring sample rate (attenuates the 6-pulse 300 Hz thyristor ripple and PWM residue,
+#   passes tooth frequencies up to ~200 Hz with <= 1.5 dB loss);
+# * ADC: 12 bit bipolar over about twice the drive's peak current:
+#   spindle I_A: +-100 A (I_A_max = 56 A) -> lsb = 200 A / 4096 = 48.8 mA;
+#   feed I_MF:   +-25 A  (I_max = 20 A)   -> lsb = 50 A / 4096 = 12.2 mA;
+# * noise (rms per conversion): transducer noise + residual converter ripple after the
+#   filter, ~2 lsb: spindle 0.10 A (0.05 % of range + ripple of the thyristor bridge,
+#   which the drive model does not produce itself), feed 0.02 A;
+# * sample_rate 1000 Hz: the 1 kHz current recording of the data set / bags. The input
+#   rate is the caller's (10 kHz engine recording in the data-set generator: the filter
+#   acts on the quasi-continuous current, then the ADC samples every 10th value; a node
+#   applying the model to 1 kHz messages uses sample_rate = 1000 = input rate).
+profiles:
+  default:
+    spindle.I_A:
+      cutoff_hz: 300.0       # Hz [PROP] anti-alias RC
+      noise_rms: 0.10        # A  [PROP]
+      lsb: 0.048828125       # A  [PROP] 12 bit over +-100 A
+      full_scale: 100.0      # A  [PROP] ~1.8 x I_A_max
+      sample_rate: 1000.0    # Hz
+    feed_x.I_MF:
+      cutoff_hz: 300.0       # Hz [PROP]
+      noise_rms: 0.02        # A  [PROP]
+      lsb: 0.01220703125     # A  [PROP] 12 bit over +-25 A
+      full_scale: 25.0       # A  [PROP] 1.25 x I_max
+      sample_rate: 1000.0    # Hz
+  noise-free:
+    spindle.I_A: noise-free
+    feed_x.I_MF: noise-free
