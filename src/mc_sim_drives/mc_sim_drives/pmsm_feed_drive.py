@@ -44,7 +44,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import as_jit, param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
-from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate
+from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
 MODEL_NAME = "feed_x"
 
@@ -273,13 +273,7 @@ def check_step(params: PmsmFeedDriveParams, dt: float, source: str, key: str) ->
     Raises:
         ConfigError: naming ``source`` / ``key``, the allowed maximum and the binding rule.
     """
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise ConfigError(source, key, f"step must be a finite number > 0 s, got {dt!r}")
-    dt_max, why = max_step(params)
-    if dt > dt_max:
-        raise ConfigError(
-            source, key, f"step {dt:g} s is too coarse for the x feed drive: allowed (0, {dt_max:.4g}] s ({why})"
-        )
+    refuse_coarse_step(dt, max_step(params), "x feed drive", source, key)
 
 
 class PmsmFeedDrive:

@@ -37,3 +37,16 @@ def fastest_rate(M: np.ndarray, D: np.ndarray, K: np.ndarray) -> float:
     A[n:, :n] = -Minv @ K
     A[n:, n:] = -Minv @ D
     return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+def refuse_coarse_step(dt: float, limit: tuple[float, str], model: str, source: str, key: str) -> None:
+    """Raise ConfigError unless ``0 < dt <= limit[0]``; ``limit`` = (dt_max in s, binding rule)."""
+    import math
+
+    from mc_sim_core.errors import ConfigError
+
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ConfigError(source, key, f"step must be a finite number > 0 s, got {dt!r}")
+    dt_max, why = limit
+    if dt > dt_max:
+        raise ConfigError(source, key, f"step {dt:g} s is too coarse for the {model}: allowed (0, {dt_max:.4g}] s ({why})")
