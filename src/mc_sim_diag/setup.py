@@ -10,6 +10,6 @@ ament_python_setup(
     # Executable name -> "module:function": installs bin/<name> and the
     # `ros2 run mc_sim_diag <name>` forwarder lib/mc_sim_diag/<name>.
     executables={
-        # "name": "mc_sim_diag.module:main",
+        "tool_diagnosis": "mc_sim_diag.tool_diagnosis_node:main",
     },
 )

@@ -32,6 +32,8 @@ from mc_sim_core.topics import TOPICS
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 CLOCK = ("/clock", "rosgraph_msgs/msg/Clock")
+#: stamped topics outside the topic table that the recorder knows
+EXTRA = {"/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 #: a message may run ahead of the newest /clock by at most this (it is published after its
 #: tick's /clock); later stamps are stale history of an earlier run and are dropped
 STALE_NS = 100_000_000
@@ -71,6 +73,9 @@ class BagRecorderNode(Node):
         for name in wanted:
             if name == "/clock":
                 topics.append(CLOCK)
+                continue
+            if name in EXTRA:
+                topics.append((name, EXTRA[name]))
                 continue
             tp = TOPIC_BY_NAME.get(name.split("/", 2)[-1] if name.startswith("/") else name)
             if tp is None:

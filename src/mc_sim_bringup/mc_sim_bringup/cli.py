@@ -97,7 +97,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.engine == "graph":
             from mc_sim_bringup.graph import InProcessGraph
 
-            with InProcessGraph(scn, bag=bag, real_time_factor=args.real_time_factor) as graph:
+            with InProcessGraph(scn, bag=bag, real_time_factor=args.real_time_factor,
+                                diagnosis=args.diagnosis) as graph:
                 out = graph.run()
             if out.exit_code != 0:
                 raise SimulationStopped(out.error or f"sim_clock exit code {out.exit_code}")
@@ -105,7 +106,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             from mc_sim_bringup.supervisor import run_processes
 
-            out = run_processes(scn, bag=bag, real_time_factor=args.real_time_factor)
+            out = run_processes(scn, bag=bag, real_time_factor=args.real_time_factor, diagnosis=args.diagnosis)
             wall, label = out.wall_s, f"ROS 2 node graph (one process per node, logs in {out.log_dir})"
         res = result_from_bag(scn, bag, wall)
     print(format_summary(res, label))
@@ -169,6 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "direct: compiled tight loop, no ROS; lockstep: the graph's coupling without ROS")
     r.add_argument("--real-time-factor", type=float, default=0.0,
                    help="node graph only: pace to this multiple of real time (0: as fast as possible)")
+    r.add_argument("--diagnosis", action="store_true",
+                   help="node graph only: also run the tool_diagnosis node and record /diagnostics")
     r.set_defaults(fn=cmd_run)
     rp = sub.add_parser("ros-params", help="write the ros__parameters YAML of every node for a scenario")
     rp.add_argument("scenario", nargs="?")

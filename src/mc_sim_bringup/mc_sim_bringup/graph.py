@@ -26,6 +26,7 @@ NODES: dict[str, tuple[str, str, str]] = {
     "feed_axes": ("mc_sim_drives", "feed_axes", "mc_sim_drives.feed_axes_node:FeedAxesNode"),
     "cutting_process": ("mc_sim_process", "cutting_process",
                         "mc_sim_process.cutting_process_node:CuttingProcessNode"),
+    "tool_diagnosis": ("mc_sim_diag", "tool_diagnosis", "mc_sim_diag.tool_diagnosis_node:ToolDiagnosisNode"),
     "bag_recorder": ("mc_sim_bringup", "bag_recorder", "mc_sim_bringup.bag_recorder_node:BagRecorderNode"),
     "sim_clock": ("mc_sim_bringup", "sim_clock", "mc_sim_bringup.sim_clock_node:SimClockNode"),
 }
@@ -44,10 +45,11 @@ def _fields(obj: Any, prefix: str) -> dict[str, Any]:
 
 def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float = 10.0,
                      real_time_factor: float = 0.0, passthrough: bool = False,
-                     autostart: bool = True) -> dict[str, dict[str, Any]]:
+                     autostart: bool = True, diagnosis: bool = False) -> dict[str, dict[str, Any]]:
     """ROS parameters of every node of the scenario's graph (flat dotted names).
 
-    ``bag`` None leaves the recorder out.
+    ``bag`` None leaves the recorder out; ``diagnosis`` adds the tool_diagnosis node (and
+    ``/diagnostics`` to the recording).
     """
     common = {"dt": scn.dt, "comm_step": scn.comm_step, "use_sim_time": True, "passthrough": passthrough}
     proc = scn.process
@@ -67,6 +69,8 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
         "sim_clock": {"comm_step": scn.comm_step, "end_time": scn.duration, "participants": list(WATCHED.values()),
                       "timeout": timeout, "real_time_factor": real_time_factor, "autostart": autostart},
     }
+    if diagnosis:
+        out["tool_diagnosis"] = {"use_sim_time": True, "z": len(proc.radii), "gear_ratio": sp.i_B * sp.i_G}
     if bag is not None:
         out["sim_clock"]["wait_for"] = ["bag_recorder/ready"]
         meta = bag_metadata(scn)
@@ -74,6 +78,10 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
         meta["mc_sim.comm_step"] = repr(scn.comm_step)
         out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
                                "metadata": json.dumps(meta)}
+        if diagnosis:
+            from mc_sim_core.topics import TOPICS
+
+            out["bag_recorder"]["topics"] = [tp.name for tp in TOPICS] + ["/clock", "/diagnostics"]
     return out
 
 
@@ -136,7 +144,7 @@ class InProcessGraph:
 
     def __init__(self, scenario: Scenario, *, bag: Path | None = None, context: Any = None,
                  passthrough: bool = False, real_time_factor: float = 0.0, timeout: float = 10.0,
-                 domain_id: int | None = None, extra_nodes: tuple = ()) -> None:
+                 domain_id: int | None = None, extra_nodes: tuple = (), diagnosis: bool = False) -> None:
         import importlib
 
         import rclpy
@@ -149,7 +157,7 @@ class InProcessGraph:
             rclpy.init(context=context, domain_id=domain_id)
         self.context = context
         params = graph_parameters(scenario, bag=bag, timeout=timeout, real_time_factor=real_time_factor,
-                                  passthrough=passthrough)
+                                  passthrough=passthrough, diagnosis=diagnosis)
         self.nodes: dict[str, Any] = {}
         try:
             for name, p in params.items():
@@ -190,7 +198,7 @@ class InProcessGraph:
         one message per tick (``/clock`` too), so spin until it has them all."""
         want = self.clock.ticks
         end = time.perf_counter() + limit_s
-        while any(n < want for n in rec.counts.values()) and time.perf_counter() < end:
+        while any(n < want for t, n in rec.counts.items() if t != "/diagnostics") and time.perf_counter() < end:
             self.executor.spin_once(timeout_sec=0.01)
 
     def close(self) -> None:

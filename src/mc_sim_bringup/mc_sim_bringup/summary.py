@@ -86,7 +86,8 @@ def format_summary(res: RunResult, engine: str = "direct engine") -> str:
         )
     lines.append("")
     if res.bag is not None:
-        lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages, written in {res.bag_s:.2f} s)")
+        how = f"written in {res.bag_s:.2f} s" if res.bag_s > 0 else "recorded live by bag_recorder"
+        lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages, {how})")
     else:
         lines.append("bag: none (--no-bag)")
     return "\n".join(lines)

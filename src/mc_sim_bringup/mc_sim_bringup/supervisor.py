@@ -24,7 +24,8 @@ from mc_sim_core.errors import McSimError
 from mc_sim_bringup.graph import NODES, write_params_file
 from mc_sim_bringup.scenario import Scenario
 
-START_ORDER = ("bag_recorder", "nc_program", "spindle_drive", "feed_axes", "cutting_process", "sim_clock")
+START_ORDER = ("bag_recorder", "tool_diagnosis", "nc_program", "spindle_drive", "feed_axes", "cutting_process",
+               "sim_clock")
 
 
 class NodeFailure(McSimError):
@@ -64,19 +65,20 @@ def executable(name: str) -> list[str]:
 
 def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = None, timeout: float = 30.0,
                   passthrough: bool = False, real_time_factor: float = 0.0, wall_limit: float = 3600.0,
-                  drain_s: float = 1.0) -> ProcessRunResult:
+                  drain_s: float = 1.0, diagnosis: bool = False) -> ProcessRunResult:
     """Start every node as its own process, supervise, stop them all; raise on failure."""
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"mc-sim-{scn.name}-"))
     log_dir.mkdir(parents=True, exist_ok=True)
     params = write_params_file(scn, log_dir / "params.yaml", bag=bag, timeout=timeout, passthrough=passthrough,
-                               real_time_factor=real_time_factor)
+                               real_time_factor=real_time_factor, diagnosis=diagnosis)
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("PYTHONUNBUFFERED", "1")
     # Fast DDS over UDP loopback only: measured faster than its shared-memory transport for
     # this many small messages (benchmarks/bench_graph.py), and immune to stale /dev/shm locks.
     env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
-    names = [n for n in START_ORDER if n != "bag_recorder" or bag is not None]
+    names = [n for n in START_ORDER if (n != "bag_recorder" or bag is not None)
+             and (n != "tool_diagnosis" or diagnosis)]
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
     t0 = time.perf_counter()

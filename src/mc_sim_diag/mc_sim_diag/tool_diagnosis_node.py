@@ -1,0 +1,124 @@
+"""``tool_diagnosis`` node: the tool-breakage detector on the machine's measured signals.
+
+Subscribes only to what a real control knows: ``spindle/current`` (I_A), ``feed/x/current``
+(I_MF), ``spindle/joint_states`` (spindle angle and speed from the encoder) and
+``nc/setpoints``; never to forces or ground truth. Samples of one stamp are joined and fed
+to :class:`mc_sim_diag.breakage.BreakageDetector` (the same code as offline ``detect``).
+Publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, one status per monitored tool:
+OK / WARN / ERROR with key-values) on every change and once per ``status_period`` s of sim
+time, and ``diagnosis/events`` (diagnostic_msgs/DiagnosticStatus) once per detection.
+Parameters: ``z``, ``gear_ratio``, ``tool_name``, ``status_period``, ``detector.*``.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from mc_sim_core.cdr import parse_doubles, parse_joint_state
+from mc_sim_core.errors import ConfigError
+from mc_sim_core.ros import LOCKSTEP_QOS, NS, declare, declare_schema, node_source, number, read_schema, \
+    set_stamp, spin_node
+from mc_sim_diag.breakage import BreakageDetector, BreakageDetectorParams
+
+LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR}
+INPUTS = ("spindle/current", "feed/x/current", "spindle/joint_states", "nc/setpoints")
+
+
+class ToolDiagnosisNode(Node):
+    """Thin adapter: measured-signal messages -> detector samples -> diagnostics."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        overrides = list(kwargs.pop("parameter_overrides", None) or [])
+        if not any(p.name == "use_sim_time" for p in overrides):
+            overrides.append(Parameter("use_sim_time", Parameter.Type.BOOL, True))
+        super().__init__(kwargs.pop("node_name", "tool_diagnosis"), parameter_overrides=overrides, **kwargs)
+        declare(self, "z", 3, "number of teeth of the monitored cutter, [1, 64]")
+        declare(self, "gear_ratio", 1.5, "main motor speed / spindle speed (i_B i_G), (0, 100]")
+        declare(self, "tool_name", "cutter", "name of the monitored tool in the diagnostic status")
+        declare(self, "status_period", 0.1, "sim-time period of the /diagnostics heartbeat [s], (0, 10]")
+        declare_schema(self, BreakageDetectorParams, "detector")
+        z = number(self, "z", ge=1, le=64)
+        if not z.is_integer():
+            raise ConfigError(node_source(self), "z", f"expected a whole number of teeth in [1, 64], got {z:g}")
+        self.detector = BreakageDetector(read_schema(self, BreakageDetectorParams, "detector"), int(z),
+                                         number(self, "gear_ratio", gt=0.0, le=100.0))
+        self.tool = str(self.get_parameter("tool_name").value)
+        self.period_ns = int(number(self, "status_period", gt=0.0, le=10.0, unit="s") * NS)
+        self._parts: dict[int, dict[str, float]] = {}
+        self._next_status = 0
+        self._last_level = None
+        self.detections = 0
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.pub_event = self.create_publisher(DiagnosticStatus, "diagnosis/events", LOCKSTEP_QOS)
+        subs = {"spindle/current": (Vector3Stamped, self._on_current_sp),
+                "feed/x/current": (Vector3Stamped, self._on_current_x),
+                "spindle/joint_states": (JointState, self._on_spindle),
+                "nc/setpoints": (JointState, self._on_setpoints)}
+        for topic, (cls, cb) in subs.items():
+            self.create_subscription(cls, topic, cb, LOCKSTEP_QOS, raw=True)
+
+    # --- message -> sample parts ---------------------------------------------------------
+    def _on_current_sp(self, data: bytes) -> None:
+        v = parse_doubles(data, 3)
+        self._add(v.stamp_ns, {"spindle.I_A": v.values[0]})
+
+    def _on_current_x(self, data: bytes) -> None:
+        v = parse_doubles(data, 3)
+        self._add(v.stamp_ns, {"feed_x.I_MF": v.values[0]})
+
+    def _on_spindle(self, data: bytes) -> None:
+        j = parse_joint_state(data)
+        self._add(j.stamp_ns, {"spindle.phi_SH": j.position[1], "spindle.omega_SH": j.velocity[1]})
+
+    def _on_setpoints(self, data: bytes) -> None:
+        j = parse_joint_state(data)
+        self._add(j.stamp_ns, {"nc.omega_M_set": j.velocity[0], "nc.v_set": j.velocity[1]})
+
+    def _add(self, t_ns: int, values: dict[str, float]) -> None:
+        part = self._parts.setdefault(t_ns, {})
+        part.update(values)
+        if len(part) < 6:
+            return
+        del self._parts[t_ns]
+        for old in [s for s in self._parts if s < t_ns]:
+            del self._parts[old]  # an incomplete older sample can no longer complete in order
+        event = self.detector.update(t_ns / NS, part)
+        if event is not None:
+            self.detections += 1
+            self.pub_event.publish(self._status(t_ns))
+        self._publish_status(t_ns)
+
+    # --- diagnostics --------------------------------------------------------------------
+    def _status(self, t_ns: int) -> DiagnosticStatus:
+        st = self.detector.status
+        msg = DiagnosticStatus(level=LEVELS[st.level], name=f"mc_sim/tool/{self.tool}", message=st.message,
+                               hardware_id=self.get_namespace().strip("/") or "machine")
+        msg.values = [KeyValue(key=k, value=v) for k, v in st.key_values()]
+        return msg
+
+    def _publish_status(self, t_ns: int) -> None:
+        level = self.detector.status.level
+        if level == self._last_level and t_ns < self._next_status:
+            return
+        self._last_level = level
+        self._next_status = t_ns + self.period_ns
+        arr = DiagnosticArray()
+        set_stamp(arr, t_ns)
+        arr.status = [self._status(t_ns)]
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run mc_sim_diag tool_diagnosis --ros-args -p z:=6``"""
+    return spin_node(ToolDiagnosisNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""The tool_diagnosis node in the running graph: flags the Example 2 breakage on
+/diagnostics exactly when the offline detector does on the recorded bag, and stays
+without ERROR on Example 1 (entry transient, speed and feed changes)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from mc_sim_bringup.graph import InProcessGraph
+from mc_sim_bringup.scenario import load_scenario
+from mc_sim_diag.bagio import read_bag
+from mc_sim_diag.breakage import detect
+
+ROOT = Path(__file__).resolve().parents[1]
+SIGNALS = ("spindle.I_A", "feed_x.I_MF", "spindle.phi_SH", "spindle.omega_SH", "nc.omega_M_set", "nc.v_set")
+
+
+def run(name: str, duration: float, bag: Path, domain: int):
+    scn = replace(load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml"), duration=duration)
+    with InProcessGraph(scn, bag=bag, diagnosis=True, domain_id=domain) as g:
+        res = g.run(wall_limit=300)
+        detections = g.nodes["tool_diagnosis"].detections
+    assert res.exit_code == 0
+    return scn, read_bag(bag), detections
+
+
+def test_breakage_flagged_live_as_offline(tmp_path):
+    scn, data, detections = run("example2", 1.15, tmp_path / "bag", 201)
+    (status,) = data.diagnostics().values()
+    assert status.level[status.t < 1.0].max() < 2  # no ERROR before the breakage
+    t_error = status.t[np.argmax(status.level >= 2)]
+    assert 1.0 < t_error < 1.0 + 60 / 1200 * 1.5
+    assert detections == 1
+    events = detect(data.t("spindle.I_A"), {k: data[k] for k in SIGNALS}, len(scn.process.radii),
+                    motor_per_spindle=1.5)
+    assert len(events) == 1 and events[0].t == t_error and events[0].tooth == 5
+
+
+def test_no_alarm_on_healthy_example1(tmp_path):
+    _, data, detections = run("example1", 1.7, tmp_path / "bag", 202)
+    (status,) = data.diagnostics().values()
+    assert detections == 0 and status.level.max() < 2
