@@ -62,15 +62,8 @@ def _run_chunk(k0, k1, n_steps, dt, decim, s_sd, buf_sd, p_sd, s_fd, p_fd, xb, t
         # 2. process at t_k
         done = ml.step(xb, teeth, p_ml, s_sd[sd.PHI_SH], s_fd[fd.X_T], out)
         if done > 0:
-            for i in range(z):
-                if teeth[i, ml.COL_PASS_DONE] != 0.0 and n_pass[0] < passes.shape[0]:
-                    j = n_pass[0]
-                    passes[j, 0] = k * dt
-                    passes[j, 1] = i + 1
-                    passes[j, 2] = teeth[i, ml.COL_FZ_PASS]
-                    passes[j, 3] = teeth[i, ml.COL_H_PASS]
-                    passes[j, 4] = teeth[i, ml.COL_FC_PASS]
-                    n_pass[0] = j + 1
+            n_pass[0] = min(ml.log_passes(teeth, passes, n_pass[0], k * dt, s_fd[fd.X_T] + p_ml.x_A0),
+                            passes.shape[0])
         # 3. record
         if k % decim == 0:
             r = k // decim
@@ -156,7 +149,7 @@ class DirectEngine:
         self.tables = scn.timeline.tables(scn.dt, ratio)
         z = len(scn.process.radii)
         max_rpm = max((s.rpm for s in scn.timeline.spindle), default=0.0)
-        self.passes = np.zeros((int(z * max_rpm / 60 * 1.3 * scn.duration) + 4 * z + 16, len(PASS_COLS)))
+        self.passes = np.zeros((int(z * max_rpm / 60 * 1.3 * scn.duration) + 4 * z + 16, ml.N_PASS_COLS))
         self.n_pass = np.zeros(1, dtype=np.int64)
 
     def run(self, *, bag: bool = True, chunk_s: float = 0.1, overwrite: bool = False) -> RunResult:
@@ -223,7 +216,7 @@ class DirectEngine:
             t=np.arange(n) * decim * scn.dt,
             signals=_signals(scn, rec_sd[:n], rec_fd[:n], rec_out[:n], rec_nc[:n]),
             h=rec_h[:n].copy(),
-            passes=self.passes[: self.n_pass[0]].copy(),
+            passes=self.passes[: self.n_pass[0], : len(PASS_COLS)].copy(),
             bag=sink.path if sink is not None else None,
             wall_s=wall,
             bag_s=bag_s,

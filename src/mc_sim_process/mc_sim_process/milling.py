@@ -479,6 +479,26 @@ def step(xb, teeth, p, phi_SH, x_T, out):
 
 
 @kernel
+def log_passes(teeth, passes, n_pass, t, x_A):
+    """Append one row per tooth whose pass completed in the last step (``COL_PASS_DONE``):
+    (t s, tooth 1..z, f_z max m, h max m, F_c max N, in-cut steps, cutter axis x_A m).
+    Rows beyond the capacity of ``passes`` are counted but dropped; returns the new count."""
+    cap = passes.shape[0]
+    for i in range(teeth.shape[0]):
+        if teeth[i, COL_PASS_DONE] > 0.0:
+            if n_pass < cap:
+                passes[n_pass, 0] = t
+                passes[n_pass, 1] = i + 1.0
+                passes[n_pass, 2] = teeth[i, COL_FZ_PASS]
+                passes[n_pass, 3] = teeth[i, COL_H_PASS]
+                passes[n_pass, 4] = teeth[i, COL_FC_PASS]
+                passes[n_pass, 5] = teeth[i, COL_NCUT_PASS]
+                passes[n_pass, 6] = x_A
+            n_pass += 1
+    return n_pass
+
+
+@kernel
 def run_prescribed(xb, teeth, p, out, k0, n_steps, dt, phi0, omega, x_T0, v_f, t_feed,
                    rec_out, rec_cols, rec_teeth, passes, n_pass0):
     """Run :func:`step` with prescribed kinematics (no drives), in a compiled loop.
@@ -517,17 +537,7 @@ def run_prescribed(xb, teeth, p, out, k0, n_steps, dt, phi0, omega, x_T0, v_f, t
                 for c in range(n_cols):
                     rec_teeth[k, i, c] = teeth[i, rec_cols[c]]
         if nd > 0:
-            for i in range(z):
-                if teeth[i, COL_PASS_DONE] > 0.0:
-                    if n_pass < cap:
-                        passes[n_pass, 0] = t
-                        passes[n_pass, 1] = i + 1.0
-                        passes[n_pass, 2] = teeth[i, COL_FZ_PASS]
-                        passes[n_pass, 3] = teeth[i, COL_H_PASS]
-                        passes[n_pass, 4] = teeth[i, COL_FC_PASS]
-                        passes[n_pass, 5] = teeth[i, COL_NCUT_PASS]
-                        passes[n_pass, 6] = x_T + p.x_A0
-                    n_pass += 1
+            n_pass = log_passes(teeth, passes, n_pass, t, x_T + p.x_A0)
     return n_pass
 
 
@@ -551,7 +561,6 @@ def advance_extrapolated(xb, teeth, p, out, n, phi0, omega, x0, v, t_lead, dt, f
         n_pass0 + number of passes completed.
     """
     z = teeth.shape[0]
-    cap = passes.shape[0]
     n_pass = n_pass0
     for c in range(4):
         mean[c] = 0.0
@@ -567,17 +576,7 @@ def advance_extrapolated(xb, teeth, p, out, n, phi0, omega, x0, v, t_lead, dt, f
         for c in range(4):
             mean[c] += out[c]
         if nd > 0:
-            for i in range(z):
-                if teeth[i, COL_PASS_DONE] > 0.0:
-                    if n_pass < cap:
-                        passes[n_pass, 0] = t0 + j * dt
-                        passes[n_pass, 1] = i + 1.0
-                        passes[n_pass, 2] = teeth[i, COL_FZ_PASS]
-                        passes[n_pass, 3] = teeth[i, COL_H_PASS]
-                        passes[n_pass, 4] = teeth[i, COL_FC_PASS]
-                        passes[n_pass, 5] = teeth[i, COL_NCUT_PASS]
-                        passes[n_pass, 6] = x_T + p.x_A0
-                    n_pass += 1
+            n_pass = log_passes(teeth, passes, n_pass, t0 + j * dt, x_T + p.x_A0)
     if n > 0:
         for c in range(4):
             mean[c] = mean[c] / n
