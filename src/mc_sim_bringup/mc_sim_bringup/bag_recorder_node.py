@@ -26,7 +26,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, raw_stamp_ns, \
-    spin_node
+    spin_node, with_sim_time
 from mc_sim_core.topics import TOPICS
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -43,11 +43,7 @@ class BagRecorderNode(Node):
     """Raw-bytes recorder; ``counts`` holds messages written per topic."""
 
     def __init__(self, **kwargs: Any) -> None:
-        overrides = list(kwargs.pop("parameter_overrides", None) or [])
-        from rclpy.parameter import Parameter
-
-        if not any(p.name == "use_sim_time" for p in overrides):
-            overrides.append(Parameter("use_sim_time", Parameter.Type.BOOL, True))
+        overrides = with_sim_time(kwargs)
         super().__init__(kwargs.pop("node_name", "bag_recorder"), parameter_overrides=overrides, **kwargs)
         src = node_source(self)
         declare(self, "bag", "", "output bag directory (must not exist)")

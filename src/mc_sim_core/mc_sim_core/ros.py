@@ -37,6 +37,15 @@ NS = 1_000_000_000
 TOPIC_BY_NAME: dict[str, Topic] = {tp.name: tp for tp in TOPICS}
 
 
+def with_sim_time(kwargs: dict[str, Any]) -> list[Parameter]:
+    """Pop ``parameter_overrides`` from a node's kwargs, adding ``use_sim_time=True`` unless
+    the caller set it: every mc-sim node but sim_clock runs on /clock."""
+    overrides = list(kwargs.pop("parameter_overrides", None) or [])
+    if not any(p.name == "use_sim_time" for p in overrides):
+        overrides.append(Parameter("use_sim_time", Parameter.Type.BOOL, True))
+    return overrides
+
+
 def node_source(node: Node) -> str:
     """Origin string of a node's parameters, for ConfigError messages."""
     return f"node '{node.get_fully_qualified_name()}' parameters"
@@ -175,10 +184,7 @@ class LockstepParticipant(Node):
     """
 
     def __init__(self, name: str, **kwargs: Any) -> None:
-        overrides = list(kwargs.pop("parameter_overrides", None) or [])
-        if not any(p.name == "use_sim_time" for p in overrides):
-            overrides.append(Parameter("use_sim_time", Parameter.Type.BOOL, True))
-        super().__init__(name, parameter_overrides=overrides, **kwargs)
+        super().__init__(name, parameter_overrides=with_sim_time(kwargs), **kwargs)
         declare(self, "dt", 2.0e-5, "integration step of the model [s], allowed (0, 1e-3]")
         declare(self, "comm_step", 1.0e-3, "communication step: one /clock tick [s], a multiple of dt")
         declare(self, "passthrough", False, "benchmark only: skip the model, publish the initial state every tick")

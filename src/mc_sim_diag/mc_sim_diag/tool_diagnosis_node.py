@@ -18,13 +18,12 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from mc_sim_core.cdr import parse_doubles, parse_joint_state
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, declare, declare_schema, node_source, number, read_schema, \
-    set_stamp, spin_node
+    set_stamp, spin_node, with_sim_time
 from mc_sim_diag.breakage import BreakageDetector, BreakageDetectorParams
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR}
@@ -35,9 +34,7 @@ class ToolDiagnosisNode(Node):
     """Thin adapter: measured-signal messages -> detector samples -> diagnostics."""
 
     def __init__(self, **kwargs: Any) -> None:
-        overrides = list(kwargs.pop("parameter_overrides", None) or [])
-        if not any(p.name == "use_sim_time" for p in overrides):
-            overrides.append(Parameter("use_sim_time", Parameter.Type.BOOL, True))
+        overrides = with_sim_time(kwargs)
         super().__init__(kwargs.pop("node_name", "tool_diagnosis"), parameter_overrides=overrides, **kwargs)
         declare(self, "z", 3, "number of teeth of the monitored cutter, [1, 64]")
         declare(self, "gear_ratio", 1.5, "main motor speed / spindle speed (i_B i_G), (0, 100]")
