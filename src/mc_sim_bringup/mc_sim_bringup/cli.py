@@ -58,7 +58,7 @@ def result_from_bag(scn, bag: Path, wall_s: float):
     import yaml
 
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    return RunResult(scenario=scn, t=t, signals=signals, h=np.zeros((len(t), 0)), passes=np.full((0, 5), np.nan),
+    return RunResult(scenario=scn, t=t, signals=signals, h=np.zeros((len(t), 0)), passes=np.zeros((0, 5)),
                      bag=bag, wall_s=wall_s, messages=int(info["message_count"]))
 
 

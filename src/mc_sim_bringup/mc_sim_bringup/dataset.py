@@ -77,7 +77,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from mc_sim_core.errors import ConfigError, McSimError
+from mc_sim_core.errors import ConfigError
 from mc_sim_core.params import from_mapping, param
 
 # Signals handed to a detector / kept per run (sampled at sample_rate). Currents are the
@@ -717,18 +717,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m mc_sim_bringup.dataset``: exit code 0, 2 for bad input, 3 for a blow-up."""
-    ap = argparse.ArgumentParser(prog="mc-sim-dataset", description=__doc__.split("\n\n")[0])
-    add_arguments(ap)
-    args = ap.parse_args(argv)
-    try:
-        return cmd_dataset(args)
-    except ConfigError as exc:
-        print(f"mc-sim dataset: configuration error: {exc}", file=sys.stderr)
-        return 2
-    except McSimError as exc:
-        print(f"mc-sim dataset: {exc}", file=sys.stderr)
-        return 3
+    """``python -m mc_sim_bringup.dataset``: the same as ``mc-sim dataset`` (exit code 0,
+    2 for bad input, 3 for a blow-up)."""
+    from mc_sim_bringup.cli import main as cli_main
+
+    return cli_main(["dataset", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

@@ -60,8 +60,7 @@ def summarize(res: RunResult) -> list[PhaseSummary]:
         out.append(PhaseSummary(w, st, rpm, v, fz_set, fz, stat("process.M", np.mean), stat("process.M", np.max),
                                 stat("spindle.I_A", np.mean), stat("spindle.I_A", np.max),
                                 stat("spindle.I_E", np.mean), stat("feed_x.I_MF", np.mean),
-                                stat("feed_x.I_MF", np.max), int(sel.sum()) if np.isfinite(res.passes).all() and
-                                res.passes.shape[0] else -1))
+                                stat("feed_x.I_MF", np.max), int(sel.sum()) if res.passes.shape[0] else -1))
     return out
 
 

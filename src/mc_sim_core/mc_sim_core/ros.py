@@ -21,10 +21,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
 
-from mc_sim_core.cdr import JointStateCodec, StampedDoublesCodec, parse_doubles, parse_joint_state
+from mc_sim_core.cdr import parse_doubles, parse_joint_state
 from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_core.params import from_mapping, range_text
-from mc_sim_core.topics import TOPICS, Topic
+from mc_sim_core.topics import TOPICS, Topic, TopicEncoder
 
 #: QoS of the lockstep topics and /clock: reliable, and transient-local with a history of
 #: 100 ticks, so a subscriber that matches late (discovery takes milliseconds, also in one
@@ -126,39 +126,16 @@ def set_stamp(msg: Any, t_ns: int) -> None:
 
 
 class TopicPublisher:
-    """Publishes one topic of the table as raw CDR bytes (:mod:`mc_sim_core.cdr`), filling
-    its fields from named signal values."""
+    """Publishes one topic of the table as raw CDR bytes (:class:`~mc_sim_core.topics.TopicEncoder`)."""
 
     def __init__(self, node: Node, topic: Topic, qos: QoSProfile = LOCKSTEP_QOS) -> None:
         self.topic = topic
+        self.encoder = TopicEncoder(topic)
         self.pub = node.create_publisher(message_class(topic.msgtype), topic.name, qos)
-        self.joint = topic.msgtype == "sensor_msgs/msg/JointState"
-        if self.joint:
-            n = len(topic.names)
-            self.codec = JointStateCodec(topic.names, topic.frame_id)
-            self.arrays = {"position": [math.nan] * n, "velocity": [0.0] * n, "effort": [0.0] * n}
-            self.slots = []
-            for f in topic.fields:
-                arr, idx = f.path[:-1].split("[")
-                if f.signal:
-                    self.slots.append((self.arrays[arr], int(idx), f.signal))
-        else:
-            self.values = [0.0] * len(topic.fields)
-            self.codec = StampedDoublesCodec(len(topic.fields), topic.frame_id)
-            self.slots = [(i, f.signal) for i, f in enumerate(topic.fields) if f.signal]
 
     def publish(self, t_ns: int, values: Mapping[str, float]) -> None:
         """Publish the topic stamped ``t_ns`` with the given signal values (SI units)."""
-        if self.joint:
-            for arr, idx, sig in self.slots:
-                arr[idx] = values[sig]
-            a = self.arrays
-            self.pub.publish(self.codec.pack(t_ns, a["position"], a["velocity"], a["effort"]))
-        else:
-            vals = self.values
-            for i, sig in self.slots:
-                vals[i] = values[sig]
-            self.pub.publish(self.codec.pack(t_ns, vals))
+        self.pub.publish(self.encoder.encode(t_ns, values))
 
 
 def parser_for(msg_type: type) -> Callable[[bytes], Any]:

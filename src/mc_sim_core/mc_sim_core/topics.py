@@ -128,3 +128,37 @@ def axis_topics(axis: str) -> tuple[Topic, ...]:
                                  f.meaning) for f in tp.fields)
             out.append(Topic(tp.name.replace("feed/x/", f"feed/{axis}/"), tp.msgtype, tp.frame_id, names, fields))
     return tuple(out)
+
+
+class TopicEncoder:
+    """CDR bytes of one topic of the table from named signal values (SI units).
+
+    The one place that knows how signals fill message fields: the nodes publish these
+    bytes raw and the direct engine's bag writer stores them, so both carry identical
+    messages. Pure Python (:mod:`mc_sim_core.cdr`), no rclpy.
+    """
+
+    def __init__(self, topic: Topic) -> None:
+        from mc_sim_core.cdr import JointStateCodec, StampedDoublesCodec
+
+        self.topic = topic
+        self.joint = topic.msgtype == "sensor_msgs/msg/JointState"
+        if self.joint:
+            n = len(topic.names)
+            self.codec = JointStateCodec(topic.names, topic.frame_id)
+            self.arrays = {"position": [float("nan")] * n, "velocity": [0.0] * n, "effort": [0.0] * n}
+            self.slots = [(self.arrays[f.path.split("[")[0]], int(f.path[:-1].split("[")[1]), f.signal)
+                          for f in topic.fields if f.signal]
+        else:
+            self.values = [0.0] * len(topic.fields)
+            self.codec = StampedDoublesCodec(len(topic.fields), topic.frame_id)
+            self.slots = [(self.values, i, f.signal) for i, f in enumerate(topic.fields) if f.signal]
+
+    def encode(self, t_ns: int, values: "dict[str, float]") -> bytes:
+        """The message stamped ``t_ns`` (ns) with ``values[signal]`` in its fields."""
+        for arr, idx, sig in self.slots:
+            arr[idx] = values[sig]
+        if self.joint:
+            a = self.arrays
+            return self.codec.pack(t_ns, a["position"], a["velocity"], a["effort"])
+        return self.codec.pack(t_ns, self.values)
