@@ -6,7 +6,10 @@ import copy
 from pathlib import Path
 from typing import Any
 
+import pytest
 import yaml
+
+from graph_helpers import read, run_graph, short
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -54,9 +57,6 @@ def machine_file(tmp: Path, edit: dict[str, Any]) -> None:
         else:
             node[parts[-1]] = value
     path.write_text(yaml.safe_dump(data, sort_keys=False))
-
-
-import pytest  # noqa: E402
 
 
 @pytest.fixture
@@ -114,3 +114,12 @@ def example2():
 def example2_no_runout():
     """Example 2 with all six radii at 25 mm (no run-out), breakage still at 1.0 s."""
     return run_builtin("example2", radii=(0.025,) * 6)
+
+
+@pytest.fixture(scope="session")
+def example2_graph(tmp_path_factory):
+    """Example 2 cut down to 1.1 s (breakage at 1.0 s included), run as a node graph."""
+    scn = short("example2", 1.1)
+    bag = tmp_path_factory.mktemp("graph") / "bag"
+    res = run_graph(scn, bag)
+    return scn, res, read(bag)

@@ -37,9 +37,10 @@ def test_bag_round_trip(make_scenario, tmp_path, storage):
     scn = load_scenario(path, bag=tmp_path / "bag", storage=storage)
     res = DirectEngine(scn).run()
     msgs = read_bag(tmp_path / "bag")
-    assert set(msgs) == {f"/mc5/{tp.name}" for tp in TOPICS}
+    assert set(msgs) == {f"/mc5/{tp.name}" for tp in TOPICS} | {"/mc5/process/teeth", "/mc5/process/events"}
     n = len(res.t)
     assert n == 601
+    assert [ts for ts, _ in msgs.pop("/mc5/process/events")] == [0]  # run-out at t = 0, no breakage
     for topic, items in msgs.items():
         assert len(items) == n, topic
         stamps = np.array([ts for ts, _ in items])

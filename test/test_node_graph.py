@@ -22,42 +22,7 @@ from mc_sim_bringup.lockstep import LockstepEngine
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_core.errors import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
-TS = get_typestore(Stores.ROS2_JAZZY)
-_DOMAIN = [int(os.environ.get("ROS_DOMAIN_ID", "7"))]
-
-
-def fresh_domain() -> int:
-    """A domain id per graph, so graphs of one test session never see each other's history."""
-    _DOMAIN[0] = _DOMAIN[0] % 100 + 1
-    return _DOMAIN[0] + 100  # 101..200 (the ROS default range goes to 232 on Linux)
-
-
-def short(name: str, duration: float, **kw):
-    scn = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
-    return replace(scn, duration=duration, **kw)
-
-
-def read(path: Path) -> dict[str, list]:
-    out: dict[str, list] = {}
-    with AnyReader([path], default_typestore=TS) as reader:
-        for conn, ts, raw in reader.messages():
-            out.setdefault(conn.topic, []).append((ts, reader.deserialize(raw, conn.msgtype)))
-    return out
-
-
-def run_graph(scn, bag: Path | None, **kw):
-    with InProcessGraph(scn, bag=bag, domain_id=fresh_domain(), **kw) as g:
-        return g.run(wall_limit=300)
-
-
-@pytest.fixture(scope="module")
-def example2_graph(tmp_path_factory):
-    """Example 2 cut down to 1.1 s (breakage at 1.0 s included), run as a node graph."""
-    scn = short("example2", 1.1)
-    bag = tmp_path_factory.mktemp("graph") / "bag"
-    res = run_graph(scn, bag)
-    return scn, res, read(bag)
+from graph_helpers import ROOT, TS, fresh_domain, read, run_graph, short  # noqa: E402
 
 
 def test_graph_equals_lockstep_engine(example2_graph):
@@ -86,7 +51,10 @@ def test_recorder_keeps_every_message(example2_graph):
     scn, res, msgs = example2_graph
     ticks = scn.n_ticks + 1
     assert res.ticks == ticks
+    assert "/mc5/process/events" in msgs  # events only when they happen (test_ground_truth.py)
     for topic, items in msgs.items():
+        if topic == "/mc5/process/events":
+            continue
         assert len(items) == ticks, topic
         stamps = np.array([ts for ts, _ in items])
         np.testing.assert_array_equal(stamps, np.arange(ticks) * 1_000_000)

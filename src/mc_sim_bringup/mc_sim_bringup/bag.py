@@ -10,14 +10,15 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from mc_sim_core.cdr import Status, pack_diagnostic_array
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.topics import TOPICS, TopicEncoder
+from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS, Topic, TopicEncoder
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
@@ -32,10 +33,13 @@ class BagSink:
         namespace: machine namespace, topics are ``/<namespace>/<topic>``.
         metadata: custom metadata (string key/values) stored in metadata.yaml.
         overwrite: remove an existing bag at ``path`` first.
+        topics: the per-sample topics (default: the MC5 table); ground-truth topics such
+            as :func:`~mc_sim_core.topics.teeth_topic` are added here.
+        events: also create the ``process/events`` topic (:meth:`write_events`).
     """
 
     def __init__(self, path: str | Path, storage: str, namespace: str, metadata: Mapping[str, str],
-                 *, overwrite: bool = False) -> None:
+                 *, overwrite: bool = False, topics: Sequence[Topic] = TOPICS, events: bool = False) -> None:
         self.path = Path(path)
         if self.path.exists():
             if not overwrite:
@@ -53,8 +57,10 @@ class BagSink:
         ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
         self.connections = [
             (self.writer.add_connection(f"{ns}/{tp.name}", tp.msgtype, typestore=TYPESTORE), TopicEncoder(tp))
-            for tp in TOPICS
+            for tp in topics
         ]
+        self.events = (self.writer.add_connection(f"{ns}/{EVENTS_TOPIC}", EVENTS_TYPE, typestore=TYPESTORE)
+                       if events else None)
         self.count = 0
 
     def write(self, stamps_ns: np.ndarray, signals: Mapping[str, np.ndarray]) -> None:
@@ -66,6 +72,12 @@ class BagSink:
             for conn, encoder in self.connections:
                 self.writer.write(conn, ns, encoder.encode(ns, values))
                 self.count += 1
+
+    def write_events(self, t_ns: int, statuses: Sequence[Status]) -> None:
+        """One ``process/events`` message (ground-truth fault events) stamped ``t_ns``."""
+        if self.events is not None and statuses:
+            self.writer.write(self.events, int(t_ns), pack_diagnostic_array(int(t_ns), statuses))
+            self.count += 1
 
     def close(self) -> None:
         """Finish the bag (writes metadata.yaml); safe to call twice."""

@@ -6,7 +6,8 @@ sim time (the header stamp; ``/clock`` by its own time). Nothing stamped before 
 held until it arrives, then written if stamped at or after it). The bag is closed (metadata written) on shutdown, Ctrl-C and node
 destruction, so every message received up to then is in it. Parameters: ``bag`` (output
 directory, must not exist), ``storage`` (mcap | sqlite3), ``topics`` (relative or absolute
-names; empty: every topic of the topic table plus /clock), ``metadata`` (JSON object of
+names; empty: every topic of the topic table, the ground truth ``process/teeth`` and
+``process/events``, and /clock), ``metadata`` (JSON object of
 custom metadata strings, e.g. the scenario). Once every recorded topic has a publisher,
 the node creates a publisher on ``~/ready`` (std_msgs/Empty, never published): sim_clock
 (``wait_for``) starts only then, so the first ticks are never missed.
@@ -27,13 +28,17 @@ from rosbags.typesys import Stores, get_typestore
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, raw_stamp_ns, \
     spin_node, with_sim_time
-from mc_sim_core.topics import TOPICS
+from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 CLOCK = ("/clock", "rosgraph_msgs/msg/Clock")
 #: stamped topics outside the topic table that the recorder knows
 EXTRA = {"/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+#: relative topics outside the table: ground truth of the cutting process, diagnosis events
+KNOWN = {"process/teeth": "sensor_msgs/msg/JointState", EVENTS_TOPIC: EVENTS_TYPE,
+         "diagnosis/events": "diagnostic_msgs/msg/DiagnosticStatus"}
+DEFAULT_TOPICS = [tp.name for tp in TOPICS] + ["process/teeth", EVENTS_TOPIC, "/clock"]
 #: a message may run ahead of the newest /clock by at most this (it is published after its
 #: tick's /clock); later stamps are stale history of an earlier run and are dropped
 STALE_NS = 100_000_000
@@ -64,7 +69,7 @@ class BagRecorderNode(Node):
             assert isinstance(meta, dict)
         except (ValueError, AssertionError):
             raise ConfigError(src, "metadata", "expected a JSON object of strings") from None
-        wanted = [t for t in self.get_parameter("topics").value if t] or [tp.name for tp in TOPICS] + ["/clock"]
+        wanted = [t for t in self.get_parameter("topics").value if t] or DEFAULT_TOPICS
         topics = []
         for name in wanted:
             if name == "/clock":
@@ -73,10 +78,13 @@ class BagRecorderNode(Node):
             if name in EXTRA:
                 topics.append((name, EXTRA[name]))
                 continue
-            tp = TOPIC_BY_NAME.get(name.split("/", 2)[-1] if name.startswith("/") else name)
-            if tp is None:
-                raise ConfigError(src, "topics", f"{name!r} is not a topic of the topic table")
-            topics.append((self.resolve_topic_name(name), tp.msgtype))
+            rel = name.split("/", 2)[-1] if name.startswith("/") else name
+            tp = TOPIC_BY_NAME.get(rel)
+            msgtype = tp.msgtype if tp is not None else KNOWN.get(rel)
+            if msgtype is None:
+                raise ConfigError(src, "topics", f"{name!r} is not a topic of the topic table; known: "
+                                  f"{', '.join(sorted([*TOPIC_BY_NAME, *KNOWN, *EXTRA]))}")
+            topics.append((self.resolve_topic_name(name), msgtype))
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer: Writer | None = Writer(self.path, version=9, storage_plugin=PLUGINS[storage])
         self.writer.open()

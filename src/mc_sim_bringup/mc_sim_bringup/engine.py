@@ -30,6 +30,8 @@ from mc_sim_core.params import as_jit
 from mc_sim_drives import dc_spindle_drive as sd
 from mc_sim_drives import pmsm_feed_drive as fd
 from mc_sim_process import milling as ml
+from mc_sim_process.faults import breakage_status, runout_status
+from mc_sim_core.topics import TOPICS, Topic, teeth_topic
 
 from mc_sim_bringup.scenario import Scenario
 
@@ -171,7 +173,9 @@ class DirectEngine:
         rec_nc = np.zeros((n_samp, 3))
         sink = None
         if bag and scn.output.bag is not None:
-            sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, bag_metadata(scn), overwrite=overwrite)
+            sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, bag_metadata(scn), overwrite=overwrite,
+                           topics=bag_topics(scn), events=True)
+        events = scenario_events(scn, scn.output.period)
         tb = self.tables
         chunk = max(1, int(round(chunk_s / scn.dt / decim))) * decim
         wall = 0.0
@@ -194,8 +198,9 @@ class DirectEngine:
                 if sink is not None and n_done > written:
                     t0 = time.perf_counter()
                     sig = _signals(scn, rec_sd[written:n_done], rec_fd[written:n_done],
-                                   rec_out[written:n_done], rec_nc[written:n_done])
+                                   rec_out[written:n_done], rec_nc[written:n_done], rh=rec_h[written:n_done])
                     stamps = np.arange(written, n_done, dtype=np.int64) * decim * round(scn.dt * 1e9)
+                    write_events_until(sink, events, int(stamps[-1]) + 1)
                     sink.write(stamps, sig)
                     bag_s += time.perf_counter() - t0
                 written = n_done
@@ -214,7 +219,7 @@ class DirectEngine:
         result = RunResult(
             scenario=scn,
             t=np.arange(n) * decim * scn.dt,
-            signals=_signals(scn, rec_sd[:n], rec_fd[:n], rec_out[:n], rec_nc[:n]),
+            signals=_signals(scn, rec_sd[:n], rec_fd[:n], rec_out[:n], rec_nc[:n], rh=rec_h[:n]),
             h=rec_h[:n].copy(),
             passes=self.passes[: self.n_pass[0], : len(PASS_COLS)].copy(),
             bag=sink.path if sink is not None else None,
@@ -229,10 +234,16 @@ class DirectEngine:
 
 
 def _signals(scn: Scenario, rsd: np.ndarray, rfd: np.ndarray, rout: np.ndarray, rnc: np.ndarray,
-             rload: np.ndarray | None = None) -> dict[str, np.ndarray]:
+             rload: np.ndarray | None = None, rh: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Named signals from recorded state matrices; ``rload`` is the applied (mean) load, or
-    None for the tight loop, which applies the instantaneous forces over each step."""
+    None for the tight loop, which applies the instantaneous forces over each step; ``rh``
+    the per-tooth chip thickness (ground truth ``truth.h_i`` and ``truth.F_c_i``)."""
     sig: dict[str, np.ndarray] = {}
+    if rh is not None:
+        fc = ml.cutting_forces(scn.process, rh)
+        for i in range(rh.shape[1]):
+            sig[f"truth.h_{i + 1}"] = rh[:, i]
+            sig[f"truth.F_c_{i + 1}"] = fc[:, i]
     for i, name in enumerate(sd.STATE_NAMES):
         sig[f"spindle.{name}"] = rsd[:, i]
     for i, name in enumerate(fd.STATE_NAMES):
@@ -247,6 +258,30 @@ def _signals(scn: Scenario, rsd: np.ndarray, rfd: np.ndarray, rout: np.ndarray, 
     sig["nc.x_set"] = rnc[:, 1]
     sig["nc.v_set"] = rnc[:, 2]
     return sig
+
+
+def bag_topics(scn: Scenario) -> tuple[Topic, ...]:
+    """Per-sample topics of a scenario's bag: the machine's table plus the ground truth."""
+    return (*TOPICS, teeth_topic(len(scn.process.radii)))
+
+
+def scenario_events(scn: Scenario, period: float) -> list[tuple[int, list]]:
+    """Ground-truth events of the scenario's faults as (stamp ns, statuses): run-out per
+    tooth at 0, each breakage stamped with the sample (period ``period`` s) whose interval
+    holds the step at which it takes effect (the node graph's tick)."""
+    decim = int(round(period / scn.dt))
+    per_ns = int(round(period * 1e9))
+    out: dict[int, list] = {0: [runout_status(scn.process.radii)]}
+    for f in scn.timeline.faults:
+        k = int(math.ceil(f.t / scn.dt - 1e-9))
+        out.setdefault((k // decim) * per_ns, []).append(breakage_status(f, scn.dt))
+    return sorted(out.items())
+
+
+def write_events_until(sink, events: list, t_ns: int) -> None:
+    """Write (and remove) the events stamped before ``t_ns`` (ns) to a BagSink."""
+    while events and events[0][0] < t_ns:
+        sink.write_events(*events.pop(0))
 
 
 def bag_metadata(scn: Scenario) -> dict[str, str]:

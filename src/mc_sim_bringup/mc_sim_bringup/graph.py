@@ -30,6 +30,8 @@ NODES: dict[str, tuple[str, str, str]] = {
     "bag_recorder": ("mc_sim_bringup", "bag_recorder", "mc_sim_bringup.bag_recorder_node:BagRecorderNode"),
     "sim_clock": ("mc_sim_bringup", "sim_clock", "mc_sim_bringup.sim_clock_node:SimClockNode"),
 }
+#: recorded topics that carry events, not one message per tick
+EVENT_TOPICS = ("/diagnostics", "/process/events")
 #: participant -> the topic it publishes last in every tick (watched by sim_clock)
 WATCHED = {
     "nc_program": "nc/setpoints",
@@ -78,10 +80,9 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
         meta["mc_sim.comm_step"] = repr(scn.comm_step)
         out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
                                "metadata": json.dumps(meta)}
-        if diagnosis:
-            from mc_sim_core.topics import TOPICS
+        from mc_sim_bringup.bag_recorder_node import DEFAULT_TOPICS
 
-            out["bag_recorder"]["topics"] = [tp.name for tp in TOPICS] + ["/clock", "/diagnostics"]
+        out["bag_recorder"]["topics"] = DEFAULT_TOPICS + (["/diagnostics"] if diagnosis else [])
     return out
 
 
@@ -198,7 +199,8 @@ class InProcessGraph:
         one message per tick (``/clock`` too), so spin until it has them all."""
         want = self.clock.ticks
         end = time.perf_counter() + limit_s
-        while any(n < want for t, n in rec.counts.items() if t != "/diagnostics") and time.perf_counter() < end:
+        while (any(n < want for t, n in rec.counts.items() if not t.endswith(EVENT_TOPICS))
+               and time.perf_counter() < end):
             self.executor.spin_once(timeout_sec=0.01)
 
     def close(self) -> None:

@@ -34,7 +34,8 @@ from mc_sim_drives.pmsm_feed_drive import PmsmFeedDrive
 from mc_sim_process.faults import breakage_schedule
 from mc_sim_process.milling import MillingProcess
 
-from mc_sim_bringup.engine import PROCESS_OUT, RunResult, _signals, bag_metadata
+from mc_sim_bringup.engine import PROCESS_OUT, RunResult, _signals, bag_metadata, bag_topics, scenario_events, \
+    write_events_until
 from mc_sim_bringup.scenario import Scenario
 
 
@@ -77,7 +78,9 @@ class LockstepEngine:
             meta = bag_metadata(scn)
             meta["mc_sim.engine"] = "lockstep"
             meta["mc_sim.comm_step"] = repr(tc)
-            sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite)
+            sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite,
+                           topics=bag_topics(scn), events=True)
+        events = scenario_events(scn, tc)
         wall = bag_s = 0.0
         written = 0
         error: SimulationError | None = None
@@ -104,8 +107,11 @@ class LockstepEngine:
                     t1 = time.perf_counter()
                     hi = k if error is not None else k + 1
                     sig = _signals(scn, rsd[written:hi], rfd[written:hi], rout[written:hi], rnc[written:hi],
-                                   rload[written:hi])
-                    sink.write(np.arange(written, hi, dtype=np.int64) * round(tc * 1e9), sig)
+                                   rload[written:hi], rh[written:hi])
+                    stamps = np.arange(written, hi, dtype=np.int64) * round(tc * 1e9)
+                    if hi > written:
+                        write_events_until(sink, events, int(stamps[-1]) + 1)
+                    sink.write(stamps, sig)
                     written = hi
                     bag_s += time.perf_counter() - t1
                 if error is not None:
@@ -115,7 +121,7 @@ class LockstepEngine:
                 sink.close()
         m = k if error is not None else K + 1
         res = RunResult(scenario=scn, t=np.arange(m) * tc,
-                        signals=_signals(scn, rsd[:m], rfd[:m], rout[:m], rnc[:m], rload[:m]),
+                        signals=_signals(scn, rsd[:m], rfd[:m], rout[:m], rnc[:m], rload[:m], rh[:m]),
                         h=rh[:m].copy(), passes=self.process.pass_log[:, :5].copy(),
                         bag=sink.path if sink is not None else None, wall_s=wall, bag_s=bag_s,
                         messages=sink.count if sink is not None else 0, error=error)

@@ -152,3 +152,61 @@ def parse_doubles(data: bytes, count: int) -> DoublesView:
     _, off = _read_string(data, 12)
     off = 4 + _align(off - 4, 8)
     return DoublesView(t, struct.unpack_from(f"<{count}d", data, off))
+
+
+class Status(NamedTuple):
+    """One diagnostic_msgs/DiagnosticStatus: level (0 OK, 1 WARN, 2 ERROR, 3 STALE), name,
+    message, hardware id and (key, value) strings."""
+
+    level: int
+    name: str
+    message: str
+    hardware_id: str
+    values: tuple[tuple[str, str], ...]
+
+
+def pack_diagnostic_array(t_ns: int, statuses: Sequence[Status], frame_id: str = "") -> bytes:
+    """CDR bytes of a diagnostic_msgs/DiagnosticArray stamped ``t_ns`` (ns)."""
+    buf = _header(frame_id)
+    _STAMP.pack_into(buf, 4, t_ns // NS, t_ns % NS)
+    _pad(buf, 4)
+    buf += struct.pack("<I", len(statuses))
+    for st in statuses:
+        buf += struct.pack("<B", st.level)
+        _string(buf, st.name)
+        _string(buf, st.message)
+        _string(buf, st.hardware_id)
+        _pad(buf, 4)
+        buf += struct.pack("<I", len(st.values))
+        for key, value in st.values:
+            _string(buf, key)
+            _string(buf, value)
+    return bytes(buf)
+
+
+def parse_diagnostic_array(data: bytes) -> tuple[int, list[Status]]:
+    """Parse CDR bytes of a diagnostic_msgs/DiagnosticArray: (stamp ns, statuses)."""
+    if data[:4] != _HDR:
+        raise ValueError("not little-endian CDR")
+    t = stamp_of(data)
+    _, off = _read_string(data, 12)
+    off = 4 + _align(off - 4, 4)
+    (count,) = struct.unpack_from("<I", data, off)
+    off += 4
+    out = []
+    for _ in range(count):
+        level = data[off]
+        off += 1
+        name, off = _read_string(data, off)
+        message, off = _read_string(data, off)
+        hw, off = _read_string(data, off)
+        off = 4 + _align(off - 4, 4)
+        (m,) = struct.unpack_from("<I", data, off)
+        off += 4
+        values = []
+        for _ in range(m):
+            k, off = _read_string(data, off)
+            v, off = _read_string(data, off)
+            values.append((k, v))
+        out.append(Status(level, name, message, hw, tuple(values)))
+    return t, out

@@ -118,6 +118,25 @@ def state_signals(model: str, names: tuple[str, ...], state, params) -> dict[str
     return values
 
 
+def teeth_topic(z: int) -> Topic:
+    """Ground truth per tooth (cutting process, milling): chip thickness and cutting force
+    of teeth 1..z at the stamp. Diagnosis never subscribes to it; scoring does."""
+    names = tuple(f"tooth_{i}" for i in range(1, z + 1))
+    fields = []
+    for i in range(z):
+        fields.append(Field(f"position[{i}]", f"truth.h_{i + 1}", "m", f"chip thickness h_{i + 1} of tooth {i + 1} "
+                            "(ground truth; > 0: tooth engaged)"))
+        fields.append(Field(f"effort[{i}]", f"truth.F_c_{i + 1}", "N", f"cutting (tangential) force F_c,{i + 1} "
+                            "(ground truth)"))
+    return Topic("process/teeth", "sensor_msgs/msg/JointState", "", names, tuple(fields))
+
+
+#: Ground-truth fault events of the cutting process (published when they happen; run-out
+#: per tooth once at t = 0). One DiagnosticStatus per event, see ``mc_sim_process.faults``.
+EVENTS_TOPIC = "process/events"
+EVENTS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+
+
 def axis_topics(axis: str) -> tuple[Topic, ...]:
     """The feed topics of axis ``axis`` (the table's x-axis entries with the axis renamed)."""
     out = []
@@ -146,7 +165,7 @@ class TopicEncoder:
         if self.joint:
             n = len(topic.names)
             self.codec = JointStateCodec(topic.names, topic.frame_id)
-            self.arrays = {"position": [float("nan")] * n, "velocity": [0.0] * n, "effort": [0.0] * n}
+            self.arrays = {"position": [float("nan")] * n, "velocity": [float("nan")] * n, "effort": [0.0] * n}
             self.slots = [(self.arrays[f.path.split("[")[0]], int(f.path[:-1].split("[")[1]), f.signal)
                           for f in topic.fields if f.signal]
         else:

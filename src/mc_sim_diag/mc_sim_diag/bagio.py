@@ -163,16 +163,61 @@ class BagData:
         faults = (self.scenario or {}).get("faults") or []
         return sorted((f for f in faults if isinstance(f, dict) and "t" in f), key=lambda f: float(f["t"]))
 
+    def _truth(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        topic = _join(self.namespace, "process/teeth")
+        if topic not in self.raw:
+            raise BagError(self.path, f"missing ground-truth topic {topic!r} (sensor_msgs/msg/JointState)")
+        items = self.raw[topic]
+        t = np.array([ts for ts, _ in items])
+        h = np.array([list(m.position) for _, m in items], dtype=float).reshape(len(items), -1)
+        fc = np.array([list(m.effort) for _, m in items], dtype=float).reshape(len(items), -1)
+        return t, h, fc
+
+    @property
+    def truth_t(self) -> np.ndarray:
+        """Stamps (s) of the ground truth per tooth, shape (n,)."""
+        return self._truth()[0]
+
+    @property
+    def truth_h(self) -> np.ndarray:
+        """Ground-truth chip thickness per tooth, m, shape (n, z) (``process/teeth``)."""
+        return self._truth()[1]
+
+    @property
+    def truth_F_c(self) -> np.ndarray:
+        """Ground-truth cutting force per tooth, N, shape (n, z) (``process/teeth``)."""
+        return self._truth()[2]
+
+    def fault_events(self) -> list[dict[str, Any]]:
+        """Ground-truth events of ``process/events`` in time order: one dict per status with
+        ``stamp`` (s), ``name``, ``level``, ``message`` and its key-values (``t`` in s and
+        ``tooth`` as numbers; run-out values ``r_i``/``runout_i`` in m)."""
+        topic = _join(self.namespace, "process/events")
+        if topic not in self.raw:
+            raise BagError(self.path, f"missing ground-truth topic {topic!r} (diagnostic_msgs/msg/DiagnosticArray)")
+        out = []
+        for ts, msg in self.raw[topic]:
+            for st in msg.status:
+                ev: dict[str, Any] = {"stamp": ts, "name": st.name, "message": st.message,
+                                      "level": int(st.level[0] if isinstance(st.level, (bytes, bytearray)) else st.level)}
+                for kv in st.values:
+                    ev[kv.key] = int(kv.value) if kv.key == "tooth" else kv.value if kv.key == "origin" \
+                        else float(kv.value)
+                out.append(ev)
+        return out
+
     def diagnostics(self, topic: str | None = None) -> dict[str, Diagnostic]:
         """Level histories of the DiagnosticArray topic(s), keyed by status name.
 
         Args:
-            topic: one DiagnosticArray topic; default: all of them (``/diagnostics``, ...).
+            topic: one DiagnosticArray topic; default: all of them (``/diagnostics``, ...)
+                except the ground-truth ``process/events``.
 
         Returns:
             ``{status name: Diagnostic}``; empty if the bag has no DiagnosticArray topic.
         """
-        names = [topic] if topic is not None else [k for k, v in self.topics.items() if v == DIAGNOSTIC_ARRAY]
+        names = [topic] if topic is not None else [k for k, v in self.topics.items()
+                                                   if v == DIAGNOSTIC_ARRAY and not k.endswith("/process/events")]
         hist: dict[str, tuple[list[float], list[int], list[str]]] = {}
         for name in names:
             if name not in self.raw:

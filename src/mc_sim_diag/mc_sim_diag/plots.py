@@ -370,7 +370,8 @@ def fig_fault_window(data: BagData, win: Window):
 def _diag_topics(data: BagData) -> list[str]:
     from mc_sim_diag.bagio import DIAGNOSTIC_ARRAY
 
-    return sorted(tp for tp, typ in data.topics.items() if typ == DIAGNOSTIC_ARRAY and data.raw.get(tp))
+    return sorted(tp for tp, typ in data.topics.items()
+                  if typ == DIAGNOSTIC_ARRAY and data.raw.get(tp) and not tp.endswith("/process/events"))
 
 
 def fig_diagnosis(data: BagData, win: Window):

@@ -120,7 +120,9 @@ def test_round_trip_every_table_signal(bag, data):
     rpm = data["spindle.omega_SH"][-50:] * 60 / (2 * math.pi)
     assert rpm.mean() == pytest.approx(1200, rel=0.01)
     assert data["nc.v_set"][-1] == pytest.approx(0.024)
-    assert data.raw == {}
+    assert set(data.raw) == {"/mc5/process/teeth", "/mc5/process/events"}  # ground truth, not table topics
+    assert data.truth_h.shape == data.truth_F_c.shape == (1201, data.truth_h.shape[1]) and data.truth_h.max() > 0
+    assert [e["name"] for e in data.fault_events()] == ["cutter/runout", "cutter/tooth_breakage"]
 
 
 def test_metadata_scenario_and_faults(data):
@@ -187,7 +189,7 @@ def test_sqlite3_raw_topics_and_diagnostics(bag, data, tmp_path_factory):
     d = read_bag(dst)
     assert d.signals == data.signals
     assert np.array_equal(d["process.M"], data["process.M"])
-    assert set(d.raw) == {"/diagnostics", "/mc5/truth/h"}
+    assert set(d.raw) == {"/diagnostics", "/mc5/truth/h", "/mc5/process/teeth", "/mc5/process/events"}
     t_truth = [t for t, _ in d.raw["/mc5/truth/h"]]  # no header: bag time stamps
     assert len(t_truth) == 121 and t_truth[-1] == pytest.approx(1.2)
     assert list(d.raw["/mc5/truth/h"][10][1].data) == pytest.approx([0.1, 0.2])

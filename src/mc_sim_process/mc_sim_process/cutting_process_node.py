@@ -5,8 +5,15 @@ spindle angle/speed (``spindle/joint_states`` position[1], velocity[1]) and tabl
 travel/velocity (``feed/x/joint_states`` position[1], velocity[1]) of tick k-1,
 extrapolated linearly. It publishes ``process/wrench`` (instantaneous forces at t_k) and
 ``process/load`` (their mean over the interval, which the drives apply; published last,
-watched by sim_clock). Parameters: ``model``, ``process.*`` (geometry, radii per tooth),
-``material.*`` (Kienzle constants), ``faults`` (YAML list of tooth_breakage events).
+watched by sim_clock). Ground truth, never used by diagnosis: ``process/teeth`` (chip
+thickness and cutting force per tooth at t_k, every tick) and ``process/events`` (run-out
+per tooth at t = 0, and each tooth breakage in the tick it takes effect).
+
+Parameters: ``model``, ``process.*`` (geometry, radii per tooth), ``material.*`` (Kienzle
+constants), ``faults`` (YAML list of tooth_breakage events), ``ground_truth`` (publish the
+two ground-truth topics), and ``inject_fault``, the one parameter that can be set while the
+graph runs: ``ros2 param set /mc5/cutting_process inject_fault "{type: tooth_breakage,
+tooth: 2}"`` breaks tooth 2 at the next communication step (or at ``t`` if given).
 """
 
 from __future__ import annotations
@@ -16,15 +23,19 @@ import sys
 from typing import Any
 
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 
-from mc_sim_core.cdr import JointStateView
+from mc_sim_core.cdr import JointStateView, Status, pack_diagnostic_array
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import NS, TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, \
+from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, \
     declare_schema, node_source, read_schema, spin_node
-from mc_sim_process.faults import breakage_schedule, parse_faults
+from mc_sim_core.topics import EVENTS_TOPIC, teeth_topic
+from mc_sim_process.faults import ToothBreakage, breakage_schedule, breakage_status, parse_faults, \
+    parse_live_fault, runout_status
 from mc_sim_process.kienzle import KienzleMaterial
-from mc_sim_process.milling import MillingParams, MillingProcess, _MillingScalars
+from mc_sim_process.milling import MillingParams, MillingProcess, _MillingScalars, cutting_forces
 
 MODELS = ("milling",)
 OUT_NAMES = ("Fx", "Fy", "Fz", "M")
@@ -65,8 +76,16 @@ class CuttingProcessNode(LockstepParticipant):
             items = yaml.safe_load(self.get_parameter("faults").value or "[]")
         except yaml.YAMLError as exc:
             raise ConfigError(src, "faults", f"not valid YAML: {exc}") from None
-        self.faults = parse_faults(items, src, math.inf, self.params.z, "faults")
-        self.breaks = breakage_schedule(self.faults, self.dt, self.substeps)
+        declare(self, "ground_truth", True, "publish process/teeth and process/events (ground truth for scoring)")
+        declare(self, "inject_fault", "", "set at run time to inject a fault: YAML mapping "
+                "{type: tooth_breakage, tooth: N[, t: s]}; without t at the next communication step",
+                read_only=False)
+        self.ground_truth = bool(self.get_parameter("ground_truth").value)
+        self.breaks: dict[int, list[tuple[int, int]]] = {}
+        self.events: dict[int, list[ToothBreakage]] = {}
+        for f in parse_faults(items, src, math.inf, self.params.z, "faults"):
+            self._schedule(f)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.model = MillingProcess(self.params)
         self.model.warm_up()  # load the compiled kernel now, not in the first tick
         self.kin = (0.0, 0.0, 0.0, 0.0)  # phi_SH, omega_SH, x_T, v_T before tick 0: at rest
@@ -74,6 +93,29 @@ class CuttingProcessNode(LockstepParticipant):
         self.add_input("feed/x/joint_states", JointState, check_kinematics)
         self.pub_wrench = TopicPublisher(self, TOPIC_BY_NAME["process/wrench"])
         self.pub_load = TopicPublisher(self, TOPIC_BY_NAME["process/load"])
+        if self.ground_truth:
+            self.pub_teeth = TopicPublisher(self, teeth_topic(self.params.z))
+            self.pub_events = self.create_publisher(DiagnosticArray, EVENTS_TOPIC, LOCKSTEP_QOS)
+
+    def _schedule(self, fault: ToothBreakage) -> None:
+        """Put a breakage into the tick whose process interval contains its step."""
+        for k, entries in breakage_schedule((fault,), self.dt, self.substeps).items():
+            self.breaks.setdefault(k, []).extend(entries)
+            self.events.setdefault(k, []).append(fault)
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        """Validate and schedule ``inject_fault``; refuse anything else at run time."""
+        for p in params:
+            if p.name != "inject_fault" or not p.value:
+                continue
+            t_next = self.ticks * self.comm_ns / NS
+            try:
+                fault = parse_live_fault(str(p.value), node_source(self), self.params.z, t_next)
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self._schedule(fault)
+            self.get_logger().info(f"fault injected: tooth {fault.tooth} breaks at {fault.t:.6f} s")
+        return SetParametersResult(successful=True)
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
         if inputs is not None:
@@ -84,11 +126,26 @@ class CuttingProcessNode(LockstepParticipant):
             first = mean = self.model.out
         else:
             first, mean = self.model.advance_interval(self.substeps, *self.kin, self.comm_step, self.dt,
-                                                      t_ns / NS, self.breaks.get(k, ()))
+                                                      t_ns / NS, tuple(self.breaks.pop(k, ())))
         values = {f"process.{n}": float(first[i]) for i, n in enumerate(OUT_NAMES)}
         values.update({f"process.load_{n}": float(mean[i]) for i, n in enumerate(OUT_NAMES)})
         self.pub_wrench.publish(t_ns, values)
+        if self.ground_truth:
+            self._publish_truth(t_ns, k)
         self.pub_load.publish(t_ns, values)
+
+    def _publish_truth(self, t_ns: int, k: int) -> None:
+        h = getattr(self.model, "first_h", None)
+        if h is None:
+            h = self.model.h
+        fc = cutting_forces(self.params, h)
+        truth = {f"truth.h_{i + 1}": float(v) for i, v in enumerate(h)}
+        truth.update({f"truth.F_c_{i + 1}": float(v) for i, v in enumerate(fc)})
+        self.pub_teeth.publish(t_ns, truth)
+        statuses: list[Status] = [runout_status(self.params.radii)] if k == 0 else []
+        statuses += [breakage_status(f, self.dt) for f in self.events.pop(k, ())]
+        if statuses:
+            self.pub_events.publish(pack_diagnostic_array(t_ns, statuses))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from mc_sim_core.cdr import Status
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.yamlio import check_keys, number_in, require_mapping
 
@@ -16,6 +17,7 @@ class ToothBreakage:
 
     t: float
     tooth: int
+    origin: str = "scenario"  # "scenario" or "live" (injected while the graph runs)
 
 
 def parse_faults(items: Any, source: str, duration: float, z: int, prefix: str = "faults") -> tuple[ToothBreakage, ...]:
@@ -49,3 +51,38 @@ def breakage_schedule(faults: tuple[ToothBreakage, ...], dt: float, substeps: in
         k = int(math.ceil(f.t / dt - 1e-9))
         sched.setdefault(k // substeps, []).append((k % substeps, f.tooth))
     return {k: tuple(v) for k, v in sched.items()}
+
+
+def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "inject_fault") -> ToothBreakage:
+    """A fault injected while the graph runs, as a YAML mapping, e.g. ``{type: tooth_breakage,
+    tooth: 2}`` (at the next communication step ``t_next``) or with ``t`` (s, >= t_next)."""
+    import yaml
+
+    try:
+        item = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(source, key, f"not valid YAML: {exc}") from None
+    item = dict(require_mapping(item, source, key))
+    item.setdefault("t", t_next)
+    if isinstance(item["t"], (int, float)) and not isinstance(item["t"], bool) and item["t"] < t_next:
+        raise ConfigError(source, f"{key}.t", f"{item['t']!r} s is in the past; allowed: [{t_next:g}, inf) s "
+                          "(the next communication step), or leave t out")
+    (fault,) = parse_faults([item], source, math.inf, z, key)
+    return ToothBreakage(fault.t, fault.tooth, "live")
+
+
+def runout_status(radii: "tuple[float, ...] | list[float]") -> Status:
+    """Ground-truth event: the tool's tooth radii r_i (m) and run-out r_i - mean(r) (m)."""
+    mean = sum(radii) / len(radii)
+    values = [(f"r_{i + 1}", repr(float(r))) for i, r in enumerate(radii)]
+    values += [(f"runout_{i + 1}", repr(float(r - mean))) for i, r in enumerate(radii)]
+    return Status(0, "cutter/runout", f"z = {len(radii)}, max run-out {max(radii) - min(radii):.3g} m",
+                  "cutting_process", tuple(values))
+
+
+def breakage_status(fault: ToothBreakage, dt: float) -> Status:
+    """Ground-truth event: tooth ``fault.tooth`` breaks; ``t`` is the step it takes effect
+    (ceil(t/dt) dt, s)."""
+    t_eff = math.ceil(fault.t / dt - 1e-9) * dt
+    return Status(2, "cutter/tooth_breakage", f"tooth {fault.tooth} broken at {t_eff:.6f} s ({fault.origin})",
+                  "cutting_process", (("t", repr(t_eff)), ("tooth", str(fault.tooth)), ("origin", fault.origin)))

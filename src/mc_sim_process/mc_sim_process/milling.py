@@ -615,6 +615,17 @@ def _entry_point(dispatcher: Any, args: tuple) -> Any:
         return dispatcher
 
 
+def cutting_forces(params: MillingParams, h: np.ndarray) -> np.ndarray:
+    """Per-tooth cutting force F_c,i (N) for chip thicknesses ``h`` (m, shape (z,) or (n, z)):
+    the kernel's Kienzle law (spec A.3.3), 0 where h <= 0 (tooth not engaged or broken)."""
+    kp = kernel_params(params)
+    h = np.asarray(h, dtype=np.float64)
+    out = np.zeros_like(h)
+    cut = h > 0.0
+    out[cut] = kp.K_c * np.exp(kp.e_c * np.log(h[cut] * 1e3))
+    return out
+
+
 class MillingProcess:
     """Milling process block (spec A.3): inputs phi_SH, x_T; outputs F_x, F_y, F_z, M.
 

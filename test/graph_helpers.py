@@ -1,0 +1,41 @@
+"""Helpers of the node-graph tests: private domain ids, short scenarios, bag reading."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+from pathlib import Path
+
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from mc_sim_bringup.graph import InProcessGraph
+from mc_sim_bringup.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+TS = get_typestore(Stores.ROS2_JAZZY)
+_DOMAIN = [int(os.environ.get("ROS_DOMAIN_ID", "7"))]
+
+
+def fresh_domain() -> int:
+    """A domain id per graph, so graphs of one test session never see each other's history."""
+    _DOMAIN[0] = _DOMAIN[0] % 100 + 1
+    return _DOMAIN[0] + 100  # 101..200 (the ROS default range goes to 232 on Linux)
+
+
+def short(name: str, duration: float, **kw):
+    scn = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
+    return replace(scn, duration=duration, **kw)
+
+
+def read(path: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    with AnyReader([path], default_typestore=TS) as reader:
+        for conn, ts, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((ts, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def run_graph(scn, bag: Path | None, **kw):
+    with InProcessGraph(scn, bag=bag, domain_id=fresh_domain(), **kw) as g:
+        return g.run(wall_limit=300)
