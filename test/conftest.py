@@ -37,7 +37,8 @@ def scenario_file(tmp: Path, base: str, edit: dict[str, Any] | None = None, name
     (tmp / "machines").mkdir(exist_ok=True)
     for m in (CONFIG / "machines").glob("*.yaml"):
         (tmp / "machines" / m.name).write_text(m.read_text())
-    (tmp / "materials.yaml").write_text((CONFIG / "materials.yaml").read_text())
+    for f in CONFIG.glob("*.yaml"):  # materials, sensors, turning models
+        (tmp / f.name).write_text(f.read_text())
     out = tmp / "scenarios" / f"{name or base}.yaml"
     out.write_text(yaml.safe_dump(data, sort_keys=False))
     return out

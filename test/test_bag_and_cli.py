@@ -48,7 +48,7 @@ def test_bag_round_trip(make_scenario, tmp_path, storage):
         hdr = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in items])
         np.testing.assert_array_equal(hdr, stamps)
     cur = msgs["/mc5/spindle/current"]
-    np.testing.assert_array_equal([m.vector.x for _, m in cur], res.signals["spindle.I_A"])
+    np.testing.assert_array_equal([m.vector.x for _, m in cur], res.signals["spindle.I_A_meas"])
     js = msgs["/mc5/feed/x/joint_states"]
     assert list(js[0][1].name) == ["x_motor", "x"]
     np.testing.assert_array_equal([m.position[1] for _, m in js], res.signals["feed_x.x_T"])

@@ -137,5 +137,5 @@ def test_live_fault_injection_and_replay(tmp_path):
     # replay: the same fault from the scenario gives the same signals
     replay = replace(scn, timeline=Timeline(scn.timeline.spindle, scn.timeline.feed_x, (ToothBreakage(t_brk, 2),)))
     ref = LockstepEngine(replay).run(bag=False)
-    np.testing.assert_array_equal([m.vector.x for _, m in msgs["/mc5/feed/x/current"]], ref.signals["feed_x.I_MF"])
+    np.testing.assert_array_equal([m.vector.x for _, m in msgs["/mc5/feed/x/current"]], ref.signals["feed_x.I_MF_meas"])
     np.testing.assert_array_equal([m.wrench.torque.z for _, m in msgs["/mc5/process/wrench"]], ref.signals["process.M"])

@@ -31,11 +31,11 @@ def test_graph_equals_lockstep_engine(example2_graph):
     assert res.exit_code == 0 and res.error is None
     ref = LockstepEngine(scn).run(bag=False)
     got = {
-        "spindle.I_A": [m.vector.x for _, m in msgs["/mc5/spindle/current"]],
+        "spindle.I_A_meas": [m.vector.x for _, m in msgs["/mc5/spindle/current"]],
         "spindle.U_A": [m.vector.x for _, m in msgs["/mc5/spindle/voltage"]],
         "spindle.omega_SH": [m.velocity[1] for _, m in msgs["/mc5/spindle/joint_states"]],
         "feed_x.x_T": [m.position[1] for _, m in msgs["/mc5/feed/x/joint_states"]],
-        "feed_x.I_MF": [m.vector.x for _, m in msgs["/mc5/feed/x/current"]],
+        "feed_x.I_MF_meas": [m.vector.x for _, m in msgs["/mc5/feed/x/current"]],
         "process.M": [m.wrench.torque.z for _, m in msgs["/mc5/process/wrench"]],
         "process.load_Fx": [m.wrench.force.x for _, m in msgs["/mc5/process/load"]],
         "nc.x_set": [m.position[1] for _, m in msgs["/mc5/nc/setpoints"]],
@@ -183,7 +183,7 @@ def test_invalid_runtime_setpoints_are_rejected(tmp_path):
         assert len(sent) >= 100 and rejected >= len(sent) // 2
         ref = LockstepEngine(scn).run(bag=False)
         got = np.array([m.vector.x for _, m in read(tmp_path / "bag")["/mc5/spindle/current"]])
-        np.testing.assert_array_equal(got, ref.signals["spindle.I_A"])
+        np.testing.assert_array_equal(got, ref.signals["spindle.I_A_meas"])
     finally:
         rclpy.try_shutdown(context=ctx)
 
@@ -256,5 +256,5 @@ def test_each_node_as_its_own_process(tmp_path):
     msgs = read(tmp_path / "bag")
     ref = LockstepEngine(scn).run(bag=False)
     got = np.array([m.vector.x for _, m in msgs["/mc5/feed/x/current"]])
-    np.testing.assert_array_equal(got, ref.signals["feed_x.I_MF"])
+    np.testing.assert_array_equal(got, ref.signals["feed_x.I_MF_meas"])
     assert len(msgs["/clock"]) == scn.n_ticks + 1

@@ -27,4 +27,7 @@ setpoints:
   feed_x:                    # table feed velocity set point, m/s; x_set ramps from 0
     - {t: 0.4, velocity: 0.012}    # [P] f_z = 0.2 mm
     - {t: 1.4, velocity: 0.0096}   # [P] 80 %
+sensors:                     # current measurement of spindle/current and feed/x/current (vector.x)
+  profile: default           # config/sensors.yaml: 300 Hz anti-alias, noise, 12-bit ADC [PROP]; noise-free: off
+  seed: 1                    # run seed of the sensor noise (channel c uses seed + c)
 faults: []

@@ -24,5 +24,8 @@ setpoints:
     - {t: 0.01, rpm: 1200}   # [P], start time [I]
   feed_x:
     - {t: 0.4, velocity: 0.024}    # [I] f_z = 0.2 mm with z = 6
+sensors:                     # current measurement of spindle/current and feed/x/current (vector.x)
+  profile: default           # config/sensors.yaml: 300 Hz anti-alias, noise, 12-bit ADC [PROP]; noise-free: off
+  seed: 1                    # run seed of the sensor noise (channel c uses seed + c)
 faults:
   - {type: tooth_breakage, t: 1.0, tooth: 5}   # [P]/[R]

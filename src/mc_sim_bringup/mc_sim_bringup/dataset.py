@@ -405,6 +405,7 @@ def scenario_mapping(spec: RunSpec, base_raw: dict, cfg: DatasetConfig, bag: str
                           f"f_z = {spec.fz_mm:g} mm, a_p = {spec.a_p_mm:g} mm, "
                           + (f"tooth {spec.tooth} breaks at {spec.t_break:g} s" if spec.broken else "healthy"))
     raw["duration"] = spec.duration
+    raw.pop("sensors", None)  # the data set applies its own sensor model to the 10 kHz currents
     out = dict(raw.get("output", {}) or {})
     out["period"] = 1.0 / cfg.record_rate
     if bag is not None:

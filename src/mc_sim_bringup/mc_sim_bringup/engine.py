@@ -102,7 +102,9 @@ class RunResult:
 
     Attributes:
         t: sample times, s, shape (n,).
-        signals: ``<model>.<name>`` -> array (n,), SI units (see the README topic table).
+        signals: ``<model>.<name>`` -> array (n,), SI units (see the README topic table);
+            ``spindle.I_A`` and ``feed_x.I_MF`` are the true currents, ``*_meas`` what the
+            current sensors measure (what the bag carries; equal if noise-free).
         h: per-tooth chip thickness h_i in m, shape (n, z).
         passes: one row per completed tooth pass: t_exit (s), tooth (1-based), f_z max (m),
             h max (m), F_c max (N); shape (m, 5).
@@ -176,6 +178,7 @@ class DirectEngine:
             sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, bag_metadata(scn), overwrite=overwrite,
                            topics=bag_topics(scn), events=True)
         events = scenario_events(scn, scn.output.period)
+        meas = Measurements(scn, 1.0 / scn.output.period)
         tb = self.tables
         chunk = max(1, int(round(chunk_s / scn.dt / decim))) * decim
         wall = 0.0
@@ -201,7 +204,7 @@ class DirectEngine:
                                    rec_out[written:n_done], rec_nc[written:n_done], rh=rec_h[written:n_done])
                     stamps = np.arange(written, n_done, dtype=np.int64) * decim * round(scn.dt * 1e9)
                     write_events_until(sink, events, int(stamps[-1]) + 1)
-                    sink.write(stamps, sig)
+                    sink.write(stamps, as_measured({**sig, **meas.apply(sig)}))
                     bag_s += time.perf_counter() - t0
                 written = n_done
                 if status:
@@ -216,10 +219,12 @@ class DirectEngine:
             if sink is not None:
                 sink.close()
         n = written
+        sig = _signals(scn, rec_sd[:n], rec_fd[:n], rec_out[:n], rec_nc[:n], rh=rec_h[:n])
+        sig.update(Measurements(scn, 1.0 / scn.output.period).apply(sig))
         result = RunResult(
             scenario=scn,
             t=np.arange(n) * decim * scn.dt,
-            signals=_signals(scn, rec_sd[:n], rec_fd[:n], rec_out[:n], rec_nc[:n], rh=rec_h[:n]),
+            signals=sig,
             h=rec_h[:n].copy(),
             passes=self.passes[: self.n_pass[0], : len(PASS_COLS)].copy(),
             bag=sink.path if sink is not None else None,
@@ -258,6 +263,37 @@ def _signals(scn: Scenario, rsd: np.ndarray, rfd: np.ndarray, rout: np.ndarray, 
     sig["nc.x_set"] = rnc[:, 1]
     sig["nc.v_set"] = rnc[:, 2]
     return sig
+
+
+class Measurements:
+    """The scenario's current sensors (``scn.sensors``), fed sequentially at ``rate`` Hz.
+
+    :meth:`apply` takes consecutive chunks of true signals and returns the measured ones:
+    ``<channel>_meas`` for each measured channel (the true value where the channel is
+    noise-free). Chunks give the same numbers as one call (the sensors keep their state).
+    """
+
+    CHANNELS = ("spindle.I_A", "feed_x.I_MF")
+
+    def __init__(self, scn: Scenario, rate: float, channels: tuple[str, ...] | None = None) -> None:
+        from mc_sim_drives.measurement import make_sensor
+
+        if channels is not None:
+            self.CHANNELS = channels
+        self.sensors = {ch: make_sensor(p, rate, scn.sensor_seed, ch, source=scn.source, key="sensors")
+                        for ch, p in scn.sensors.items()}
+
+    def apply(self, sig: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = {}
+        for ch in self.CHANNELS:
+            s = self.sensors.get(ch)
+            out[f"{ch}_meas"] = s.measure_array(sig[ch]) if s is not None else sig[ch]
+        return out
+
+
+def as_measured(sig: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Signals as the bag carries them: the measured channels under their table names."""
+    return {**sig, **{k[:-5]: v for k, v in sig.items() if k.endswith("_meas")}}
 
 
 def bag_topics(scn: Scenario) -> tuple[Topic, ...]:

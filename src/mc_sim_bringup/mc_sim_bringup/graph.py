@@ -63,10 +63,17 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
     setpoints = {"spindle_speed": [{"t": s.t, "rpm": s.rpm} for s in scn.timeline.spindle],
                  "feed_x": [{"t": s.t, "velocity": s.velocity} for s in scn.timeline.feed_x]}
     sp = scn.machine.spindle
+    from mc_sim_drives.measurement import NOISE_FREE
+
+    def sensor(channel: str, prefix: str) -> dict[str, Any]:
+        return {**_fields(scn.sensors.get(channel, NOISE_FREE), prefix), "sensor_seed": scn.sensor_seed}
+
     out: dict[str, dict[str, Any]] = {
         "nc_program": {**common, "setpoints": json.dumps(setpoints), "gear_ratio": sp.i_B * sp.i_G},
-        "spindle_drive": {**common, "model": "dc_flux_weakening", **_fields(sp, "main_drive")},
-        "feed_axes": {**common, "model": "pmsm_ballscrew", "axes": ["x"], **_fields(scn.machine.feed_x, "feed_x")},
+        "spindle_drive": {**common, "model": "dc_flux_weakening", **_fields(sp, "main_drive"),
+                          **sensor("spindle.I_A", "sensor")},
+        "feed_axes": {**common, "model": "pmsm_ballscrew", "axes": ["x"], **_fields(scn.machine.feed_x, "feed_x"),
+                      **sensor("feed_x.I_MF", "sensor_x")},
         "cutting_process": {**common, **process},
         "sim_clock": {"comm_step": scn.comm_step, "end_time": scn.duration, "participants": list(WATCHED.values()),
                       "timeout": timeout, "real_time_factor": real_time_factor, "autostart": autostart},

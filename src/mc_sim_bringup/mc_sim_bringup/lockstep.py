@@ -34,8 +34,8 @@ from mc_sim_drives.pmsm_feed_drive import PmsmFeedDrive
 from mc_sim_process.faults import breakage_schedule
 from mc_sim_process.milling import MillingProcess
 
-from mc_sim_bringup.engine import PROCESS_OUT, RunResult, _signals, bag_metadata, bag_topics, scenario_events, \
-    write_events_until
+from mc_sim_bringup.engine import PROCESS_OUT, Measurements, RunResult, _signals, as_measured, bag_metadata, \
+    bag_topics, scenario_events, write_events_until
 from mc_sim_bringup.scenario import Scenario
 
 
@@ -81,6 +81,7 @@ class LockstepEngine:
             sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite,
                            topics=bag_topics(scn), events=True)
         events = scenario_events(scn, tc)
+        meas = Measurements(scn, 1.0 / tc)
         wall = bag_s = 0.0
         written = 0
         error: SimulationError | None = None
@@ -111,7 +112,7 @@ class LockstepEngine:
                     stamps = np.arange(written, hi, dtype=np.int64) * round(tc * 1e9)
                     if hi > written:
                         write_events_until(sink, events, int(stamps[-1]) + 1)
-                    sink.write(stamps, sig)
+                    sink.write(stamps, as_measured({**sig, **meas.apply(sig)}))
                     written = hi
                     bag_s += time.perf_counter() - t1
                 if error is not None:
@@ -120,8 +121,9 @@ class LockstepEngine:
             if sink is not None:
                 sink.close()
         m = k if error is not None else K + 1
-        res = RunResult(scenario=scn, t=np.arange(m) * tc,
-                        signals=_signals(scn, rsd[:m], rfd[:m], rout[:m], rnc[:m], rload[:m], rh[:m]),
+        sig = _signals(scn, rsd[:m], rfd[:m], rout[:m], rnc[:m], rload[:m], rh[:m])
+        sig.update(Measurements(scn, 1.0 / tc).apply(sig))
+        res = RunResult(scenario=scn, t=np.arange(m) * tc, signals=sig,
                         h=rh[:m].copy(), passes=self.process.pass_log[:, :5].copy(),
                         bag=sink.path if sink is not None else None, wall_s=wall, bag_s=bag_s,
                         messages=sink.count if sink is not None else 0, error=error)

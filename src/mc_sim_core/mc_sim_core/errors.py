@@ -23,6 +23,9 @@ class ConfigError(McSimError):
         where = f"{self.source}: {key}" if key else self.source
         super().__init__(f"{where}: {message}")
 
+    def __reduce__(self):  # picklable across worker processes (multiprocessing)
+        return (type(self), (self.source, self.key, self.message))
+
 
 class SimulationError(McSimError):
     """A model became numerically invalid (NaN or inf) during a run.
@@ -43,3 +46,6 @@ class SimulationError(McSimError):
             f"numerical blow-up in model '{model}': state '{state}' = {value} at t = {t:.6f} s "
             "(reduce the step 'dt' or check the parameters)"
         )
+
+    def __reduce__(self):  # picklable across worker processes (multiprocessing)
+        return (type(self), (self.model, self.state, self.t, self.value))

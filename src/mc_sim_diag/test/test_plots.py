@@ -34,7 +34,8 @@ def shared_bag(factory: pytest.TempPathFactory) -> Path:
     (base / "machines").mkdir(exist_ok=True)
     for m in (CONFIG / "machines").glob("*.yaml"):
         (base / "machines" / m.name).write_text(m.read_text())
-    (base / "materials.yaml").write_text((CONFIG / "materials.yaml").read_text())
+    for f in CONFIG.glob("*.yaml"):  # materials, sensors, turning models
+        (base / f.name).write_text(f.read_text())
     scn = yaml.safe_load((CONFIG / "scenarios" / "example2.yaml").read_text())
     scn["duration"] = 1.2
     path = base / "scenarios" / "example2_short.yaml"

@@ -23,7 +23,7 @@ from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, declar
     read_schema, spin_node
 from mc_sim_core.topics import axis_topics, state_signals
 from mc_sim_drives import pmsm_feed_drive as fd
-from mc_sim_drives.spindle_drive_node import check_wrench
+from mc_sim_drives.spindle_drive_node import check_wrench, declare_sensor
 
 MODELS = ("pmsm_ballscrew",)
 AXES = ("x", "y", "z")
@@ -43,6 +43,7 @@ class FeedAxesNode(LockstepParticipant):
         if model not in MODELS:
             raise ConfigError(node_source(self), "model", f"unknown feed drive model {model!r}; allowed: {', '.join(MODELS)}")
         self.axes: list[tuple[str, Any, Any, list[TopicPublisher]]] = []
+        self.sensors: dict[str, Any] = {}
         for a in axes:
             declare_schema(self, fd.PmsmFeedDriveParams, f"feed_{a}")
             params = read_schema(self, fd.PmsmFeedDriveParams, f"feed_{a}")
@@ -51,6 +52,7 @@ class FeedAxesNode(LockstepParticipant):
             model = fd.PmsmFeedDrive(params, self.dt)
             model.advance_ramp(0, 0.0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick
             self.axes.append((a, params, model, pubs))
+            self.sensors[a] = declare_sensor(self, f"sensor_{a}", f"feed_{a}.I_MF")
         self.add_input("nc/setpoints", JointState, self.check_setpoint)
         self.add_input("process/load", WrenchStamped, check_wrench)
 
@@ -77,6 +79,9 @@ class FeedAxesNode(LockstepParticipant):
                 load = inputs["process/load"].values[0] if a == "x" else 0.0
                 model.advance_ramp(self.substeps, x0 - v * self.dt, v, load)
             values = state_signals(f"feed_{a}", fd.STATE_NAMES, model.state, params)
+            sensor = self.sensors[a]
+            if sensor is not None:
+                values[f"feed_{a}.I_MF"] = sensor.measure(values[f"feed_{a}.I_MF"])
             for pub in pubs:
                 pub.publish(t_ns, values)
 

@@ -52,6 +52,8 @@ from mc_sim_core.params import from_mapping, param
 
 # Channels with a sensor model, in seed order (channel c uses seed + c).
 CHANNELS: tuple[str, ...] = ("spindle.I_A", "feed_x.I_MF")
+#: Every channel that can carry a sensor model, in seed order (the MC5's two first).
+SEED_ORDER: tuple[str, ...] = (*CHANNELS, "feed_y.I_MF", "feed_z.I_MF", "spindle.I_S")
 
 
 @dataclass(frozen=True)
@@ -99,9 +101,18 @@ FEED_I_MF_DEFAULT = CurrentSensorParams(cutoff_hz=300.0, noise_rms=0.02, lsb=50.
 DEFAULTS: dict[str, CurrentSensorParams] = {"spindle.I_A": SPINDLE_I_A_DEFAULT, "feed_x.I_MF": FEED_I_MF_DEFAULT}
 
 
+def make_sensor(params: CurrentSensorParams, input_rate: float, run_seed: int, channel: str, *,
+                source: str = "sensor", key: str = "") -> "CurrentSensor | None":
+    """The sensor of ``channel`` of a run (seed :func:`channel_seed`), or None if noise-free
+    (then the measured value is the true one, bit for bit)."""
+    if params.is_noise_free:
+        return None
+    return CurrentSensor(params, input_rate, channel_seed(run_seed, channel), source=source, key=key or channel)
+
+
 def channel_seed(run_seed: int, channel: int | str) -> int:
     """Seed of channel ``channel`` (index, or a name in :data:`CHANNELS`) of a run: ``run_seed + index``."""
-    idx = CHANNELS.index(channel) if isinstance(channel, str) else int(channel)
+    idx = SEED_ORDER.index(channel) if isinstance(channel, str) else int(channel)
     return int(run_seed) + idx
 
 
@@ -246,8 +257,8 @@ def load_sensors(data: Any, source: str, prefix: str = "channels") -> dict[str, 
     out: dict[str, CurrentSensorParams] = {}
     for ch, spec in data.items():
         key = f"{prefix}.{ch}"
-        if ch not in CHANNELS:
-            raise ConfigError(source, key, f"unknown channel; allowed: {', '.join(CHANNELS)}")
+        if ch not in SEED_ORDER:
+            raise ConfigError(source, key, f"unknown channel; allowed: {', '.join(SEED_ORDER)}")
         if spec is None or spec == "noise-free":
             out[ch] = NOISE_FREE
         else:

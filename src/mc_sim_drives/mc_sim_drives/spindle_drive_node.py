@@ -4,7 +4,9 @@ Inputs (tick k-1): ``nc/setpoints`` (velocity[0] = motor speed set point, rad/s)
 ``process/load`` (torque.z = spindle load torque, N·m). Outputs (tick k, state at t_k):
 ``spindle/current``, ``spindle/voltage``, ``spindle/joint_states`` (published last; it is
 the topic sim_clock watches). Parameters: ``model`` and ``main_drive.*`` (Table A-2 names,
-units and ranges in each parameter's description), ``dt``, ``comm_step``.
+units and ranges in each parameter's description), ``dt``, ``comm_step``, and the current
+sensor of ``spindle/current`` vector.x: ``sensor.*`` (low-pass, noise, ADC; all 0 =
+noise-free, the default) and ``sensor_seed``, applied once per tick.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from mc_sim_core.ros import TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, 
     node_source, read_schema, spin_node
 from mc_sim_core.topics import state_signals
 from mc_sim_drives import dc_spindle_drive as sd
+from mc_sim_drives.measurement import CurrentSensorParams, make_sensor
 
 MODELS = ("dc_flux_weakening",)
 
@@ -29,6 +32,19 @@ MODELS = ("dc_flux_weakening",)
 def check_wrench(msg: DoublesView) -> str | None:
     """Refuse a load (force x, y, z, torque x, y, z) that is not finite."""
     return None if all(math.isfinite(v) for v in msg.values) else f"non-finite load {msg.values}"
+
+
+def declare_sensor(node: LockstepParticipant, prefix: str, channel: str) -> Any:
+    """Declare ``<prefix>.*`` (CurrentSensorParams) and ``sensor_seed``; the sensor of
+    ``channel`` fed once per tick, or None if noise-free."""
+    declare_schema(node, CurrentSensorParams, prefix)
+    if not node.has_parameter("sensor_seed"):
+        declare(node, "sensor_seed", 0, "run seed of the current-sensor noise (channel c uses seed + c), >= 0")
+    seed = node.get_parameter("sensor_seed").value
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(node_source(node), "sensor_seed", f"expected a whole number >= 0, got {seed!r}")
+    params = read_schema(node, CurrentSensorParams, prefix)
+    return make_sensor(params, 1.0 / node.comm_step, seed, channel, source=node_source(node), key=prefix)
 
 
 class SpindleDriveNode(LockstepParticipant):
@@ -46,6 +62,7 @@ class SpindleDriveNode(LockstepParticipant):
         self.model = sd.DcSpindleDrive(self.params, self.dt)
         self.model.advance(0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick
         self.w_max = self.params.n_max * 2 * math.pi / 60  # rad/s, motor
+        self.sensor = declare_sensor(self, "sensor", "spindle.I_A")
         self.add_input("nc/setpoints", JointState, self.check_setpoint)
         self.add_input("process/load", WrenchStamped, check_wrench)
         self.pubs = [TopicPublisher(self, TOPIC_BY_NAME[n]) for n in
@@ -65,6 +82,8 @@ class SpindleDriveNode(LockstepParticipant):
             self.model.advance(self.substeps, inputs["nc/setpoints"].velocity[0],
                                inputs["process/load"].values[5])
         values = state_signals("spindle", sd.STATE_NAMES, self.model.state, self.params)
+        if self.sensor is not None:
+            values["spindle.I_A"] = self.sensor.measure(values["spindle.I_A"])
         for pub in self.pubs:
             pub.publish(t_ns, values)
 
