@@ -38,3 +38,10 @@ profiles:
   noise-free:
     spindle.I_A: noise-free
     feed_x.I_MF: noise-free
+  lathe:                     # paper B lathe: PWM DC spindle drive, I_S <= ~50 A in run-up [PROP]
+    spindle.I_S:
+      cutoff_hz: 300.0       # Hz [PROP] anti-alias RC, as the MC5
+      noise_rms: 0.05        # A  [PROP] ~2 lsb
+      lsb: 0.0244140625      # A  [PROP] 12 bit over +-50 A
+      full_scale: 50.0       # A  [PROP] ~2 x the 25 A class rating
+      sample_rate: 1000.0    # Hz

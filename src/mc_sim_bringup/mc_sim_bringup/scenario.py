@@ -8,6 +8,7 @@ value is checked before anything runs; errors name the file, the key and the all
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +25,7 @@ from mc_sim_process.milling import MillingParams
 
 from mc_sim_process.faults import ToothBreakage, parse_faults
 
-from mc_sim_bringup.timeline import FeedSegment, SpindleStep, Timeline, step_index
+from mc_sim_bringup.timeline import CutStep, FeedSegment, SpindleStep, Timeline, step_index
 from mc_sim_core.yamlio import check_keys, load_yaml, number_in, require_mapping
 
 STORAGES = ("mcap", "sqlite3")
@@ -33,12 +34,41 @@ MAX_CHORD_ERROR_DEFAULT = 1.0e-5  # m, see check_process_step
 
 @dataclass(frozen=True)
 class Machine:
-    """A machine tool: spindle drive and feed axes (the MC5 has the x axis only)."""
+    """A machine tool: spindle drive and feed axes (the MC5 has the x axis only).
+
+    ``kind`` selects the model set: ``mc5`` (DC spindle drive with flux weakening, PMSM x
+    feed drive; file keys ``main_drive``, ``feed_x``) or ``lathe`` (paper B's PWM DC
+    spindle drive with toothed belt, no feed drive; file key ``spindle_drive`` with
+    ``model: pwm_dc``, optional ``turning`` defaults for the process).
+    """
 
     name: str
     source: str
-    spindle: DcSpindleDriveParams
-    feed_x: PmsmFeedDriveParams
+    spindle: Any  # DcSpindleDriveParams (mc5) or PwmDcSpindleDriveParams (lathe)
+    feed_x: PmsmFeedDriveParams | None
+    kind: str = "mc5"
+    turning: dict = dataclasses.field(default_factory=dict)  # lathe: process defaults (force_model, r_WP)
+
+    @property
+    def spindle_model(self) -> str:
+        """Spindle drive model name (the spindle_drive node's ``model`` parameter)."""
+        return "dc_flux_weakening" if self.kind == "mc5" else "pwm_dc"
+
+    @property
+    def motor_per_spindle(self) -> float:
+        """Motor speed / spindle speed: i_B i_G (MC5) or 1 / Gamma (lathe)."""
+        if self.kind == "mc5":
+            return self.spindle.i_B * self.spindle.i_G
+        return 1.0 / self.spindle.Gamma
+
+
+@dataclass(frozen=True)
+class TurningSetup:
+    """The turning process of a lathe scenario (spec B.6): force regression, workpiece radius."""
+
+    force: Any  # mc_sim_process.turning.TurningForceParams
+    r_WP: float  # m
+    force_model: str  # preset name (or "custom")
 
 
 @dataclass(frozen=True)
@@ -61,12 +91,21 @@ class Scenario:
     duration: float
     dt: float
     machine: Machine
-    process: MillingParams
+    process: Any  # MillingParams (milling) or TurningSetup (turning)
     material_name: str
     timeline: Timeline
     output: Output
     raw: dict  # the scenario mapping as read, for the bag metadata
     comm_step: float = 1.0e-3  # s, communication step of the node graph / lockstep engine
+    #: current-sensor model per measured channel (``spindle.I_A``, ``feed_x.I_MF``); a
+    #: missing channel is noise-free. Applied once per communication step (see README).
+    sensors: dict = dataclasses.field(default_factory=dict)
+    sensor_seed: int = 0  # run seed of the sensor noise (channel c uses seed + c)
+
+    @property
+    def kind(self) -> str:
+        """Machine kind: ``mc5`` (milling) or ``lathe`` (turning)."""
+        return self.machine.kind
 
     @property
     def n_steps(self) -> int:
@@ -100,10 +139,28 @@ def _resolve(ref: str, base: Path, subdir: str) -> Path:
     return base.parent / subdir / f"{ref}.yaml"
 
 
+SPINDLE_MODELS = ("pwm_dc",)  # models of the generic ``spindle_drive`` key (the MC5 uses main_drive)
+
+
 def load_machine(path: Path) -> Machine:
-    """Read and validate a machine file (``main_drive`` and ``feed_x`` parameter sets)."""
+    """Read and validate a machine file: ``main_drive`` and ``feed_x`` (MC5), or
+    ``spindle_drive`` with ``model: pwm_dc`` and optional ``turning`` (lathe)."""
     src = str(path)
     data = require_mapping(load_yaml(path), src, "")
+    if "spindle_drive" in data:
+        from mc_sim_drives.pwm_dc_spindle_drive import PwmDcSpindleDriveParams
+
+        check_keys(data, src, "", {"spindle_drive"}, {"machine", "description", "turning"})
+        sp = dict(require_mapping(data["spindle_drive"], src, "spindle_drive"))
+        model = sp.pop("model", None)
+        if model not in SPINDLE_MODELS:
+            raise ConfigError(src, "spindle_drive.model", f"unknown spindle drive model {model!r}; allowed: "
+                              f"{', '.join(SPINDLE_MODELS)} (the MC5 DC drive is given as main_drive + feed_x)")
+        turning = dict(require_mapping(data.get("turning", {}) or {}, src, "turning"))
+        check_keys(turning, src, "turning", set(), {"force_model", "r_WP", "out_of_range"})
+        return Machine(name=str(data.get("machine", path.stem)), source=src,
+                       spindle=from_mapping(PwmDcSpindleDriveParams, sp, src, "spindle_drive"), feed_x=None,
+                       kind="lathe", turning=turning)
     check_keys(data, src, "", {"main_drive", "feed_x"}, {"machine", "description"})
     return Machine(
         name=str(data.get("machine", path.stem)),
@@ -128,10 +185,27 @@ def load_material(ref: Any, scenario_dir: Path, source: str, key: str) -> tuple[
     raise ConfigError(source, key, f"material '{ref}' given by name but no materials.yaml found next to {scenario_dir}")
 
 
-def parse_setpoints(sp: Any, source: str, prefix: str = "setpoints") -> tuple[tuple[SpindleStep, ...], tuple[FeedSegment, ...]]:
-    """Validate a ``setpoints`` mapping (spindle_speed steps, feed_x segments)."""
+def parse_cut(sp: Any, source: str, prefix: str = "setpoints") -> tuple[CutStep, ...]:
+    """Validate the ``cut`` list of a turning ``setpoints`` mapping: {t, depth (m), feed (m/rev)}."""
     sp = require_mapping(sp if sp is not None else {}, source, prefix)
-    check_keys(sp, source, prefix, set(), {"spindle_speed", "feed_x"})
+    out: list[CutStep] = []
+    for i, item in enumerate(sp.get("cut", []) or []):
+        key = f"{prefix}.cut[{i}]"
+        item = require_mapping(item, source, key)
+        check_keys(item, source, key, {"t", "depth", "feed"}, set())
+        out.append(CutStep(number_in(item, "t", source, key, ge=0.0, unit="s"),
+                           number_in(item, "depth", source, key, ge=0.0, le=0.02, unit="m"),
+                           number_in(item, "feed", source, key, ge=0.0, le=0.005, unit="m/rev")))
+        if i and out[i].t <= out[i - 1].t:
+            raise ConfigError(source, f"{key}.t", f"times must increase: {out[i].t:g} s is not after {out[i - 1].t:g} s")
+    return tuple(out)
+
+
+def parse_setpoints(sp: Any, source: str, prefix: str = "setpoints") -> tuple[tuple[SpindleStep, ...], tuple[FeedSegment, ...]]:
+    """Validate a ``setpoints`` mapping (spindle_speed steps, feed_x segments; ``cut`` is
+    read by :func:`parse_cut`)."""
+    sp = require_mapping(sp if sp is not None else {}, source, prefix)
+    check_keys(sp, source, prefix, set(), {"spindle_speed", "feed_x", "cut"})
     spindle: list[SpindleStep] = []
     for i, item in enumerate(sp.get("spindle_speed", []) or []):
         key = f"{prefix}.spindle_speed[{i}]"
@@ -187,6 +261,42 @@ def check_process_step(scn_dt: float, timeline: Timeline, process: MillingParams
                           f"allowed range (0, {dt_max:.3g}] s")
 
 
+def load_sensors_key(data: Any, source: str, scenario_dir: Path) -> tuple[dict, int, str]:
+    """The ``sensors`` key: ``{profile: <name in sensors.yaml>, seed: int, file: path}``.
+
+    Returns (channel -> CurrentSensorParams of the non-noise-free channels, seed, profile).
+    Absent: noise-free. ``file`` defaults to ``sensors.yaml`` next to the scenarios folder.
+    """
+    from mc_sim_drives.measurement import load_sensors
+
+    if data is None:
+        return {}, 0, "noise-free"
+    data = require_mapping(data, source, "sensors")
+    check_keys(data, source, "sensors", set(), {"profile", "seed", "file"})
+    profile = data.get("profile", "default")
+    seed = number_in(data, "seed", source, "sensors", ge=0, le=2**31 - 1, default=0, unit="(integer)")
+    if not float(seed).is_integer():
+        raise ConfigError(source, "sensors.seed", f"expected a whole number in [0, 2147483647], got {seed!r}")
+    ref = data.get("file")
+    if ref is not None:
+        path = Path(ref) if Path(ref).is_absolute() else scenario_dir / ref
+    else:
+        cands = [scenario_dir.parent / "sensors.yaml", scenario_dir / "sensors.yaml"]
+        path = next((c for c in cands if c.exists()), cands[0])
+    if profile == "noise-free" and ref is None and not path.exists():
+        return {}, int(seed), profile
+    if not path.exists():
+        raise ConfigError(source, "sensors.file", f"sensor file {path} does not exist")
+    src = str(path)
+    lib = require_mapping(load_yaml(path), src, "")
+    profiles = require_mapping(lib.get("profiles"), src, "profiles")
+    if profile not in profiles:
+        raise ConfigError(source, "sensors.profile", f"unknown sensor profile {profile!r}; {src} defines: "
+                          f"{', '.join(profiles)}")
+    chans = load_sensors(profiles[profile], src, f"profiles.{profile}")
+    return {c: p for c, p in chans.items() if not p.is_noise_free}, int(seed), str(profile)
+
+
 def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: str | None = None) -> Scenario:
     """Read and validate a scenario file and everything it references.
 
@@ -199,11 +309,11 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     src = str(path)
     data = require_mapping(load_yaml(path), src, "")
     check_keys(data, src, "", {"name", "machine", "duration", "dt", "process"},
-               {"description", "namespace", "output", "setpoints", "faults", "comm_step"})
+               {"description", "namespace", "output", "setpoints", "faults", "comm_step", "sensors"})
     name = data["name"]
     if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
         raise ConfigError(src, "name", f"expected a name of letters, digits, '-' and '_', got {name!r}")
-    namespace = data.get("namespace", "mc5")
+    namespace = data.get("namespace", "")
     if not isinstance(namespace, str) or not all(p.replace("_", "").isalnum() for p in namespace.split("/") if p):
         raise ConfigError(src, "namespace", f"expected a ROS namespace like 'mc5', got {namespace!r}")
     duration = number_in(data, "duration", src, "", gt=0.0, le=3600.0, unit="s")
@@ -215,13 +325,17 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     if not isinstance(machine_ref, str):
         raise ConfigError(src, "machine", f"expected a machine name or path, got {machine_ref!r}")
     machine = load_machine(_resolve(machine_ref, path.parent, "machines"))
+    proc = dict(require_mapping(data["process"], src, "process"))
+    model = proc.pop("model", "milling" if machine.kind == "mc5" else "turning")
+    allowed = {"mc5": "milling", "lathe": "turning"}[machine.kind]
+    if model != allowed:
+        raise ConfigError(src, "process.model", f"unknown process model {model!r} for machine {machine.name!r} "
+                          f"({machine.kind}); allowed: {allowed}")
+    namespace = namespace or {"mc5": "mc5", "lathe": "lathe"}[machine.kind]
+    if machine.kind == "lathe":
+        return _load_turning(path, data, machine, proc, name, namespace, duration, dt, bag, storage)
     check_spindle_step(machine.spindle, dt, src, "dt")
     check_feed_step(machine.feed_x, dt, src, "dt")
-
-    proc = dict(require_mapping(data["process"], src, "process"))
-    model = proc.pop("model", "milling")
-    if model != "milling":
-        raise ConfigError(src, "process.model", f"unknown process model {model!r}; allowed: milling")
     if "material" not in proc:
         raise ConfigError(src, "process.material", "missing required key (material name or Kienzle mapping)")
     mat_name, material = load_material(proc.pop("material"), path.parent, src, "process.material")
@@ -233,6 +347,13 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     timeline = _timeline(data, src, duration, len(process.radii))
     check_process_step(dt, timeline, process, max_chord, src)
 
+    return _finish(path, data, name, namespace, duration, dt, machine, process, mat_name, timeline, bag, storage)
+
+
+def _finish(path: Path, data: dict, name: str, namespace: str, duration: float, dt: float, machine: Machine,
+            process: Any, mat_name: str, timeline: Timeline, bag: Any, storage: str | None) -> Scenario:
+    """The keys common to every machine kind: comm_step, output, sensors, fault times."""
+    src = str(path)
     comm_step = number_in(data, "comm_step", src, "", gt=0.0, le=0.1, unit="s", default=1.0e-3)
     ratio = comm_step / dt
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
@@ -250,9 +371,59 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     if st not in STORAGES:
         raise ConfigError(src, "output.storage", f"unknown storage {st!r}; allowed: {', '.join(STORAGES)}")
     bag_path = Path(bag) if bag is not None else Path(out.get("bag", f"runs/{name}"))
+    sensors, sensor_seed, _ = load_sensors_key(data.get("sensors"), src, path.parent)
+    from mc_sim_drives.measurement import CurrentSensor
+
+    for ch, sp in sensors.items():  # refuse a sample rate / cutoff that does not fit the tick rate
+        CurrentSensor(sp, 1.0 / comm_step, source=src, key=f"sensors ({ch}, communication rate {1 / comm_step:g} Hz)")
+        if abs(period - comm_step) > 1e-12:
+            CurrentSensor(sp, 1.0 / period, source=src, key=f"sensors ({ch}, output rate {1 / period:g} Hz)")
     for i, f in enumerate(timeline.faults):
         if step_index(f.t, dt) > int(round(duration / dt)):
             raise ConfigError(src, f"faults[{i}].t", f"{f.t:g} s is after the end of the run ({duration:g} s)")
     return Scenario(name=name, source=src, description=str(data.get("description", "")), namespace=namespace,
                     duration=duration, dt=dt, machine=machine, process=process, material_name=mat_name,
-                    timeline=timeline, output=Output(period, st, bag_path), raw=data, comm_step=comm_step)
+                    timeline=timeline, output=Output(period, st, bag_path), raw=data, comm_step=comm_step,
+                    sensors=sensors, sensor_seed=sensor_seed)
+
+
+def _load_turning(path: Path, data: dict, machine: Machine, proc: dict, name: str, namespace: str, duration: float,
+                  dt: float, bag: Any, storage: str | None) -> Scenario:
+    """The turning part of :func:`load_scenario` (machine kind ``lathe``, spec B)."""
+    from mc_sim_drives.pwm_dc_spindle_drive import check_step as check_lathe_step
+    from mc_sim_process.turning import load_preset, TurningForceParams
+
+    src = str(path)
+    check_lathe_step(machine.spindle, dt, src, "dt")
+    check_keys(proc, src, "process", set(), {"force_model", "r_WP", "out_of_range"})
+    merged = {**machine.turning, **proc}
+    ref = merged.get("force_model", "eq28")
+    if isinstance(ref, dict):
+        force, preset = TurningForceParams.from_config(ref, src, "process.force_model"), "custom"
+    else:
+        cands = [path.parent.parent / "turning_models.yaml", path.parent / "turning_models.yaml"]
+        lib = next((c for c in cands if c.exists()), None)
+        if lib is None:
+            raise ConfigError(src, "process.force_model", f"preset {ref!r} named but no turning_models.yaml next to "
+                              f"{path.parent}")
+        force, preset = load_preset(lib, str(ref)), str(ref)
+    if "out_of_range" in merged:
+        from mc_sim_process.turning import OUT_OF_RANGE_POLICIES
+
+        if merged["out_of_range"] not in OUT_OF_RANGE_POLICIES:
+            raise ConfigError(src, "process.out_of_range", f"expected one of {', '.join(OUT_OF_RANGE_POLICIES)}, "
+                              f"got {merged['out_of_range']!r}")
+        force = dataclasses.replace(force, out_of_range=merged["out_of_range"])
+    if "r_WP" not in merged:
+        raise ConfigError(src, "process.r_WP", "missing required key (workpiece radius in m, (0, 1])")
+    r_WP = number_in(merged, "r_WP", src, "process", gt=0.0, le=1.0, unit="m")
+    spindle, feed = parse_setpoints(data.get("setpoints", {}), src)
+    if feed:
+        raise ConfigError(src, "setpoints.feed_x", "the lathe has no feed drive: give depth and feed per "
+                          "revolution as setpoints.cut")
+    from mc_sim_process.faults import parse_faults
+
+    faults = parse_faults(data.get("faults", []), src, duration, 1, kinds=("insert_fracture",))
+    timeline = Timeline(spindle, (), faults, parse_cut(data.get("setpoints", {}), src))
+    return _finish(path, data, name, namespace, duration, dt, machine, TurningSetup(force, r_WP, preset), "",
+                   timeline, bag, storage)

@@ -34,6 +34,16 @@ class FeedSegment:
 
 
 @dataclass(frozen=True)
+class CutStep:
+    """Turning: depth of cut ``depth`` (m) and feed per revolution ``feed`` (m/rev) from
+    time ``t`` (s) on; depth 0 = the tool is out of the workpiece."""
+
+    t: float
+    depth: float
+    feed: float
+
+
+@dataclass(frozen=True)
 class Timeline:
     """Set points and faults of one run, with step-index tables for the kernels.
 
@@ -45,7 +55,16 @@ class Timeline:
 
     spindle: tuple[SpindleStep, ...]
     feed_x: tuple[FeedSegment, ...]
-    faults: tuple[ToothBreakage, ...]
+    faults: tuple  # ToothBreakage (milling) or InsertFracture (turning) events
+    cut: tuple[CutStep, ...] = ()  # turning only
+
+    def cut_at(self, t: float) -> tuple[float, float]:
+        """(depth m, feed m/rev) in force at time ``t`` (s); (0, 0) before the first step."""
+        d = f = 0.0
+        for c in self.cut:
+            if c.t <= t + 1e-12:
+                d, f = c.depth, c.feed
+        return d, f
 
     def tables(self, dt: float, motor_per_spindle: float) -> dict[str, np.ndarray]:
         """Arrays for the step loop.
@@ -90,7 +109,8 @@ class Timeline:
 
     def change_times(self) -> list[float]:
         """Times at which any set point changes or a fault occurs, ascending."""
-        ts = {s.t for s in self.spindle} | {s.t for s in self.feed_x} | {f.t for f in self.faults}
+        ts = {s.t for s in self.spindle} | {s.t for s in self.feed_x} | {f.t for f in self.faults} | \
+            {c.t for c in self.cut}
         return sorted(ts)
 
     def spindle_rpm(self, t: float) -> float:

@@ -88,10 +88,76 @@ TOPICS: tuple[Topic, ...] = (
 )
 
 
-def topic_table_markdown(namespace: str = "mc5") -> str:
-    """The topic table as Markdown (for the README)."""
+#: The lathe of paper B: the same topic names and types, filled from its own models
+#: (spindle model ``pwm_dc``, process model ``turning``, no feed drive: the cut is given
+#: by ``nc/cut``). Spindle drive topics of the PWM DC drive:
+PWM_DC_SPINDLE_TOPICS: tuple[Topic, ...] = (
+    Topic("spindle/joint_states", "sensor_msgs/msg/JointState", "", ("spindle_motor", "spindle"), (
+        Field("position[0]", "spindle.phi_1", "rad", "motor angle phi_1"),
+        Field("position[1]", "spindle.phi_S", "rad", "spindle angle phi_S"),
+        Field("velocity[0]", "spindle.omega_1", "rad/s", "motor speed"),
+        Field("velocity[1]", "spindle.omega_S", "rad/s", "spindle speed"),
+        Field("effort[0]", "spindle.T_SG", "N·m", "motor torque K_T I_S"),
+        Field("effort[1]", "spindle.T_SD", "N·m", "belt torque on the spindle pulley T_SD"),
+    )),
+    Topic("spindle/current", "geometry_msgs/msg/Vector3Stamped", "", (), (
+        Field("vector.x", "spindle.I_S", "A", "motor (armature) current I_S (measured)"),
+        Field("vector.y", "", "A", "0 (no field winding modelled)"),
+        Field("vector.z", "", "A", "0 (no current set point: inner current feedback K_N)"),
+    )),
+    Topic("spindle/voltage", "geometry_msgs/msg/Vector3Stamped", "", (), (
+        Field("vector.x", "spindle.V_SM", "V", "PWM amplifier output voltage V_SM"),
+        Field("vector.y", "", "V", "0"),
+        Field("vector.z", "spindle.u", "V", "speed PI output u (amplifier command before K_N feedback)"),
+    )),
+)
+
+#: Turning: the depth of cut and feed set points of the NC program (lathe only).
+NC_CUT_TOPIC = Topic("nc/cut", "geometry_msgs/msg/Vector3Stamped", "", (), (
+    Field("vector.x", "nc.d", "m", "depth of cut set point d (0: tool not engaged)"),
+    Field("vector.y", "nc.f", "m/rev", "feed per revolution set point f"),
+    Field("vector.z", "", "-", "0 (unused)"),
+))
+
+TURNING_PROCESS_TOPICS: tuple[Topic, ...] = tuple(
+    Topic(name, "geometry_msgs/msg/WrenchStamped", "tool", (), (
+        Field("wrench.force.x", "", "N", "0 (radial force not modelled)"),
+        Field("wrench.force.y", f"process.{pre}F_t", "N", what_f),
+        Field("wrench.force.z", "", "N", "0 (feed force not modelled)"),
+        Field("wrench.torque.x", "", "N·m", "0"),
+        Field("wrench.torque.y", "", "N·m", "0"),
+        Field("wrench.torque.z", f"process.{pre}T_C", "N·m", what_t),
+    ))
+    for name, pre, what_f, what_t in (
+        ("process/wrench", "", "tangential (cutting) force F_t (regression, eq. (28))",
+         "cutting torque on the spindle T_C = r_WP F_t (opposes rotation)"),
+        ("process/load", "load_", "F_t applied over [stamp, stamp + comm_step)",
+         "T_C applied to the spindle drive over the same interval"),
+    )
+)
+
+#: The lathe's NC set points: the spindle joint of ``nc/setpoints`` only.
+NC_LATHE_TOPIC = Topic("nc/setpoints", "sensor_msgs/msg/JointState", "", ("spindle_motor",), (
+    Field("position[0]", "", "rad", "NaN (speed-controlled)"),
+    Field("velocity[0]", "nc.omega_M_set", "rad/s", "spindle motor speed set point (= spindle set point / Gamma)"),
+))
+
+#: topic sets by machine kind: ``mc5`` (milling: DC spindle, x feed, milling), ``lathe``
+MACHINE_TOPICS: dict[str, tuple[Topic, ...]] = {
+    "mc5": TOPICS,
+    "lathe": (NC_LATHE_TOPIC, *PWM_DC_SPINDLE_TOPICS, NC_CUT_TOPIC, *TURNING_PROCESS_TOPICS),
+}
+
+
+def machine_topics(kind: str) -> tuple[Topic, ...]:
+    """The per-tick topics of a machine kind (``mc5`` or ``lathe``)."""
+    return MACHINE_TOPICS[kind]
+
+
+def topic_table_markdown(namespace: str = "mc5", kind: str = "mc5") -> str:
+    """The topic table of a machine kind as Markdown (for the README)."""
     lines = ["| topic | type | field | signal | unit |", "|---|---|---|---|---|"]
-    for tp in TOPICS:
+    for tp in MACHINE_TOPICS[kind]:
         short = tp.msgtype.replace("/msg/", "/")
         for i, f in enumerate(tp.fields):
             name = f"`/{namespace}/{tp.name}`" if i == 0 else ""
@@ -108,12 +174,13 @@ DERIVED: dict[str, dict[str, tuple[str, str]]] = {
 }
 
 
-def state_signals(model: str, names: tuple[str, ...], state, params) -> dict[str, float]:
+def state_signals(model: str, names: tuple[str, ...], state, params, derived: bool = True) -> dict[str, float]:
     """Signal values ``<model>.<state>`` of one state vector, plus the derived signals of
-    that model (scalars; ``params`` is the model's parameter dataclass)."""
+    that model (scalars; ``params`` is the model's parameter dataclass; ``derived`` False
+    for models without them, e.g. the lathe's spindle drive)."""
     values = {f"{model}.{n}": float(state[i]) for i, n in enumerate(names)}
     kind = "feed" if model.startswith("feed_") else model
-    for sig, (src, factor) in DERIVED.get(kind, {}).items():
+    for sig, (src, factor) in (DERIVED.get(kind, {}) if derived else {}).items():
         values[f"{model}.{sig}"] = values[f"{model}.{src}"] * float(getattr(params, factor))
     return values
 

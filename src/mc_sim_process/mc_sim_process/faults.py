@@ -20,8 +20,11 @@ class ToothBreakage:
     origin: str = "scenario"  # "scenario" or "live" (injected while the graph runs)
 
 
-def parse_faults(items: Any, source: str, duration: float, z: int, prefix: str = "faults") -> tuple[ToothBreakage, ...]:
-    """Validate a ``faults`` list (tooth_breakage events), sorted by time."""
+def parse_faults(items: Any, source: str, duration: float, z: int, prefix: str = "faults",
+                 kinds: tuple[str, ...] = ("tooth_breakage",)) -> tuple:
+    """Validate a ``faults`` list, sorted by time: ``tooth_breakage`` events (milling,
+    :class:`ToothBreakage`) or ``insert_fracture`` events (turning, ``{t, force_factor}``,
+    :class:`mc_sim_process.turning.InsertFracture`), as ``kinds`` allows."""
     if items is None:
         items = []
     if not isinstance(items, list):
@@ -31,8 +34,16 @@ def parse_faults(items: Any, source: str, duration: float, z: int, prefix: str =
         key = f"{prefix}[{i}]"
         item = require_mapping(item, source, key)
         kind = item.get("type")
-        if kind != "tooth_breakage":
-            raise ConfigError(source, f"{key}.type", f"unknown fault type {kind!r}; allowed: tooth_breakage")
+        if kind not in kinds:
+            raise ConfigError(source, f"{key}.type", f"unknown fault type {kind!r}; allowed: {', '.join(kinds)}")
+        if kind == "insert_fracture":
+            from mc_sim_process.turning import InsertFracture
+
+            check_keys(item, source, key, {"type", "t", "force_factor"}, set())
+            t = number_in(item, "t", source, key, ge=0.0, le=duration if math.isfinite(duration) else None, unit="s")
+            factor = number_in(item, "force_factor", source, key, ge=0.0, le=5.0, unit="(force multiplier)")
+            faults.append(InsertFracture(t, factor))
+            continue
         check_keys(item, source, key, {"type", "t", "tooth"}, set())
         t = number_in(item, "t", source, key, ge=0.0, le=duration if math.isfinite(duration) else None, unit="s")
         tooth = number_in(item, "tooth", source, key, ge=1, le=z, unit="(tooth number)")
@@ -69,6 +80,13 @@ def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "
                           "(the next communication step), or leave t out")
     (fault,) = parse_faults([item], source, math.inf, z, key)
     return ToothBreakage(fault.t, fault.tooth, "live")
+
+
+def fracture_status(t: float, force_factor: float, origin: str = "scenario") -> Status:
+    """Ground-truth event: the turning insert fractures at ``t`` (s, the tick it takes effect)."""
+    return Status(2, "tool/insert_fracture", f"insert fractured at {t:.6f} s, force x {force_factor:g} ({origin})",
+                  "cutting_process", (("t", repr(float(t))), ("force_factor", repr(float(force_factor))),
+                                      ("origin", origin)))
 
 
 def runout_status(radii: "tuple[float, ...] | list[float]") -> Status:
