@@ -37,6 +37,7 @@ CLOCK = ("/clock", "rosgraph_msgs/msg/Clock")
 EXTRA = {"/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 #: relative topics outside the table: ground truth of the cutting process, diagnosis events
 KNOWN = {"process/teeth": "sensor_msgs/msg/JointState", EVENTS_TOPIC: EVENTS_TYPE,
+         "nc/cut": "geometry_msgs/msg/Vector3Stamped",
          "diagnosis/events": "diagnostic_msgs/msg/DiagnosticStatus"}
 DEFAULT_TOPICS = [tp.name for tp in TOPICS] + ["process/teeth", EVENTS_TOPIC, "/clock"]
 #: a message may run ahead of the newest /clock by at most this (it is published after its

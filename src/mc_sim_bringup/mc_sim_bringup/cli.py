@@ -54,7 +54,7 @@ def result_from_bag(scn, bag: Path, wall_s: float):
 
     data = read_bag(bag)
     signals = {name: data[name] for name in data.signals}
-    t = data.t("spindle.I_A")
+    t = data.t("spindle.I_S" if scn.kind == "lathe" else "spindle.I_A")
     import yaml
 
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -73,7 +73,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         scn = replace(scn, output=replace(scn.output, bag=_free_path(scn.output.bag)))
     bag = None if args.no_bag else scn.output.bag
-    if args.engine == "direct":
+    if scn.kind == "lathe" and args.engine in ("direct", "lockstep"):
+        from mc_sim_bringup.lathe import LatheEngine
+
+        tight = args.engine == "direct"
+        res = LatheEngine(scn, tight=tight).run(bag=bag is not None, overwrite=args.overwrite)
+        label = "lathe engine, " + ("tight coupling (every step)" if tight else "node-graph coupling, no ROS")
+    elif args.engine == "direct":
         from mc_sim_bringup.engine import DirectEngine
 
         res = DirectEngine(scn).run(bag=bag is not None, overwrite=args.overwrite)
@@ -133,7 +139,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     scn = load_scenario(resolve_scenario(args.scenario))
     print(f"{scn.source}: ok ({scn.name}: {scn.duration:g} s at dt = {scn.dt:g} s, machine {scn.machine.name}, "
-          f"z = {len(scn.process.radii)}, {len(scn.timeline.faults)} fault(s))")
+          + (f"z = {len(scn.process.radii)}" if scn.kind == "mc5" else f"turning, {scn.process.force_model}")
+          + f", {len(scn.timeline.faults)} fault(s))")
     return 0
 
 

@@ -330,7 +330,13 @@ def bag_metadata(scn: Scenario) -> dict[str, str]:
         "mc_sim.scenario_file": scn.source,
         "mc_sim.scenario": json.dumps(scn.raw, sort_keys=True),
         "mc_sim.machine": json.dumps(load_yaml(scn.machine.source), sort_keys=True),
-        "mc_sim.material": json.dumps({"name": scn.material_name, **scn.process.material.__dict__}),
+        "mc_sim.kind": scn.kind,
+        "mc_sim.material": (json.dumps({"name": scn.material_name, **scn.process.material.__dict__})
+                            if scn.kind == "mc5" else json.dumps({"force_model": scn.process.force_model,
+                                                                   **scn.process.force.__dict__,
+                                                                   "r_WP": scn.process.r_WP})),
+        "mc_sim.sensors": json.dumps({"seed": scn.sensor_seed,
+                                      **{ch: p.__dict__ for ch, p in scn.sensors.items()}}, sort_keys=True),
         "mc_sim.dt": repr(scn.dt),
         "mc_sim.period": repr(scn.output.period),
     }

@@ -54,6 +54,9 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
     ``/diagnostics`` to the recording).
     """
     common = {"dt": scn.dt, "comm_step": scn.comm_step, "use_sim_time": True, "passthrough": passthrough}
+    if scn.kind == "lathe":
+        return _lathe_parameters(scn, common, bag=bag, timeout=timeout, real_time_factor=real_time_factor,
+                                 autostart=autostart, diagnosis=diagnosis)
     proc = scn.process
     process = {"model": "milling", "faults": json.dumps([{"type": "tooth_breakage", "t": f.t, "tooth": f.tooth}
                                                          for f in scn.timeline.faults])}
@@ -81,15 +84,56 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
     if diagnosis:
         out["tool_diagnosis"] = {"use_sim_time": True, "z": len(proc.radii), "gear_ratio": sp.i_B * sp.i_G}
     if bag is not None:
-        out["sim_clock"]["wait_for"] = ["bag_recorder/ready"]
-        meta = bag_metadata(scn)
-        meta["mc_sim.engine"] = "node_graph"
-        meta["mc_sim.comm_step"] = repr(scn.comm_step)
-        out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
-                               "metadata": json.dumps(meta)}
         from mc_sim_bringup.bag_recorder_node import DEFAULT_TOPICS
 
-        out["bag_recorder"]["topics"] = DEFAULT_TOPICS + (["/diagnostics"] if diagnosis else [])
+        _recorder(scn, out, bag, DEFAULT_TOPICS + (["/diagnostics"] if diagnosis else []))
+    return out
+
+
+def _recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topics: list[str]) -> None:
+    out["sim_clock"]["wait_for"] = ["bag_recorder/ready"]
+    meta = bag_metadata(scn)
+    meta["mc_sim.engine"] = "node_graph"
+    meta["mc_sim.comm_step"] = repr(scn.comm_step)
+    out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
+                           "metadata": json.dumps(meta), "topics": topics}
+
+
+#: the lathe's participants and the topic each publishes last in a tick
+LATHE_WATCHED = {"nc_program": "nc/setpoints", "spindle_drive": "spindle/joint_states",
+                 "cutting_process": "process/load"}
+
+
+def _lathe_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, timeout: float,
+                      real_time_factor: float, autostart: bool, diagnosis: bool) -> dict[str, dict[str, Any]]:
+    """The lathe's graph: the same node types with the lathe's models, no feed_axes node."""
+    from mc_sim_core.topics import EVENTS_TOPIC, machine_topics
+    from mc_sim_drives.measurement import NOISE_FREE
+    from mc_sim_process.turning import InsertFracture
+
+    ratio = scn.machine.motor_per_spindle
+    setpoints = {"spindle_speed": [{"t": s.t, "rpm": s.rpm} for s in scn.timeline.spindle],
+                 "cut": [{"t": c.t, "depth": c.depth, "feed": c.feed} for c in scn.timeline.cut]}
+    force = scn.process.force
+    faults = [{"type": "insert_fracture", "t": f.t, "force_factor": f.force_factor}
+              for f in scn.timeline.faults if isinstance(f, InsertFracture)]
+    process = {**common, "model": "turning", "faults": json.dumps(faults), "turning.r_WP": scn.process.r_WP,
+               **{f"turning.{k}": getattr(force, k) for k in force.__dataclass_fields__}}
+    out: dict[str, dict[str, Any]] = {
+        "nc_program": {**common, "kind": "lathe", "setpoints": json.dumps(setpoints), "gear_ratio": ratio},
+        "spindle_drive": {**common, "model": "pwm_dc", **_fields(scn.machine.spindle, "spindle_drive"),
+                          **_fields(scn.sensors.get("spindle.I_S", NOISE_FREE), "sensor"),
+                          "sensor_seed": scn.sensor_seed},
+        "cutting_process": process,
+        "sim_clock": {"comm_step": scn.comm_step, "end_time": scn.duration,
+                      "participants": list(LATHE_WATCHED.values()), "timeout": timeout,
+                      "real_time_factor": real_time_factor, "autostart": autostart},
+    }
+    if diagnosis:
+        out["tool_diagnosis"] = {"use_sim_time": True, "detector_kind": "insert_fracture", "gear_ratio": ratio}
+    if bag is not None:
+        topics = [tp.name for tp in machine_topics("lathe")] + [EVENTS_TOPIC, "/clock"]
+        _recorder(scn, out, bag, topics + (["/diagnostics"] if diagnosis else []))
     return out
 
 

@@ -64,9 +64,43 @@ def summarize(res: RunResult) -> list[PhaseSummary]:
     return out
 
 
+def lathe_rows(res: RunResult) -> list[str]:
+    """Lathe: per phase the set points, speed, cutting torque and motor current (true and
+    measured), with the steady-state current of spec B.9 check 3 for comparison."""
+    from mc_sim_drives.pwm_dc_spindle_drive import steady_state_current
+
+    scn = res.scenario
+    s = res.signals
+    rows = ["phase (stats over last third) | n_set rpm | d mm | f mm/rev | n_S rpm | T_C N·m | I_S A | "
+            "I_S meas A | I_S steady formula A"]
+    # a run read back from its bag has only the measured current (``nan``: true one not recorded)
+    meas = s.get("spindle.I_S_meas", s["spindle.I_S"])
+    true = s["spindle.I_S"] if "spindle.I_S_meas" in s else np.full_like(meas, np.nan)
+    for w in phases(scn.timeline.change_times(), scn.duration):
+        st = tail(w, STATIONARY_FRACTION)
+        m = st.mask(res.t)
+        if not m.any():
+            continue
+        d, f = scn.timeline.cut_at(w.t0)
+        w_S = float(s["spindle.omega_S"][m].mean())
+        T_C = float(s["process.T_C"][m].mean())
+        rows.append(f"{w.t0:5.2f}-{w.t1:5.2f} s ({st.t0:4.2f}-{st.t1:4.2f}) | {scn.timeline.spindle_rpm(w.t0):9.0f} | "
+                    f"{d * 1e3:4.2f} | {f * 1e3:8.3f} | {w_S * 60 / (2 * np.pi):7.1f} | {T_C:7.2f} | "
+                    f"{true[m].mean():5.2f} | {meas[m].mean():10.2f} | "
+                    f"{steady_state_current(scn.machine.spindle, w_S, T_C):20.2f}")
+    return rows
+
+
 def format_summary(res: RunResult, engine: str = "direct engine") -> str:
     """Human-readable summary: header, one row per phase, where the bag went."""
     scn = res.scenario
+    if scn.kind == "lathe":
+        lines = [f"mc-sim: scenario '{scn.name}' ({scn.source}), {engine}, dt = {scn.dt * 1e6:g} us, "
+                 f"comm step = {scn.comm_step * 1e3:g} ms, {scn.duration:g} s simulated in {res.wall_s:.3f} s "
+                 f"({res.real_time_factor:.2f}x real time)", "", *lathe_rows(res), ""]
+        lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages)" if res.bag is not None
+                     else "bag: none (--no-bag)")
+        return "\n".join(lines)
     lines = [
         f"mc-sim: scenario '{scn.name}' ({scn.source}), {engine}, dt = {scn.dt * 1e6:g} us, "
         f"comm step = {scn.comm_step * 1e3:g} ms, {scn.duration:g} s simulated in {res.wall_s:.3f} s "

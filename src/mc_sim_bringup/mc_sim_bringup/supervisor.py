@@ -77,8 +77,10 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
     # Fast DDS over UDP loopback only: measured faster than its shared-memory transport for
     # this many small messages (benchmarks/bench_graph.py), and immune to stale /dev/shm locks.
     env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
-    names = [n for n in START_ORDER if (n != "bag_recorder" or bag is not None)
-             and (n != "tool_diagnosis" or diagnosis)]
+    from mc_sim_bringup.graph import graph_parameters
+
+    graph = graph_parameters(scn, bag=bag, diagnosis=diagnosis)  # the nodes of this machine
+    names = [n for n in START_ORDER if n in graph]
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
     t0 = time.perf_counter()

@@ -34,7 +34,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from mc_sim_core.errors import McSimError
-from mc_sim_core.topics import TOPICS, Topic
+from mc_sim_core.topics import MACHINE_TOPICS, TOPICS, Topic
 
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 #: DiagnosticStatus levels (diagnostic_msgs): OK, WARN, ERROR, STALE.
@@ -251,8 +251,13 @@ class BagData:
         return pd.concat(series, axis=1) if series else pd.DataFrame()
 
 
+def _table(metadata: dict[str, str]) -> tuple[Topic, ...]:
+    """The topic table of the bag's machine kind (``mc_sim.kind``; default the MC5)."""
+    return MACHINE_TOPICS.get(metadata.get("mc_sim.kind", "mc5"), TOPICS)
+
+
 def _expected_topic(data: BagData, signal: str) -> str:
-    for tp in TOPICS:
+    for tp in _table(data.metadata):
         if any(f.signal == signal for f in tp.fields):
             return repr(_join(data.namespace, tp.name))
     return "unknown: not in the topic table"
@@ -263,9 +268,9 @@ def _join(namespace: str, name: str) -> str:
     return f"/{ns}/{name}" if ns else f"/{name}"
 
 
-def _match(topic: str, msgtype: str) -> tuple[str, Topic] | None:
+def _match(topic: str, msgtype: str, table: tuple[Topic, ...] = TOPICS) -> tuple[str, Topic] | None:
     """(namespace, table entry) if ``topic`` is ``/<ns>/<table name>`` with the table's type."""
-    for tp in TOPICS:
+    for tp in table:
         if msgtype != tp.msgtype:
             continue
         if topic == "/" + tp.name:
@@ -349,7 +354,8 @@ def read_bag(path: str | Path, topics: Sequence[str] | None = None, *, namespace
     try:
         custom = _custom_data(bag, reader)
         all_topics = {c.topic: c.msgtype for c in reader.connections}
-        matches = {tp: m for tp, typ in all_topics.items() if (m := _match(tp, typ)) is not None}
+        table = _table(custom)
+        matches = {tp: m for tp, typ in all_topics.items() if (m := _match(tp, typ, table)) is not None}
         spaces = sorted({m[0] for m in matches.values()})
         if namespace is None:
             if len(spaces) > 1:

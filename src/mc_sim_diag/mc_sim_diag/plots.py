@@ -77,10 +77,14 @@ def _name(data: BagData) -> str:
 
 def _spindle_ratio(data: BagData) -> float | None:
     """i_B i_G (motor speed / spindle speed) from the machine metadata, or None."""
-    md = (data.machine or {}).get("main_drive") or {}
+    machine = data.machine or {}
     try:
-        ratio = float(md["i_B"]) * float(md["i_G"])
-    except (KeyError, TypeError, ValueError):
+        if "spindle_drive" in machine:  # the lathe: 1 / Gamma = r_S2 / r_S1
+            ratio = float(machine["spindle_drive"]["r_S2"]) / float(machine["spindle_drive"]["r_S1"])
+        else:
+            md = machine.get("main_drive") or {}
+            ratio = float(md["i_B"]) * float(md["i_G"])
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return None
     return ratio if ratio > 0 else None
 
@@ -421,6 +425,78 @@ def fig_diagnosis(data: BagData, win: Window):
     return fig
 
 
+# --------------------------------------------------------------------------- the lathe (paper B)
+
+
+def fig_lathe_speed_current(data: BagData, win: Window):
+    """Lathe (a): spindle speed (rpm) with its set point, and the motor current I_S (paper B
+    Figs. 10 and 11)."""
+    fig, (ax1, ax2) = _new_figure(2, 6.0)
+    _plot(ax1, data, "spindle.omega_S", win, RAD_S_TO_RPM, color="C0", label="spindle speed n$_S$")
+    ratio = _spindle_ratio(data)
+    if ratio is not None:
+        _plot(ax1, data, "nc.omega_M_set", win, RAD_S_TO_RPM / ratio, **_SET, label="set point (motor set point x Γ)")
+    ax1.set_ylabel("spindle speed (rpm)")
+    ax1.set_title("spindle speed")
+    _plot(ax2, data, "spindle.I_S", win, color="C0", label="motor current I$_S$ (measured)")
+    ax2.set_ylabel("I$_S$ (A)")
+    ax2.set_title("spindle motor current")
+    _mark_faults([ax1, ax2], data, win, ax1)
+    _finish(fig, [ax1, ax2], "spindle speed and motor current", data, win)
+    return fig
+
+
+def fig_lathe_cut(data: BagData, win: Window):
+    """Lathe (b): cutting torque T_C and tangential force F_t, with the cut set points d, f."""
+    fig, (ax1, ax2) = _new_figure(2, 6.0)
+    _plot(ax1, data, "process.T_C", win, color="C3", label="cutting torque T$_C$ = r$_{WP}$ F$_t$")
+    ax1b = ax1.twinx()
+    _plot(ax1b, data, "process.F_t", win, color="C1", lw=0.8, ls=":", label="F$_t$ (right)")
+    ax1b.set_ylabel("F$_t$ (N)")
+    ax1.set_ylabel("T$_C$ (N·m)")
+    ax1.set_title("cutting torque and tangential force (eq. (28))")
+    _plot(ax2, data, "nc.d", win, 1e3, color="C2", label="depth of cut d (mm)")
+    _plot(ax2, data, "nc.f", win, 1e3, color="C4", label="feed f (mm/rev)")
+    ax2.set_ylabel("d (mm), f (mm/rev)")
+    ax2.set_title("NC cut set points")
+    _mark_faults([ax1, ax2], data, win, ax1)
+    _finish(fig, [ax1, ax2], "cutting torque and NC cut set points", data, win)
+    return fig
+
+
+def lathe_zoom(data: BagData, span: float = 0.1) -> Window:
+    """Default lathe detail window: ``span`` s from the first tool engagement (the load
+    step that rings the belt mode), else the start."""
+    t, d = data.t("nc.d"), data["nc.d"]
+    on = np.flatnonzero(d > 0)
+    t0 = float(t[on[0]]) - 0.01 if on.size else float(t[0])
+    return t0, t0 + span
+
+
+def fig_lathe_zoom(data: BagData, win: Window):
+    """Lathe (d): speed and current just after the tool engages: the two-mass belt mode."""
+    fig, (ax1, ax2) = _new_figure(2, 6.0)
+    _plot(ax1, data, "spindle.omega_S", win, RAD_S_TO_RPM, color="C0", marker=".", ms=2, label="spindle speed")
+    ax1.set_ylabel("n$_S$ (rpm)")
+    ax1.set_title("load step: spindle speed dip and belt-mode ringing")
+    _plot(ax2, data, "spindle.I_S", win, color="C0", marker=".", ms=2, label="motor current I$_S$ (measured)")
+    ax2.set_ylabel("I$_S$ (A)")
+    _finish(fig, [ax1, ax2], f"tool engagement, {win[0]:.3f}-{win[1]:.3f} s", data, win)
+    return fig
+
+
+def build_lathe_figures(data: BagData, *, window: Window | None = None, zoom: Window | None = None) -> dict[str, Any]:
+    """The lathe's figures (speed and current, cut, zoom, diagnosis if recorded)."""
+    window = _check_window(data, window, "window") or _data_range(data)
+    zoom = _check_window(data, zoom, "zoom") or lathe_zoom(data)
+    figs: dict[str, Any] = {"a_speed_current": fig_lathe_speed_current(data, window),
+                            "b_cut": fig_lathe_cut(data, window), "d_zoom": fig_lathe_zoom(data, zoom)}
+    diag = fig_diagnosis(data, window)
+    if diag is not None:
+        figs["e_diagnosis"] = diag
+    return figs
+
+
 def build_figures(data: BagData, *, window: Window | None = None, zoom: Window | None = None) -> dict[str, Any]:
     """All figures of ``data`` as ``{key: matplotlib Figure}``, in the order of the module doc.
 
@@ -471,13 +547,17 @@ def render(bag_path: str | Path, out_dir: str | Path, *, window: Window | None =
     import matplotlib
 
     data = read_bag(bag_path)
-    data.require("spindle.omega_SH", "feed_x.v_T", "process.M", "process.Fx", "spindle.I_A", "feed_x.I_MF")
+    lathe = data.metadata.get("mc_sim.kind") == "lathe"
+    if lathe:
+        data.require("spindle.omega_S", "spindle.I_S", "process.T_C", "process.F_t", "nc.d", "nc.f")
+    else:
+        data.require("spindle.omega_SH", "feed_x.v_T", "process.M", "process.Fx", "spindle.I_A", "feed_x.I_MF")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     name = _name(data)
     written = []
     with matplotlib.rc_context(_STYLE):
-        figs = build_figures(data, window=window, zoom=zoom)
+        figs = (build_lathe_figures if lathe else build_figures)(data, window=window, zoom=zoom)
         for key, fig in figs.items():
             path = out / f"{name}_{key}.png"
             xlim = fig.axes[-1].get_xlim()

@@ -18,6 +18,7 @@ tooth: 2}"`` breaks tooth 2 at the next communication step (or at ``t`` if given
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from typing import Any
@@ -27,17 +28,17 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 
-from mc_sim_core.cdr import JointStateView, Status, pack_diagnostic_array
+from mc_sim_core.cdr import DoublesView, JointStateView, Status, pack_diagnostic_array
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, \
-    declare_schema, node_source, read_schema, spin_node
-from mc_sim_core.topics import EVENTS_TOPIC, teeth_topic
+    declare_schema, node_source, number, read_schema, spin_node
+from mc_sim_core.topics import EVENTS_TOPIC, TURNING_PROCESS_TOPICS, teeth_topic
 from mc_sim_process.faults import ToothBreakage, breakage_schedule, breakage_status, parse_faults, \
     parse_live_fault, runout_status
 from mc_sim_process.kienzle import KienzleMaterial
 from mc_sim_process.milling import MillingParams, MillingProcess, _MillingScalars, cutting_forces
 
-MODELS = ("milling",)
+MODELS = ("milling", "turning")
 OUT_NAMES = ("Fx", "Fy", "Fz", "M")
 
 
@@ -47,6 +48,17 @@ def check_kinematics(msg: JointStateView) -> str | None:
         return "expected two joints (motor, load side)"
     vals = (msg.position[1], msg.velocity[1])
     return None if all(math.isfinite(v) for v in vals) else f"non-finite kinematics {vals}"
+
+
+def check_cut(msg: DoublesView) -> str | None:
+    """Refuse a cut set point (depth m, feed m/rev) that is negative or not finite."""
+    d, f = msg.values[0], msg.values[1]
+    if not (math.isfinite(d) and math.isfinite(f)) or d < 0 or f < 0 or d > 0.02 or f > 0.005:
+        return f"cut set point d = {d!r} m, f = {f!r} m/rev outside d in [0, 0.02] m, f in [0, 0.005] m/rev"
+    return None
+
+
+TURNING_BY_NAME = {tp.name: tp for tp in TURNING_PROCESS_TOPICS}
 
 
 class CuttingProcessNode(LockstepParticipant):
@@ -59,6 +71,10 @@ class CuttingProcessNode(LockstepParticipant):
         model = self.get_parameter("model").value
         if model not in MODELS:
             raise ConfigError(src, "model", f"unknown process model {model!r}; allowed: {', '.join(MODELS)}")
+        self.model_name = model
+        if model == "turning":
+            self._init_turning(src)
+            return
         declare_schema(self, _MillingScalars, "process")
         declare(self, "process.radii", None, "per-tooth radii r_1..r_z incl. radial run-out [m], each in (0, inf)")
         declare_schema(self, KienzleMaterial, "material")
@@ -97,6 +113,92 @@ class CuttingProcessNode(LockstepParticipant):
             self.pub_teeth = TopicPublisher(self, teeth_topic(self.params.z))
             self.pub_events = self.create_publisher(DiagnosticArray, EVENTS_TOPIC, LOCKSTEP_QOS)
 
+    # --- turning (paper B) ------------------------------------------------------------------
+    def _init_turning(self, src: str) -> None:
+        """Turning: inputs spindle speed (``spindle/joint_states`` velocity[1]) and the cut
+        (``nc/cut``) of tick k-1; outputs F_t and T_C for [t_k, t_{k+1}) (a static map)."""
+        from geometry_msgs.msg import Vector3Stamped
+
+        from mc_sim_process.turning import InsertFracture, TurningForceParams, TurningProcess
+
+        declare_schema(self, TurningForceParams, "turning")
+        if not self.has_parameter("turning.out_of_range"):
+            declare(self, "turning.out_of_range", "warn", "outside the validity box: warn (once), refuse or clamp")
+        declare(self, "turning.r_WP", 0.025, "workpiece radius [m], (0, 1]: T_C = r_WP F_t")
+        declare(self, "faults", "[]", "fault events as a YAML list, e.g. [{type: insert_fracture, t: 2.5, "
+                "force_factor: 1.3}] (t in s, factor in [0, 5])")
+        declare(self, "ground_truth", True, "publish process/events (ground truth for scoring)")
+        declare(self, "inject_fault", "", "set at run time to inject a fault: YAML mapping {type: insert_fracture, "
+                "force_factor: x[, t: s]}; without t at the next communication step", read_only=False)
+        mapping = {f.name: self.get_parameter(f"turning.{f.name}").value
+                   for f in dataclasses.fields(TurningForceParams) if "unit" in f.metadata
+                   and self.get_parameter(f"turning.{f.name}").value is not None}
+        mapping["out_of_range"] = self.get_parameter("turning.out_of_range").value
+        force = TurningForceParams.from_config(mapping, src, "turning")
+        r_WP = number(self, "turning.r_WP", gt=0.0, le=1.0, unit="m")
+        try:
+            items = yaml.safe_load(self.get_parameter("faults").value or "[]")
+        except yaml.YAMLError as exc:
+            raise ConfigError(src, "faults", f"not valid YAML: {exc}") from None
+        faults = parse_faults(items, src, math.inf, 1, "faults", kinds=("insert_fracture",))
+        if len(faults) > 1:
+            raise ConfigError(src, "faults", "at most one insert_fracture per run (the insert is changed after it)")
+        self.ground_truth = bool(self.get_parameter("ground_truth").value)
+        self.fracture_origin = "scenario"
+        self.model = TurningProcess(force, r_WP, fracture=faults[0] if faults else None, source=src)
+        self._InsertFracture = InsertFracture
+        self.turn_in = (0.0, 0.0, 0.0)  # d (m), f (m/rev), omega_S (rad/s) of tick k-1: at rest
+        self.add_on_set_parameters_callback(self._on_set_turning)
+        self.add_input("spindle/joint_states", JointState, check_kinematics)
+        self.add_input("nc/cut", Vector3Stamped, check_cut)
+        self.pub_wrench = TopicPublisher(self, TURNING_BY_NAME["process/wrench"])
+        self.pub_load = TopicPublisher(self, TURNING_BY_NAME["process/load"])
+        if self.ground_truth:
+            self.pub_events = self.create_publisher(DiagnosticArray, EVENTS_TOPIC, LOCKSTEP_QOS)
+
+    def _on_set_turning(self, params: list) -> SetParametersResult:
+        """``inject_fault`` on the lathe: an insert fracture (replaces a scheduled one)."""
+        for p in params:
+            if p.name != "inject_fault" or not p.value:
+                continue
+            t_next = self.ticks * self.comm_ns / NS
+            try:
+                item = yaml.safe_load(str(p.value))
+                item = dict(item) if isinstance(item, dict) else item
+                if isinstance(item, dict):
+                    item.setdefault("t", t_next)
+                (fault,) = parse_faults([item], node_source(self), math.inf, 1, "inject_fault",
+                                        kinds=("insert_fracture",))
+                if fault.t < t_next:
+                    raise ConfigError(node_source(self), "inject_fault.t", f"{fault.t!r} s is in the past; allowed: "
+                                      f"[{t_next:g}, inf) s, or leave t out")
+            except (ConfigError, yaml.YAMLError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            if self.model.fault_active:
+                return SetParametersResult(successful=False, reason="the insert has fractured already")
+            self.model.fracture = fault
+            self.fracture_origin = "live"
+            self.get_logger().info(f"fault injected: insert fracture x {fault.force_factor:g} at {fault.t:.6f} s")
+        return SetParametersResult(successful=True)
+
+    def _tick_turning(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
+        from mc_sim_process.faults import fracture_status
+
+        if inputs is not None:
+            cut, sp = inputs["nc/cut"], inputs["spindle/joint_states"]
+            self.turn_in = (cut.values[0], cut.values[1], sp.velocity[1])
+        active = self.model.fault_active
+        if inputs is None or self.passthrough:
+            F_t, T_C = self.model.F_t, self.model.T_C
+        else:
+            F_t, T_C = self.model.evaluate(*self.turn_in, t_ns / NS)
+        values = {"process.F_t": F_t, "process.T_C": T_C, "process.load_F_t": F_t, "process.load_T_C": T_C}
+        self.pub_wrench.publish(t_ns, values)
+        if self.ground_truth and self.model.fault_active and not active:
+            self.pub_events.publish(pack_diagnostic_array(
+                t_ns, [fracture_status(t_ns / NS, self.model.force_factor, self.fracture_origin)]))
+        self.pub_load.publish(t_ns, values)
+
     def _schedule(self, fault: ToothBreakage) -> None:
         """Put a breakage into the tick whose process interval contains its step."""
         for k, entries in breakage_schedule((fault,), self.dt, self.substeps).items():
@@ -118,6 +220,9 @@ class CuttingProcessNode(LockstepParticipant):
         return SetParametersResult(successful=True)
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
+        if self.model_name == "turning":
+            self._tick_turning(t_ns, inputs)
+            return
         if inputs is not None:
             sp, fx = inputs["spindle/joint_states"], inputs["feed/x/joint_states"]
             self.kin = (sp.position[1], sp.velocity[1], fx.position[1], fx.velocity[1])

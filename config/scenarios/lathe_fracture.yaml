@@ -1,0 +1,29 @@
+# Paper B (Ebrahimi, Moughith & Victory), CNC lathe spindle drive with the eq. (28)
+# turning-force regression. Spec ../shared/spec/model_spec.md B.8; the timeline is [PROP]
+# (the paper gives only the inputs: velocity command, feed, depth of cut).
+name: lathe_fracture
+description: lathe_b8 with an insert fracture at 2.5 s (force x 1.3), the diagnosis test case
+machine: lathe_b             # config/machines/lathe_b.yaml (spindle_drive model pwm_dc)
+namespace: lathe
+duration: 4.0                # s [PROP] B.8
+dt: 2.0e-5                   # s [PROP] B.8
+output:
+  period: 1.0e-3             # s, sampling period of recorded signals
+  storage: mcap
+process:
+  model: turning
+  force_model: eq28          # config/turning_models.yaml: eq28 (default) or table1_full
+  r_WP: 0.025                # m, workpiece radius (Ø50 mm bar) [PROP] B.7
+  out_of_range: warn         # outside d in [0.5, 3] mm, f in [0.1, 0.5] mm/rev: warn | refuse | clamp
+setpoints:
+  spindle_speed:             # spindle speed set point (at the spindle), steps
+    - {t: 0.0, rpm: 1000}    # [PROP] B.8 (2000 rpm motor)
+  cut:                       # depth of cut (m) and feed per revolution (m/rev), steps
+    - {t: 1.0, depth: 1.0e-3, feed: 0.2e-3}   # [PROP] B.8 tool engages
+    - {t: 2.0, depth: 2.0e-3, feed: 0.2e-3}   # [PROP] B.8
+    - {t: 3.0, depth: 0.0, feed: 0.0}         # [PROP] B.8 tool disengages
+sensors:
+  profile: lathe             # config/sensors.yaml
+  seed: 1
+faults:
+  - {type: insert_fracture, t: 2.5, force_factor: 1.3}   # [PROP] a chipped insert cutting harder
