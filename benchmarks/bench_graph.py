@@ -6,7 +6,10 @@ and with the physics replaced by pass-through (the lockstep floor), and (b) one 
 per node, again with physics and pass-through. The real-time factor is simulated time /
 wall time from the first to the last /clock tick, as sim_clock measures it (start-up of
 the processes excluded). Each figure is the best of --repeat runs. The recorder runs too,
-except in the last row, which shows what the recorder process costs.
+except in the "no recorder" row, which shows what the recorder process costs. The
+"rclpy clock sub" row is the process graph with rclpy's own TimeSource ``/clock``
+subscription in every node (``share_clock: false``), the configuration before mc-sim fed
+the sim-time clock from the lockstep subscription.
 
     .venv/bin/python benchmarks/bench_graph.py [--repeat 2] [--scenario example1]
 """
@@ -34,11 +37,11 @@ def in_process(scn, passthrough: bool, domain: int) -> float:
     return scn.duration / res.wall_s
 
 
-def processes(scn, passthrough: bool, domain: int, record: bool = True) -> float:
+def processes(scn, passthrough: bool, domain: int, record: bool = True, share_clock: bool = True) -> float:
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     with tempfile.TemporaryDirectory() as tmp:
         res = run_processes(scn, bag=Path(tmp) / "bag" if record else None, log_dir=Path(tmp) / "logs",
-                            passthrough=passthrough)
+                            passthrough=passthrough, share_clock=share_clock)
         log = (Path(tmp) / "logs" / "sim_clock.log").read_text()
     m = re.search(r"in ([0-9.]+) s wall", log)
     assert m, log
@@ -57,17 +60,20 @@ def main() -> None:
         domain[0] = domain[0] % 200 + 1
         return domain[0]
 
-    print("scenario | mode              | physics RTF | floor RTF | physics / floor")
+    print("scenario | mode                 | physics RTF | floor RTF | physics / floor")
     for name in args.scenario or ["example1"]:
         scn = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
         def unrecorded(scn, passthrough, domain):
             return processes(scn, passthrough, domain, record=False)
 
+        def own_clock_sub(scn, passthrough, domain):
+            return processes(scn, passthrough, domain, share_clock=False)
+
         for label, fn in (("in-process", in_process), ("process per node", processes),
-                          ("  ... no recorder", unrecorded)):
+                          ("  ... no recorder", unrecorded), ("  ... rclpy clock sub", own_clock_sub)):
             phys = max(fn(scn, False, next_domain()) for _ in range(args.repeat))
             floor = max(fn(scn, True, next_domain()) for _ in range(args.repeat))
-            print(f"{name:8s} | {label:17s} | {phys:10.2f}x | {floor:8.2f}x | {phys / floor:14.2f}")
+            print(f"{name:8s} | {label:20s} | {phys:10.2f}x | {floor:8.2f}x | {phys / floor:14.2f}")
 
 
 if __name__ == "__main__":

@@ -258,3 +258,18 @@ def test_each_node_as_its_own_process(tmp_path):
     got = np.array([m.vector.x for _, m in msgs["/mc5/feed/x/current"]])
     np.testing.assert_array_equal(got, ref.signals["feed_x.I_MF_meas"])
     assert len(msgs["/clock"]) == scn.n_ticks + 1
+
+
+def test_nodes_run_on_sim_time_with_one_clock_subscription(tmp_path):
+    """Every lockstep node's ROS clock shows the sim time of the last tick, fed from its one
+    /clock subscription (rclpy's TimeSource subscription is removed, share_clock)."""
+    scn = short("example1", 0.05)
+    with InProcessGraph(scn, bag=tmp_path / "bag", domain_id=fresh_domain()) as g:
+        res = g.run(wall_limit=60)
+        assert res.exit_code == 0
+        for name in ("nc_program", "spindle_drive", "feed_axes", "cutting_process", "bag_recorder"):
+            node = g.nodes[name]
+            assert node.get_parameter("use_sim_time").value is True
+            assert node.get_clock().now().nanoseconds == scn.n_ticks * 1_000_000, name
+            clock_subs = [s for s in node.subscriptions if s.topic_name == "/clock"]
+            assert len(clock_subs) == 1, name

@@ -27,7 +27,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, raw_stamp_ns, \
-    spin_node, with_sim_time
+    share_clock, spin_node, with_sim_time
 from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -56,6 +56,7 @@ class BagRecorderNode(Node):
         declare(self, "storage", "mcap", "bag storage: mcap or sqlite3")
         declare(self, "topics", [""], "topics to record (empty: the whole topic table and /clock)")
         declare(self, "metadata", "{}", "custom metadata stored in the bag, a JSON object of strings")
+        declare(self, "share_clock", True, "feed the node's sim-time clock from the recorded /clock subscription")
         path = self.get_parameter("bag").value
         if not path:
             raise ConfigError(src, "bag", "missing: the output bag directory")
@@ -91,6 +92,7 @@ class BagRecorderNode(Node):
         self.writer.open()
         for key, value in meta.items():
             self.writer.set_custom_data(str(key), str(value))
+        self._feed_clock = share_clock(self) if self.get_parameter("share_clock").value else None
         self.t0_ns: int | None = None  # time of the first /clock
         self._early: list[tuple[str, int, bytes]] = []
         self._last: dict[str, int] = {}
@@ -122,6 +124,8 @@ class BagRecorderNode(Node):
     def _on_clock(self, data: bytes) -> None:
         sec, nsec = struct.unpack_from("<iI", data, 4)
         t_ns = sec * NS + nsec
+        if self._feed_clock is not None:
+            self._feed_clock(t_ns)
         if self.t0_ns is None:
             self.t0_ns = t_ns
             self._write("/clock", t_ns, data)

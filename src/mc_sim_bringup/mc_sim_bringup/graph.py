@@ -47,13 +47,16 @@ def _fields(obj: Any, prefix: str) -> dict[str, Any]:
 
 def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float = 10.0,
                      real_time_factor: float = 0.0, passthrough: bool = False,
-                     autostart: bool = True, diagnosis: bool = False) -> dict[str, dict[str, Any]]:
+                     autostart: bool = True, diagnosis: bool = False,
+                     share_clock: bool = True) -> dict[str, dict[str, Any]]:
     """ROS parameters of every node of the scenario's graph (flat dotted names).
 
     ``bag`` None leaves the recorder out; ``diagnosis`` adds the tool_diagnosis node (and
-    ``/diagnostics`` to the recording).
+    ``/diagnostics`` to the recording); ``share_clock`` False gives every node rclpy's own
+    extra /clock subscription (benchmark comparison).
     """
-    common = {"dt": scn.dt, "comm_step": scn.comm_step, "use_sim_time": True, "passthrough": passthrough}
+    common = {"dt": scn.dt, "comm_step": scn.comm_step, "use_sim_time": True, "passthrough": passthrough,
+              "share_clock": share_clock}
     if scn.kind == "lathe":
         return _lathe_parameters(scn, common, bag=bag, timeout=timeout, real_time_factor=real_time_factor,
                                  autostart=autostart, diagnosis=diagnosis)
@@ -96,7 +99,8 @@ def _recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topics: 
     meta["mc_sim.engine"] = "node_graph"
     meta["mc_sim.comm_step"] = repr(scn.comm_step)
     out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
-                           "metadata": json.dumps(meta), "topics": topics}
+                           "metadata": json.dumps(meta), "topics": topics,
+                           "share_clock": out["spindle_drive"]["share_clock"]}
 
 
 #: the lathe's participants and the topic each publishes last in a tick

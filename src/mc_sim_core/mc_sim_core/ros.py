@@ -46,6 +46,34 @@ def with_sim_time(kwargs: dict[str, Any]) -> list[Parameter]:
     return overrides
 
 
+def share_clock(node: Node) -> Callable[[int], None] | None:
+    """Drive the node's ROS (sim-time) clock from the node's own ``/clock`` subscription.
+
+    With ``use_sim_time`` rclpy's TimeSource adds a second ``/clock`` subscription to every
+    node, doubling the clock deliveries of a lockstep graph (about 15 % of the
+    one-process-per-node run time, ``benchmarks/bench_graph.py``). This removes that
+    subscription and returns ``feed(t_ns)``, which sets the node's clocks exactly as
+    TimeSource's own callback does; the node keeps running on sim time. Returns None (and
+    changes nothing) if the node does not use sim time or rclpy's TimeSource differs.
+    """
+    from rclpy.clock import ClockType
+    from rclpy.time import Time
+
+    ts = getattr(node, "_time_source", None)
+    if ts is None or not getattr(ts, "ros_time_is_active", False) or getattr(ts, "_clock_sub", None) is None:
+        return None
+    node.destroy_subscription(ts._clock_sub)
+    ts._clock_sub = None
+
+    def feed(t_ns: int) -> None:
+        t = Time(nanoseconds=t_ns, clock_type=ClockType.ROS_TIME)
+        ts._last_time_set = t
+        for clock in ts._associated_clocks:
+            clock.set_ros_time_override(t)
+
+    return feed
+
+
 def node_source(node: Node) -> str:
     """Origin string of a node's parameters, for ConfigError messages."""
     return f"node '{node.get_fully_qualified_name()}' parameters"
@@ -165,6 +193,9 @@ class LockstepParticipant(Node):
         declare(self, "dt", 2.0e-5, "integration step of the model [s], allowed (0, 1e-3]")
         declare(self, "comm_step", 1.0e-3, "communication step: one /clock tick [s], a multiple of dt")
         declare(self, "passthrough", False, "benchmark only: skip the model, publish the initial state every tick")
+        declare(self, "share_clock", True, "feed the node's sim-time clock from the lockstep /clock subscription "
+                "(false: rclpy's TimeSource adds its own, a second delivery per tick)")
+        self._feed_clock = share_clock(self) if self.get_parameter("share_clock").value else None
         self.passthrough = bool(self.get_parameter("passthrough").value)
         self.dt = number(self, "dt", gt=0.0, le=1e-3, unit="s")
         self.comm_step = number(self, "comm_step", gt=0.0, le=0.1, unit="s")
@@ -204,6 +235,8 @@ class LockstepParticipant(Node):
             self.get_logger().warning(f"ignoring /clock {t_ns * 1e-9:.6f} s (expected {expected * 1e-9:.6f} s)",
                                       throttle_duration_sec=5.0)
             return
+        if self._feed_clock is not None:
+            self._feed_clock(t_ns)
         self._pending.append(t_ns)
         self._try_ticks()
 
