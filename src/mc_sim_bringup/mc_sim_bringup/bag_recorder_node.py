@@ -26,8 +26,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, raw_stamp_ns, \
-    share_clock, spin_node, with_sim_time
+from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
+    raw_stamp_ns, share_clock, spin_node, with_sim_time
 from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -43,6 +43,19 @@ DEFAULT_TOPICS = [tp.name for tp in TOPICS] + ["process/teeth", EVENTS_TOPIC, "/
 #: a message may run ahead of the newest /clock by at most this (it is published after its
 #: tick's /clock); later stamps are stale history of an earlier run and are dropped
 STALE_NS = 100_000_000
+#: custom metadata kept next to an open bag until it is closed (for ``mc-sim recover``)
+RECOVERY_FILE = "mc_sim_recovery.json"
+
+
+def flush_storage(writer: Writer) -> None:
+    """Put everything written so far on disk: close rosbags' pending MCAP chunk (normally
+    written when it reaches 1 MiB) and flush the file. Everything flushed survives a hard
+    kill of the recorder (``mc-sim recover``). Storages without chunks are left alone."""
+    st = getattr(writer, "storage", None)
+    chunk = getattr(st, "chunk", None)
+    if chunk is not None and hasattr(st, "close_chunk") and chunk.bio.tell():
+        st.close_chunk()
+        st.bio.flush()
 
 
 class BagRecorderNode(Node):
@@ -57,6 +70,8 @@ class BagRecorderNode(Node):
         declare(self, "topics", [""], "topics to record (empty: the whole topic table and /clock)")
         declare(self, "metadata", "{}", "custom metadata stored in the bag, a JSON object of strings")
         declare(self, "share_clock", True, "feed the node's sim-time clock from the recorded /clock subscription")
+        declare(self, "flush_period", 0.1, "sim time between forced chunk writes to disk [s], [0, 10]; 0: only "
+                "when a 1 MiB chunk is full. Bounds what a SIGKILL loses (mc-sim recover)")
         path = self.get_parameter("bag").value
         if not path:
             raise ConfigError(src, "bag", "missing: the output bag directory")
@@ -87,11 +102,15 @@ class BagRecorderNode(Node):
                 raise ConfigError(src, "topics", f"{name!r} is not a topic of the topic table; known: "
                                   f"{', '.join(sorted([*TOPIC_BY_NAME, *KNOWN, *EXTRA]))}")
             topics.append((self.resolve_topic_name(name), msgtype))
+        self.flush_ns = int(number(self, "flush_period", ge=0.0, le=10.0, unit="s") * NS)
+        self._flushed_ns = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer: Writer | None = Writer(self.path, version=9, storage_plugin=PLUGINS[storage])
         self.writer.open()
         for key, value in meta.items():
             self.writer.set_custom_data(str(key), str(value))
+        # for `mc-sim recover` after a hard kill (metadata.yaml is only written at close)
+        (self.path / RECOVERY_FILE).write_text(json.dumps({str(k): str(v) for k, v in meta.items()}))
         self._feed_clock = share_clock(self) if self.get_parameter("share_clock").value else None
         self.t0_ns: int | None = None  # time of the first /clock
         self._early: list[tuple[str, int, bytes]] = []
@@ -152,12 +171,16 @@ class BagRecorderNode(Node):
                 self._clock_ns = t_ns
             self.writer.write(self._conns[topic], t_ns, bytes(data))
             self.counts[topic] += 1
+            if topic == "/clock" and self.flush_ns and t_ns - self._flushed_ns >= self.flush_ns:
+                self._flushed_ns = t_ns
+                flush_storage(self.writer)
 
     def close(self) -> None:
         """Finish the bag (metadata.yaml); safe to call twice."""
         if self.writer is not None:
             self.writer.close()
             self.writer = None
+            (self.path / RECOVERY_FILE).unlink(missing_ok=True)
 
     def destroy_node(self) -> None:
         self.close()

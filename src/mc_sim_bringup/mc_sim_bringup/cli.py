@@ -134,6 +134,17 @@ def cmd_ros_params(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_recover(args: argparse.Namespace) -> int:
+    from mc_sim_bringup.recover import recover
+
+    out, counts = recover(args.bag, args.out)
+    total = sum(counts.values())
+    print(f"recovered {total} messages on {len(counts)} topics into {out}:")
+    for topic, n in sorted(counts.items()):
+        print(f"  {topic}: {n}")
+    return 0
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     from mc_sim_bringup.scenario import load_scenario
 
@@ -188,6 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("check", help="validate a scenario and everything it references")
     c.add_argument("scenario", nargs="?")
     c.set_defaults(fn=cmd_check)
+    rc = sub.add_parser("recover", help="rebuild a complete bag from the MCAP file of a recorder killed hard")
+    rc.add_argument("bag", type=Path, help="the incomplete bag directory (or its .mcap file)")
+    rc.add_argument("--out", type=Path, help="output bag directory (default: <bag>-recovered)")
+    rc.set_defaults(fn=cmd_recover)
     p = sub.add_parser("params", help="print the parameter or topic table (Markdown)")
     p.add_argument("what", choices=("params", "topics"), nargs="?", default="params")
     p.set_defaults(fn=cmd_params)
