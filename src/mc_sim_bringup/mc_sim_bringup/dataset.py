@@ -533,7 +533,7 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
     """Run one scenario file with the direct engine, apply the sensor model, optionally
     write the 1 kHz bag; return the sampled record with the ground-truth times filled in."""
     from mc_sim_bringup.bag import BagSink
-    from mc_sim_bringup.engine import DirectEngine, bag_metadata
+    from mc_sim_bringup.engine import DirectEngine, bag_metadata, bag_topics, scenario_events
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_drives.measurement import CHANNELS, CurrentSensor, channel_seed
 
@@ -567,9 +567,12 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
         meta["mc_sim.period"] = repr(1.0 / cfg.sample_rate)
         meta["mc_sim.sensors"] = json.dumps(used, sort_keys=True)
         meta["mc_sim.labels"] = json.dumps(labels_row(spec), sort_keys=True)
-        sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite)
+        sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite,
+                       topics=bag_topics(scn), events=True)
         try:
             stamps = np.arange(n, dtype=np.int64) * int(round(1e9 / cfg.sample_rate))
+            for t_ns, statuses in scenario_events(scn, 1.0 / cfg.sample_rate):
+                sink.write_events(t_ns, statuses)
             sink.write(stamps, full)
         finally:
             sink.close()
