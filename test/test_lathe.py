@@ -143,3 +143,17 @@ def test_live_insert_fracture_injection(tmp_path):
     assert ev["origin"] == "live" and ev["t"] == pytest.approx(1.2) and ev["force_factor"] == 0.0
     t, T_C = data.t("process.T_C"), data["process.T_C"]
     assert T_C[(t > 1.1) & (t < 1.2)].min() > 10 and np.all(T_C[t >= 1.2] == 0.0)
+
+
+def test_compiled_tight_loop_equals_the_coupling_at_every_step(tmp_path):
+    """The lathe's direct engine (compiled loop, the process force per NC segment from the
+    model) gives bit for bit what the lockstep scheme gives with comm_step = dt."""
+    scn = short("lathe_fracture", 2.6)
+    per_step = replace(scn, comm_step=scn.dt, output=replace(scn.output, period=scn.dt))
+    ref = LatheEngine(per_step).run(bag=False)
+    res = LatheEngine(replace(scn, output=replace(scn.output, bag=tmp_path / "b")), tight=True).run()
+    idx = np.arange(len(res.t)) * scn.decimation
+    for sig in ("spindle.I_S", "spindle.omega_S", "spindle.T_SD", "process.T_C", "nc.d", "nc.f"):
+        np.testing.assert_array_equal(res.signals[sig], ref.signals[sig][idx], err_msg=sig)
+    (ev,) = read_bag(tmp_path / "b").fault_events()
+    assert ev["t"] == pytest.approx(2.5) and ev["force_factor"] == 1.3
