@@ -9,11 +9,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from graph_helpers import ROOT, read, run_graph, short
+from graph_helpers import ROOT, fresh_domain, read, run_graph, short
+from mc_sim_bringup.graph import InProcessGraph
 from mc_sim_bringup.lathe import LatheEngine
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_core.errors import ConfigError
 from mc_sim_diag.bagio import read_bag
+from mc_sim_diag.fracture import REQUIRED, detect_fracture
 from mc_sim_diag.plots import render
 from mc_sim_drives.pwm_dc_spindle_drive import steady_state_current
 from mc_sim_process.turning import RegressionRangeError, RegressionRangeWarning
@@ -126,9 +128,6 @@ def test_live_insert_fracture_injection(tmp_path):
     """``inject_fault`` on the lathe's cutting_process: validated, then effective at the next tick."""
     from rclpy.parameter import Parameter
 
-    from graph_helpers import fresh_domain
-    from mc_sim_bringup.graph import InProcessGraph
-
     scn = short("lathe_b8", 1.3)
     with InProcessGraph(scn, bag=tmp_path / "bag", domain_id=fresh_domain()) as g:
         node = g.nodes["cutting_process"]
@@ -157,3 +156,27 @@ def test_compiled_tight_loop_equals_the_coupling_at_every_step(tmp_path):
         np.testing.assert_array_equal(res.signals[sig], ref.signals[sig][idx], err_msg=sig)
     (ev,) = read_bag(tmp_path / "b").fault_events()
     assert ev["t"] == pytest.approx(2.5) and ev["force_factor"] == 1.3
+
+
+@pytest.mark.parametrize("name,fracture", [("lathe_fracture", True), ("lathe_b8", False)])
+def test_insert_fracture_flagged_live_as_offline(tmp_path, name, fracture):
+    """The tool_diagnosis node (detector_kind insert_fracture) on the lathe graph raises
+    ERROR within 20 ms of the fracture, at the sample where the offline detector does on the
+    recorded bag; no alarm on the healthy B.8 run (entry, depth step, exit)."""
+    scn = short(name, 3.2)
+    with InProcessGraph(scn, bag=tmp_path / "bag", domain_id=fresh_domain(), diagnosis=True) as g:
+        assert g.run(wall_limit=300).exit_code == 0
+        params = g.nodes["tool_diagnosis"].detector.p  # as configured from the machine data
+    sp = scn.machine.spindle
+    assert params.k_J == pytest.approx((sp.J_SM / sp.Gamma + sp.Gamma * sp.J_S) / sp.K_T)
+    data = read_bag(tmp_path / "bag")
+    (status,) = data.diagnostics().values()
+    sig = {k: data[k] for k in REQUIRED}
+    offline = detect_fracture(data.t("spindle.I_S"), sig, params)
+    if fracture:
+        t_err = status.t[np.argmax(status.level >= 2)]
+        assert status.level[status.t < 2.5].max() < 2
+        assert 2.5 < t_err < 2.52
+        assert len(offline) == 1 and offline[0].t == pytest.approx(t_err, abs=1e-9)
+    else:
+        assert status.level.max() < 2 and offline == []

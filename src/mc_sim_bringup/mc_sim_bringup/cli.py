@@ -163,12 +163,18 @@ def cmd_params(args: argparse.Namespace) -> int:
 
     from mc_sim_core.topics import topic_table_markdown
 
-    if args.what == "topics":
-        print(topic_table_markdown())
+    if args.what in ("topics", "lathe-topics"):
+        lathe = args.what == "lathe-topics"
+        print(topic_table_markdown("lathe" if lathe else "mc5", "lathe" if lathe else "mc5"))
         return 0
     print("| key | unit | range | default | meaning |\n|---|---|---|---|---|")
-    for cls, prefix in ((DcSpindleDriveParams, "main_drive."), (PmsmFeedDriveParams, "feed_x."),
-                        (KienzleMaterial, "<material>.")):
+    sets = ((DcSpindleDriveParams, "main_drive."), (PmsmFeedDriveParams, "feed_x."), (KienzleMaterial, "<material>."))
+    if args.what == "lathe-params":
+        from mc_sim_drives.pwm_dc_spindle_drive import PwmDcSpindleDriveParams
+        from mc_sim_process.turning import TurningForceParams
+
+        sets = ((PwmDcSpindleDriveParams, "spindle_drive."), (TurningForceParams, "<force_model>."))
+    for cls, prefix in sets:
         for row in schema_rows(cls, prefix):
             print("| " + " | ".join(f"`{row[0]}`" if i == 0 else row[i] for i in range(5)) + " |")
     return 0
@@ -204,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--out", type=Path, help="output bag directory (default: <bag>-recovered)")
     rc.set_defaults(fn=cmd_recover)
     p = sub.add_parser("params", help="print the parameter or topic table (Markdown)")
-    p.add_argument("what", choices=("params", "topics"), nargs="?", default="params")
+    p.add_argument("what", choices=("params", "topics", "lathe-params", "lathe-topics"), nargs="?", default="params")
     p.set_defaults(fn=cmd_params)
     from mc_sim_diag.plots import add_parser as add_plot_parser
 

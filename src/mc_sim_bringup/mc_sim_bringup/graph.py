@@ -134,7 +134,11 @@ def _lathe_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None
                       "real_time_factor": real_time_factor, "autostart": autostart},
     }
     if diagnosis:
-        out["tool_diagnosis"] = {"use_sim_time": True, "detector_kind": "insert_fracture", "gear_ratio": ratio}
+        sp = scn.machine.spindle  # machine data known to the control: the observer gains
+        out["tool_diagnosis"] = {"use_sim_time": True, "detector_kind": "insert_fracture",
+                                 "detector.spindle_per_motor": sp.Gamma,
+                                 "detector.k_J": (sp.J_SM / sp.Gamma + sp.Gamma * sp.J_S) / sp.K_T,
+                                 "detector.k_v": (sp.Gamma * sp.B_S + sp.B_SM / sp.Gamma) / sp.K_T}
     if bag is not None:
         topics = [tp.name for tp in machine_topics("lathe")] + [EVENTS_TOPIC, "/clock"]
         _recorder(scn, out, bag, topics + (["/diagnostics"] if diagnosis else []))

@@ -7,7 +7,10 @@ to :class:`mc_sim_diag.breakage.BreakageDetector` (the same code as offline ``de
 Publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, one status per monitored tool:
 OK / WARN / ERROR with key-values) on every change and once per ``status_period`` s of sim
 time, and ``diagnosis/events`` (diagnostic_msgs/DiagnosticStatus) once per detection.
-Parameters: ``z``, ``gear_ratio``, ``tool_name``, ``status_period``, ``detector.*``.
+Parameters: ``detector_kind`` (``tooth_breakage``: the milling detector above; or
+``insert_fracture``: :class:`mc_sim_diag.fracture.FractureDetector` for the lathe, on
+``spindle/current`` (I_S), ``spindle/joint_states`` (spindle speed), ``nc/setpoints`` and
+``nc/cut``), ``z``, ``gear_ratio``, ``tool_name``, ``status_period``, ``detector.*``.
 """
 
 from __future__ import annotations
@@ -36,6 +39,14 @@ class ToolDiagnosisNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         overrides = with_sim_time(kwargs)
         super().__init__(kwargs.pop("node_name", "tool_diagnosis"), parameter_overrides=overrides, **kwargs)
+        declare(self, "detector_kind", "tooth_breakage", "tooth_breakage (milling) or insert_fracture (turning)")
+        self.kind = self.get_parameter("detector_kind").value
+        if self.kind not in ("tooth_breakage", "insert_fracture"):
+            raise ConfigError(node_source(self), "detector_kind",
+                              f"unknown detector {self.kind!r}; allowed: tooth_breakage, insert_fracture")
+        if self.kind == "insert_fracture":
+            self._init_fracture()
+            return
         declare(self, "z", 3, "number of teeth of the monitored cutter, [1, 64]")
         declare(self, "gear_ratio", 1.5, "main motor speed / spindle speed (i_B i_G), (0, 100]")
         declare(self, "tool_name", "cutter", "name of the monitored tool in the diagnostic status")
@@ -46,6 +57,16 @@ class ToolDiagnosisNode(Node):
             raise ConfigError(node_source(self), "z", f"expected a whole number of teeth in [1, 64], got {z:g}")
         self.detector = BreakageDetector(read_schema(self, BreakageDetectorParams, "detector"), int(z),
                                          number(self, "gear_ratio", gt=0.0, le=100.0))
+        self.n_parts = 6
+        self._common()
+        subs = {"spindle/current": (Vector3Stamped, self._on_current_sp),
+                "feed/x/current": (Vector3Stamped, self._on_current_x),
+                "spindle/joint_states": (JointState, self._on_spindle),
+                "nc/setpoints": (JointState, self._on_setpoints)}
+        for topic, (cls, cb) in subs.items():
+            self.create_subscription(cls, topic, cb, LOCKSTEP_QOS, raw=True)
+
+    def _common(self) -> None:
         self.tool = str(self.get_parameter("tool_name").value)
         self.period_ns = int(number(self, "status_period", gt=0.0, le=10.0, unit="s") * NS)
         self._parts: dict[int, dict[str, float]] = {}
@@ -54,12 +75,39 @@ class ToolDiagnosisNode(Node):
         self.detections = 0
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
         self.pub_event = self.create_publisher(DiagnosticStatus, "diagnosis/events", LOCKSTEP_QOS)
-        subs = {"spindle/current": (Vector3Stamped, self._on_current_sp),
-                "feed/x/current": (Vector3Stamped, self._on_current_x),
-                "spindle/joint_states": (JointState, self._on_spindle),
-                "nc/setpoints": (JointState, self._on_setpoints)}
+
+    def _init_fracture(self) -> None:
+        """The lathe: insert fracture from the spindle motor current (turning, no teeth)."""
+        from mc_sim_diag.fracture import FractureDetector, FractureDetectorParams
+
+        declare(self, "tool_name", "insert", "name of the monitored tool in the diagnostic status")
+        declare(self, "status_period", 0.1, "sim-time period of the /diagnostics heartbeat [s], (0, 10]")
+        declare_schema(self, FractureDetectorParams, "detector")
+        self.detector = FractureDetector(read_schema(self, FractureDetectorParams, "detector"))
+        self.n_parts = 5
+        self._common()
+        subs = {"spindle/current": (Vector3Stamped, self._on_current_is),
+                "spindle/joint_states": (JointState, self._on_spindle_lathe),
+                "nc/setpoints": (JointState, self._on_setpoints_lathe),
+                "nc/cut": (Vector3Stamped, self._on_cut)}
         for topic, (cls, cb) in subs.items():
             self.create_subscription(cls, topic, cb, LOCKSTEP_QOS, raw=True)
+
+    def _on_current_is(self, data: bytes) -> None:
+        v = parse_doubles(data, 3)
+        self._add(v.stamp_ns, {"spindle.I_S": v.values[0]})
+
+    def _on_spindle_lathe(self, data: bytes) -> None:
+        j = parse_joint_state(data)
+        self._add(j.stamp_ns, {"spindle.omega_S": j.velocity[1]})
+
+    def _on_setpoints_lathe(self, data: bytes) -> None:
+        j = parse_joint_state(data)
+        self._add(j.stamp_ns, {"nc.omega_M_set": j.velocity[0]})
+
+    def _on_cut(self, data: bytes) -> None:
+        v = parse_doubles(data, 3)
+        self._add(v.stamp_ns, {"nc.d": v.values[0], "nc.f": v.values[1]})
 
     # --- message -> sample parts ---------------------------------------------------------
     def _on_current_sp(self, data: bytes) -> None:
@@ -81,7 +129,7 @@ class ToolDiagnosisNode(Node):
     def _add(self, t_ns: int, values: dict[str, float]) -> None:
         part = self._parts.setdefault(t_ns, {})
         part.update(values)
-        if len(part) < 6:
+        if len(part) < self.n_parts:
             return
         del self._parts[t_ns]
         for old in [s for s in self._parts if s < t_ns]:

@@ -1,0 +1,257 @@
+"""Benchmark: insert-fracture detection on randomized lathe runs (spec part B).
+
+Run with (source trees first on the path, or after ``make install``)::
+
+    PYTHONPATH=src/mc_sim_core:src/mc_sim_drives:src/mc_sim_process:src/mc_sim_diag \\
+        .venv/bin/python benchmarks/bench_lathe_detection.py [--runs 40] [--seed 2025] [--workers 2] \
+        [--param k_J=0.124 ...]
+
+(``--param`` changes a detector setting, e.g. to check the robustness to an inertia error.)
+
+Each run (closed loop of :mod:`lathe_sim`: drive at 20 us, turning process coupled per 1 ms,
+spindle current measured at 1 kHz) draws, with a fixed seed:
+
+* spindle speed 600 .. 1500 rpm (set at 0 s), depth of cut 0.5 .. 3 mm, feed 0.1 .. 0.5 mm/rev;
+* entry at 1.0 .. 1.2 s (the actual depth ramps in over 0 .. 20 ms, a chamfer), cut length
+  2.0 .. 2.5 s, exit, end 0.3 s later;
+* one NC set-point change during the cut (depth, feed, speed or none, equally likely; new
+  value drawn from the same range, at least 15 % away) at a random time at least 0.3 s from
+  the entry and the exit;
+* sensor noise 0.05 A rms times a scale 0.5 .. 2;
+* half of the runs (a random half) with an insert fracture at a uniformly random time in the
+  cut (entry .. exit - 50 ms; blind windows included), force factor uniform in [1.15, 1.6],
+  or 0 (the tool stops cutting) for 10 % of the faulty runs.
+
+The detector (:class:`mc_sim_diag.fracture.FractureDetector`, default settings, not latched
+so every alarm counts) sees only the measured current, the encoder speed and the NC set
+points. Printed: detection rate, delay (ms and spindle revolutions, from the fracture
+time), false alarms (any alarm in a healthy run, alarms before the fracture in a faulty
+one) per hour of cutting, the force-factor estimate, and the conditions of every miss and
+false alarm. Runs in which the drive cannot hold the programmed speed (voltage limit of the
+spec B.7 drive: above ~1250 rpm under load, or a heavy cut) are flagged "droop".
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing as mp
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import lathe_sim  # noqa: E402
+
+D_RANGE = (0.5, 3.0)
+F_RANGE = (0.1, 0.5)
+RPM_RANGE = (600.0, 1500.0)
+
+
+def _other(rng: np.random.Generator, lo: float, hi: float, cur: float) -> float:
+    while True:
+        v = float(rng.uniform(lo, hi))
+        if abs(v - cur) >= 0.15 * cur:
+            return v
+
+
+def make_specs(n: int, seed: int) -> list[dict]:
+    rng = np.random.default_rng(seed)
+    faulty = set(rng.permutation(n)[: n // 2].tolist())
+    specs = []
+    for i in range(n):
+        rpm = float(rng.uniform(*RPM_RANGE))
+        d = float(rng.uniform(*D_RANGE))
+        f = float(rng.uniform(*F_RANGE))
+        t_on = float(rng.uniform(1.0, 1.2))
+        t_off = t_on + float(rng.uniform(2.0, 2.5))
+        kind = ["depth", "feed", "speed", "none"][int(rng.integers(4))]
+        t_ch = float(rng.uniform(t_on + 0.3, t_off - 0.3))
+        new = {"depth": _other(rng, *D_RANGE, d), "feed": _other(rng, *F_RANGE, f),
+               "speed": _other(rng, *RPM_RANGE, rpm), "none": math.nan}[kind]
+        noise = float(rng.uniform(0.5, 2.0))
+        ramp = float(rng.uniform(0.0, 0.02))
+        frac = None
+        if i in faulty:
+            t_fr = float(rng.uniform(t_on, t_off - 0.05))
+            factor = 0.0 if rng.random() < 0.1 else float(rng.uniform(1.15, 1.6))
+            frac = (round(t_fr, 6), factor)
+        specs.append({"index": i, "rpm": rpm, "d": d, "f": f, "t_on": t_on, "t_off": t_off, "change": kind,
+                      "t_change": t_ch, "new": new, "noise": noise, "ramp": ramp, "fracture": frac,
+                      "seed": seed * 1000 + i})
+    return specs
+
+
+def lathe_run(sp: dict) -> lathe_sim.LatheRun:
+    ch = [(0.0, {"rpm": sp["rpm"], "f": sp["f"]}), (sp["t_on"], {"d": sp["d"]}), (sp["t_off"], {"d": 0.0})]
+    if sp["change"] != "none":
+        key = {"depth": "d", "feed": "f", "speed": "rpm"}[sp["change"]]
+        ch.append((sp["t_change"], {key: sp["new"]}))
+    prog = lathe_sim.program(ch)
+    # round the NC times to the 1 ms tick (the NC works on its interpolation clock)
+    prog = tuple((round(b[0], 3), *b[1:]) for b in prog)
+    return lathe_sim.LatheRun(prog, duration=round(sp["t_off"] + 0.3, 3), fracture=sp["fracture"],
+                              noise_rms=0.05 * sp["noise"], seed=sp["seed"], entry_ramp_s=sp["ramp"])
+
+
+def evaluate(job: tuple[dict, dict]) -> dict:
+    from mc_sim_diag.fracture import FractureDetector, detect_fracture, load_params
+
+    sp, overrides = job
+    t0 = time.perf_counter()
+    res = lathe_sim.simulate(lathe_run(sp))
+    t1 = time.perf_counter()
+    params = replace(load_params({**overrides}), latch=False)
+    det = FractureDetector(params, trace=True)
+    events = detect_fracture(res["t"], res["signals"], detector=det)
+    t2 = time.perf_counter()
+    t = res["t"]
+    sig = res["signals"]
+    w = sig["spindle.omega_S"]
+    phi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))])
+    t_on, t_off = round(sp["t_on"], 3), round(sp["t_off"], 3)
+    frac = sp["fracture"]
+    t_end_ok = frac[0] if frac else math.inf
+    false = [e for e in events if e.t < t_end_ok]
+    out = {"spec": sp, "false": false, "detected": None, "cut_s": max(0.0, min(t_off, t_end_ok) - t_on),
+           "wall": (t1 - t0, t2 - t1)}
+    # margin: largest |score| while healthy (alarm at 1), with its time
+    healthy = [(abs(r["score"]), r["t"]) for r in det.trace if r["t"] < t_end_ok]
+    out["max_score"] = max(healthy) if healthy else (0.0, math.nan)
+    # speed droop: largest shortfall of the spindle speed below its set point in the cut
+    w_set = sig["nc.omega_M_set"] * 0.5
+    m = (t >= t_on + 0.2) & (t < t_off)
+    out["droop"] = float(np.max((w_set[m] - w[m]) / w_set[m])) if m.any() else 0.0
+    if frac:
+        hits = [e for e in events if e.t >= frac[0]]
+        if hits:
+            e = hits[0]
+            rev = float((np.interp(e.t, t, phi) - np.interp(frac[0], t, phi)) / (2 * math.pi))
+            out["detected"] = {"event": e, "ms": (e.t - frac[0]) * 1e3, "rev": rev}
+        # blind windows: within settle + 2 windows + learn_min after the entry or a set-point change
+        p = params
+        marks = [(t_on, p.settle_load_s)]
+        if sp["change"] != "none":
+            marks.append((round(sp["t_change"], 3), p.settle_speed_s if sp["change"] == "speed" else p.settle_load_s))
+        out["blind"] = any(0.0 <= frac[0] - tm < st + 2 * p.window_s + p.learn_min_s for tm, st in marks)
+    return out
+
+
+def conditions(r: dict) -> str:
+    sp = r["spec"]
+    s = (f"run {sp['index']:3d}: n={sp['rpm']:6.1f} rpm d={sp['d']:.2f} mm f={sp['f']:.3f} mm/rev "
+         f"noise x{sp['noise']:.2f} cut {sp['t_on']:.3f}..{sp['t_off']:.3f} s")
+    if sp["change"] != "none":
+        unit = {"depth": "mm", "feed": "mm/rev", "speed": "rpm"}[sp["change"]]
+        s += f", {sp['change']} -> {sp['new']:.3f} {unit} at {sp['t_change']:.3f} s"
+    if r["droop"] > 0.02:
+        s += f", droop {r['droop']:.0%}"
+    if sp["fracture"]:
+        s += f" | fracture x{sp['fracture'][1]:.2f} at {sp['fracture'][0]:.3f} s"
+        if r.get("blind"):
+            s += " (in a blind window)"
+    return s
+
+
+def report(results: list[dict], wall: float, workers: int) -> None:
+    faulty = [r for r in results if r["spec"]["fracture"]]
+    healthy = [r for r in results if not r["spec"]["fracture"]]
+    det = [r for r in faulty if r["detected"] is not None]
+    miss = [r for r in faulty if r["detected"] is None]
+    ms = np.array([r["detected"]["ms"] for r in det])
+    rev = np.array([r["detected"]["rev"] for r in det])
+    fa = [(r, e) for r in results for e in r["false"]]
+    cut_s = sum(r["cut_s"] for r in results)
+    cut_h = cut_s / 3600.0
+    n_f = len(faulty)
+    sim_s = sum(r["wall"][0] for r in results)
+    det_s = sum(r["wall"][1] for r in results)
+    print(f"\nInsert-fracture detection benchmark (lathe, spec B): {len(results)} runs "
+          f"({len(healthy)} healthy, {n_f} with a fracture)")
+    print(f"wall {wall:.1f} s on {workers} workers (simulation {sim_s:.1f} s, detection {det_s:.1f} s CPU)\n")
+    print("| metric | value |")
+    print("|---|---|")
+    print(f"| detection rate | {len(det)}/{n_f} = {len(det) / max(n_f, 1):.1%} |")
+    n_blind = sum(bool(r.get("blind")) for r in faulty)
+    n_blind_det = sum(bool(r.get("blind")) for r in det)
+    print(f"| fractures inside a blind window (entry / set-point change) | {n_blind} ({n_blind_det} detected) |")
+    out_blind = [r for r in det if not r.get("blind")]
+    n_ob = sum(not r.get("blind") for r in faulty)
+    print(f"| detection rate outside the blind windows | {len(out_blind)}/{n_ob} |")
+
+    def stat(a: np.ndarray, fmt: str) -> str:
+        return f"{np.median(a):{fmt}} / {a.max():{fmt}}" if a.size else "n/a"
+
+    print(f"| delay from the fracture, ms (median / max) | {stat(ms, '.1f')} |")
+    print(f"| delay, spindle revolutions (median / max) | {stat(rev, '.3f')} |")
+    ob = np.array([r["detected"]["ms"] for r in out_blind])
+    print(f"| delay outside the blind windows, ms (median / max) | {stat(ob, '.1f')} |")
+    steps = [r for r in det if r["detected"]["event"].check == "step"]
+    err = np.array([r["detected"]["event"].factor_est - r["spec"]["fracture"][1] for r in steps])
+    if err.size:
+        print(f"| force factor estimate error (step alarms; median abs / max abs) | "
+              f"{np.median(np.abs(err)):.3f} / {np.abs(err).max():.3f} |")
+    dirs_ok = sum((r["detected"]["event"].direction == "up") == (r["spec"]["fracture"][1] > 1) for r in det)
+    print(f"| direction correct | {dirs_ok}/{len(det)} |")
+    checks = {}
+    for r in det:
+        c = r["detected"]["event"].check
+        checks[c] = checks.get(c, 0) + 1
+    print(f"| deciding check | {', '.join(f'{k}: {v}' for k, v in sorted(checks.items()))} |")
+    print(f"| false alarms | {len(fa)} in {len({id(r) for r, _ in fa})} runs |")
+    print(f"| cutting time monitored | {cut_s:.1f} s = {cut_h:.4f} h |")
+    rate = len(fa) / cut_h if cut_h > 0 else math.nan
+    bound = 3.0 / cut_h if cut_h > 0 else math.nan
+    print(f"| false alarms per hour of cutting | {rate:.1f} /h (95 % upper bound {bound:.0f} /h) |")
+    top = max(results, key=lambda r: r["max_score"][0])
+    print(f"| largest healthy score (alarm at 1) | {top['max_score'][0]:.2f} (run {top['spec']['index']}, "
+          f"t = {top['max_score'][1]:.3f} s) |")
+    n_droop = sum(r["droop"] > 0.02 for r in results)
+    print(f"| runs with speed droop > 2 % (drive at its voltage limit) | {n_droop}/{len(results)} |")
+    if miss:
+        print("\nMisses:")
+        for r in miss:
+            print("  " + conditions(r))
+    if fa:
+        print("\nFalse alarms:")
+        for r, e in fa:
+            print(f"  {conditions(r)} -> alarm at {e.t:.3f} s ({e.check}, {e.direction}, step {e.step_A:+.3f} A, "
+                  f"threshold {e.threshold_A:.3f} A, score {e.score:+.2f})")
+    print("\nDetections:")
+    for r in det:
+        d = r["detected"]
+        e = d["event"]
+        print(f"  {conditions(r)} -> {d['ms']:5.1f} ms = {d['rev']:.3f} rev, {e.check} {e.direction}, "
+              f"factor est. {e.factor_est:.2f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=40, help="runs (default 40)")
+    ap.add_argument("--seed", type=int, default=2025, help="seed (default 2025)")
+    ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                    help="detector setting other than the default (repeatable), e.g. settle_load_s=0.04")
+    args = ap.parse_args(argv)
+    overrides = {}
+    for kv in args.param:
+        k, _, v = kv.partition("=")
+        overrides[k.strip()] = float(v)
+    specs = [(s, overrides) for s in make_specs(args.runs, args.seed)]
+    t0 = time.perf_counter()
+    if args.workers > 1:
+        with mp.get_context("spawn").Pool(args.workers) as pool:
+            results = pool.map(evaluate, specs, chunksize=1)
+    else:
+        results = [evaluate(s) for s in specs]
+    if overrides:
+        print("detector settings other than the default: " + ", ".join(f"{k} = {v:g}" for k, v in overrides.items()))
+    report(results, time.perf_counter() - t0, args.workers)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
