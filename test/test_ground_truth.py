@@ -139,3 +139,21 @@ def test_live_fault_injection_and_replay(tmp_path):
     ref = LockstepEngine(replay).run(bag=False)
     np.testing.assert_array_equal([m.vector.x for _, m in msgs["/mc5/feed/x/current"]], ref.signals["feed_x.I_MF_meas"])
     np.testing.assert_array_equal([m.wrench.torque.z for _, m in msgs["/mc5/process/wrench"]], ref.signals["process.M"])
+
+
+def test_tooth_passes_counted_from_the_recorded_ground_truth(example2_graph):
+    """A graph run's summary counts tooth passes from process/teeth: the same passes (to
+    one per tooth at the window edges) as the lockstep engine's own pass log."""
+    from mc_sim_bringup.cli import passes_from_truth
+
+    scn, res, msgs = example2_graph
+    teeth = msgs["/mc5/process/teeth"]
+    t = np.array([ts for ts, _ in teeth]) / 1e9
+    h = np.array([m.position for _, m in teeth])
+    fc = np.array([m.effort for _, m in teeth])
+    rows = passes_from_truth(t, h, fc)
+    ref = LockstepEngine(scn).run(bag=False).passes
+    assert abs(len(rows) - len(ref)) <= 6
+    assert set(rows[rows[:, 0] > 1.01, 1].astype(int)) == {1, 2, 3, 4, 6}  # tooth 5 broke at 1.0 s
+    # h max of the successor of the broken tooth (0.45 mm, spec A.9), seen at 1 kHz as well
+    assert rows[:, 3].max() == pytest.approx(ref[:, 3].max(), rel=0.02)

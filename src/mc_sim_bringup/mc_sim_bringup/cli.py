@@ -58,8 +58,31 @@ def result_from_bag(scn, bag: Path, wall_s: float):
     import yaml
 
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    return RunResult(scenario=scn, t=t, signals=signals, h=np.zeros((len(t), 0)), passes=np.zeros((0, 5)),
+    h, passes = np.zeros((len(t), 0)), np.zeros((0, 5))
+    if scn.kind == "mc5":
+        h = data.truth_h
+        passes = passes_from_truth(data.truth_t, h, data.truth_F_c)
+    return RunResult(scenario=scn, t=t, signals=signals, h=h, passes=passes,
                      bag=bag, wall_s=wall_s, messages=int(info["message_count"]))
+
+
+def passes_from_truth(t, h, fc):
+    """Tooth passes from the recorded ground truth (``process/teeth``, one sample per tick):
+    one row per pass that ended (t of the first sample with h = 0 again, tooth 1-based,
+    f_z max NaN (not recorded), h max m, F_c max N), as :data:`engine.PASS_COLS`."""
+    import numpy as np
+
+    rows = []
+    for i in range(h.shape[1]):
+        cut = h[:, i] > 0
+        starts = np.flatnonzero(cut[1:] & ~cut[:-1]) + 1
+        ends = np.flatnonzero(~cut[1:] & cut[:-1]) + 1
+        if cut[0]:
+            starts = np.r_[0, starts]
+        for a, b in zip(starts, ends[ends > starts[0]] if starts.size else []):
+            rows.append((t[b], i + 1, np.nan, h[a:b, i].max(), fc[a:b, i].max()))
+    rows.sort()
+    return np.array(rows).reshape(-1, 5)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
