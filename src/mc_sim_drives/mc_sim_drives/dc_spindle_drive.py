@@ -53,6 +53,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import as_jit, param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
+from mc_sim_drives.wrapper import DriveModel
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
 MODEL_NAME = "main_drive"
@@ -435,7 +436,7 @@ def check_step(params: DcSpindleDriveParams, dt: float, source: str, key: str) -
     refuse_coarse_step(dt, max_step(params), "main drive", source, key)
 
 
-class DcSpindleDrive:
+class DcSpindleDrive(DriveModel):
     """Stateful wrapper around the main-drive kernels (for tests, nodes and the engine).
 
     Args:
@@ -445,18 +446,12 @@ class DcSpindleDrive:
         key: key of ``dt`` for error messages.
     """
 
-    def __init__(self, params: DcSpindleDriveParams, dt: float, source: str = "<arguments>", key: str = "dt") -> None:
-        check_step(params, dt, source, key)
-        self.params = params
-        self.dt = float(dt)
-        self.p = as_jit(params)
-        self.state, self.buffer = initial_state(params, self.dt)
-        self.steps = 0
+    STATE_NAMES = STATE_NAMES
+    check_step = staticmethod(check_step)
 
-    def reset(self) -> None:
-        """Back to the initial state."""
+    def _initial(self) -> None:
         self.state, self.buffer = initial_state(self.params, self.dt)
-        self.steps = 0
+        self.buffers = {"dead_time_buffer": self.buffer}
 
     def step(self, omega_M_set: float, M_load: float = 0.0) -> None:
         """One step with motor speed set point ``omega_M_set`` (rad/s) and load ``M_load`` (N·m)."""
@@ -467,24 +462,6 @@ class DcSpindleDrive:
         """``n`` steps with held inputs (loop inside a kernel)."""
         advance(self.state, self.buffer, self.p, int(n), float(omega_M_set), float(M_load), self.dt)
         self.steps += int(n)
-
-    @property
-    def t(self) -> float:
-        """Simulated time since start / reset, s."""
-        return self.steps * self.dt
-
-    def finite_check(self) -> str | None:
-        """Name of the first non-finite state (or ``"dead_time_buffer"``), else None."""
-        bad = np.flatnonzero(~np.isfinite(self.state))
-        if bad.size:
-            return STATE_NAMES[int(bad[0])]
-        if not np.all(np.isfinite(self.buffer)):
-            return "dead_time_buffer"
-        return None
-
-    def value(self, name: str) -> float:
-        """State variable by name."""
-        return float(self.state[STATE_NAMES.index(name)])
 
     # main outputs (read-only)
     @property

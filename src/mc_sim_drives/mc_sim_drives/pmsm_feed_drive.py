@@ -44,6 +44,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import as_jit, param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
+from mc_sim_drives.wrapper import DriveModel
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
 MODEL_NAME = "feed_x"
@@ -276,7 +277,7 @@ def check_step(params: PmsmFeedDriveParams, dt: float, source: str, key: str) ->
     refuse_coarse_step(dt, max_step(params), "x feed drive", source, key)
 
 
-class PmsmFeedDrive:
+class PmsmFeedDrive(DriveModel):
     """Stateful wrapper around the feed-drive kernels.
 
     Args:
@@ -286,18 +287,11 @@ class PmsmFeedDrive:
         key: key of ``dt`` for error messages.
     """
 
-    def __init__(self, params: PmsmFeedDriveParams, dt: float, source: str = "<arguments>", key: str = "dt") -> None:
-        check_step(params, dt, source, key)
-        self.params = params
-        self.dt = float(dt)
-        self.p = as_jit(params)
-        self.state = initial_state(params)
-        self.steps = 0
+    STATE_NAMES = STATE_NAMES
+    check_step = staticmethod(check_step)
 
-    def reset(self) -> None:
-        """Back to the initial state."""
+    def _initial(self) -> None:
         self.state = initial_state(self.params)
-        self.steps = 0
 
     def step(self, x_set: float, F_load: float = 0.0) -> None:
         """One step with table set point ``x_set`` (m) and process force ``F_load`` (N)."""
@@ -313,20 +307,6 @@ class PmsmFeedDrive:
         """``n`` steps following ``x_set = x0 + v*k*dt``, k = 1..n (a ramp), with held ``F_load``."""
         advance_ramp(self.state, self.p, int(n), float(x0), float(v), float(F_load), self.dt)
         self.steps += int(n)
-
-    @property
-    def t(self) -> float:
-        """Simulated time since start / reset, s."""
-        return self.steps * self.dt
-
-    def finite_check(self) -> str | None:
-        """Name of the first non-finite state, else None."""
-        bad = np.flatnonzero(~np.isfinite(self.state))
-        return STATE_NAMES[int(bad[0])] if bad.size else None
-
-    def value(self, name: str) -> float:
-        """State variable by name."""
-        return float(self.state[STATE_NAMES.index(name)])
 
     @property
     def x_T(self) -> float:

@@ -49,6 +49,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import as_jit, param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
+from mc_sim_drives.wrapper import DriveModel
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
 MODEL_NAME = "lathe_spindle"
@@ -299,7 +300,7 @@ def check_step(params: PwmDcSpindleDriveParams, dt: float, source: str, key: str
     refuse_coarse_step(dt, max_step(params), "lathe spindle drive", source, key)
 
 
-class PwmDcSpindleDrive:
+class PwmDcSpindleDrive(DriveModel):
     """Stateful wrapper around the lathe spindle-drive kernels.
 
     Args:
@@ -309,18 +310,11 @@ class PwmDcSpindleDrive:
         key: key of ``dt`` for error messages.
     """
 
-    def __init__(self, params: PwmDcSpindleDriveParams, dt: float, source: str = "<arguments>", key: str = "dt") -> None:
-        check_step(params, dt, source, key)
-        self.params = params
-        self.dt = float(dt)
-        self.p = as_jit(params)
-        self.state = initial_state(params)
-        self.steps = 0
+    STATE_NAMES = STATE_NAMES
+    check_step = staticmethod(check_step)
 
-    def reset(self) -> None:
-        """Back to the initial state."""
+    def _initial(self) -> None:
         self.state = initial_state(self.params)
-        self.steps = 0
 
     def step(self, omega_1_set: float, T_C: float = 0.0) -> None:
         """One step with motor speed set point ``omega_1_set`` (rad/s) and cutting torque ``T_C`` (N·m)."""
@@ -331,22 +325,6 @@ class PwmDcSpindleDrive:
         """``n`` steps with held inputs (loop inside a kernel)."""
         advance(self.state, self.p, int(n), float(omega_1_set), float(T_C), self.dt)
         self.steps += int(n)
-
-    @property
-    def t(self) -> float:
-        """Simulated time since start / reset, s."""
-        return self.steps * self.dt
-
-    def finite_check(self) -> str | None:
-        """Name of the first non-finite state, else None."""
-        bad = np.flatnonzero(~np.isfinite(self.state))
-        if bad.size:
-            return STATE_NAMES[int(bad[0])]
-        return None
-
-    def value(self, name: str) -> float:
-        """State variable by name."""
-        return float(self.state[STATE_NAMES.index(name)])
 
     # main outputs (read-only)
     @property
