@@ -138,3 +138,26 @@ def test_cli_builtin_scenario_by_name(tmp_path):
     proc = _cli("check", "example2", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "share/mc_sim_bringup/config/scenarios/example2.yaml: ok" in proc.stdout
+
+
+def test_fast_write_is_byte_identical(tmp_path):
+    """The recorder's and BagSink's write path gives the MCAP file rosbags' own
+    ``Writer.write`` gives, byte for byte (chunks closing at 1 MiB included)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from mc_sim_bringup.bag import TYPESTORE, fast_write
+
+    rng = np.random.default_rng(3)
+    msgs = [(int(i % 3), 1000 * i, rng.bytes(int(rng.integers(40, 400)))) for i in range(9000)]
+    files = []
+    for name, fast in (("ref", False), ("fast", True)):
+        w = Writer(tmp_path / name / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
+        w.open()
+        conns = [w.add_connection(f"/t{i}", "std_msgs/msg/String", typestore=TYPESTORE) for i in range(3)]
+        write = fast_write(w) if fast else w.write
+        for c, t, data in msgs:
+            write(conns[c], t, data)
+        w.close()
+        files.append((tmp_path / name / "bag" / "bag.mcap").read_bytes())
+    assert len(files[0]) > 2**21  # several chunks
+    assert files[0] == files[1]

@@ -109,10 +109,12 @@ class BagRecorderNode(Node):
         self.writer.open()
         for key, value in meta.items():
             self.writer.set_custom_data(str(key), str(value))
+        from mc_sim_bringup.bag import fast_write
         # for `mc-sim recover` after a hard kill (metadata.yaml is only written at close)
         (self.path / RECOVERY_FILE).write_text(json.dumps({str(k): str(v) for k, v in meta.items()}))
         self._feed_clock = share_clock(self) if self.get_parameter("share_clock").value else None
         self.t0_ns: int | None = None  # time of the first /clock
+        self._fast_write = None
         self._early: list[tuple[str, int, bytes]] = []
         self._last: dict[str, int] = {}
         self._clock_ns = 0
@@ -124,6 +126,7 @@ class BagRecorderNode(Node):
             self.counts[topic] = 0
             cb = self._on_clock if topic == "/clock" else (lambda data, t=topic: self._on_msg(t, data))
             self._subs.append(self.create_subscription(message_class(msgtype), topic, cb, LOCKSTEP_QOS, raw=True))
+        self._fast_write = fast_write(self.writer)
         # Ready = every recorded topic has a matched publisher; sim_clock waits for the
         # publisher of ~/ready (parameter wait_for) before tick 0, so nothing is missed.
         self.ready = False
@@ -169,7 +172,7 @@ class BagRecorderNode(Node):
             self._last[topic] = t_ns
             if topic == "/clock":
                 self._clock_ns = t_ns
-            self.writer.write(self._conns[topic], t_ns, bytes(data))
+            self._fast_write(self._conns[topic], t_ns, bytes(data))
             self.counts[topic] += 1
             if topic == "/clock" and self.flush_ns and t_ns - self._flushed_ns >= self.flush_ns:
                 self._flushed_ns = t_ns
