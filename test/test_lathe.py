@@ -180,3 +180,19 @@ def test_insert_fracture_flagged_live_as_offline(tmp_path, name, fracture):
         assert len(offline) == 1 and offline[0].t == pytest.approx(t_err, abs=1e-9)
     else:
         assert status.level.max() < 2 and offline == []
+
+
+def test_lathe_nodes_as_their_own_processes(tmp_path, monkeypatch):
+    """The lathe's nodes, each started by its console script with the generated params
+    file (no feed_axes process): the bag equals the LatheEngine's result."""
+    from mc_sim_bringup.supervisor import run_processes
+
+    scn = short("lathe_b8", 1.2)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
+    res = run_processes(scn, bag=tmp_path / "bag", log_dir=tmp_path / "logs", timeout=60.0)
+    assert set(res.exit_codes) == {"bag_recorder", "nc_program", "spindle_drive", "cutting_process", "sim_clock"}
+    assert all(code in (0, -2, 130) for code in res.exit_codes.values()), res.exit_codes
+    msgs = read(tmp_path / "bag")
+    ref = LatheEngine(scn).run(bag=False)
+    np.testing.assert_array_equal([m.vector.x for _, m in msgs["/lathe/spindle/current"]], ref.signals["spindle.I_S_meas"])
+    np.testing.assert_array_equal([m.wrench.torque.z for _, m in msgs["/lathe/process/load"]], ref.signals["process.T_C"])

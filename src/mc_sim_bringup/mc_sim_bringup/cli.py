@@ -151,9 +151,10 @@ def cmd_ros_params(args: argparse.Namespace) -> int:
     from mc_sim_bringup.scenario import load_scenario
 
     scn = load_scenario(resolve_scenario(args.scenario))
+    from mc_sim_bringup.graph import graph_parameters
+
     path = write_params_file(scn, args.output, bag=args.bag)
-    print(f"wrote {path}: parameters of {', '.join(n for n in ('nc_program', 'spindle_drive', 'feed_axes', 'cutting_process', 'sim_clock'))}"
-          + (", bag_recorder" if args.bag else ""))
+    print(f"wrote {path}: parameters of {', '.join(graph_parameters(scn, bag=args.bag))}")
     return 0
 
 
