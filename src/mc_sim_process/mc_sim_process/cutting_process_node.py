@@ -243,7 +243,7 @@ class CuttingProcessNode(LockstepParticipant):
         h = getattr(self.model, "first_h", None)
         if h is None:
             h = self.model.h
-        fc = cutting_forces(self.params, h)
+        fc = cutting_forces(self.params, h, self.model.p)
         truth = {f"truth.h_{i + 1}": float(v) for i, v in enumerate(h)}
         truth.update({f"truth.F_c_{i + 1}": float(v) for i, v in enumerate(fc)})
         self.pub_teeth.publish(t_ns, truth)

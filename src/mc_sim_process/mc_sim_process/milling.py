@@ -615,10 +615,11 @@ def _entry_point(dispatcher: Any, args: tuple) -> Any:
         return dispatcher
 
 
-def cutting_forces(params: MillingParams, h: np.ndarray) -> np.ndarray:
+def cutting_forces(params: MillingParams, h: np.ndarray, kp: tuple | None = None) -> np.ndarray:
     """Per-tooth cutting force F_c,i (N) for chip thicknesses ``h`` (m, shape (z,) or (n, z)):
-    the kernel's Kienzle law (spec A.3.3), 0 where h <= 0 (tooth not engaged or broken)."""
-    kp = kernel_params(params)
+    the kernel's Kienzle law (spec A.3.3), 0 where h <= 0 (tooth not engaged or broken).
+    ``kp``: :func:`kernel_params` of ``params`` if the caller has it (per-tick callers)."""
+    kp = kernel_params(params) if kp is None else kp
     h = np.asarray(h, dtype=np.float64)
     out = np.zeros_like(h)
     cut = h > 0.0
