@@ -113,9 +113,6 @@ class LatheEngine:
         self.ratio = scn.machine.motor_per_spindle
         self.tables = scn.timeline.tables(scn.dt, self.ratio)
 
-    def _run_tight(self, *, bag: bool, overwrite: bool, chunk_s: float) -> RunResult:
-        return _run_tight_impl(self, bag, overwrite, chunk_s)
-
     def run(self, *, bag: bool = True, overwrite: bool = False, chunk_s: float = 0.1) -> RunResult:
         """Run to the end; write the bag in chunks (a failed run leaves a readable bag).
 
@@ -126,13 +123,13 @@ class LatheEngine:
 
         scn = self.scenario
         if self.tight:
-            return self._run_tight(bag=bag, overwrite=overwrite, chunk_s=chunk_s)
+            return _run_tight_impl(self, bag, overwrite, chunk_s)
         dt = scn.dt
-        n = 1 if self.tight else scn.substeps
+        n = scn.substeps
         tc = n * dt
         K = int(round(scn.duration / tc))
-        rec_every = scn.decimation if self.tight else 1
-        if not self.tight and abs(scn.output.period - scn.comm_step) > 1e-12:
+        rec_every = 1  # every tick, as the graph's recorder
+        if abs(scn.output.period - scn.comm_step) > 1e-12:
             raise ConfigError(scn.source, "output.period", "a lockstep run records every communication step: must "
                               f"equal comm_step = {scn.comm_step:g} s")
         n_rec = K // rec_every + 1
@@ -142,7 +139,7 @@ class LatheEngine:
         sink = None
         if bag and scn.output.bag is not None:
             meta = bag_metadata(scn)
-            meta["mc_sim.engine"] = "lathe_tight" if self.tight else "lockstep"
+            meta["mc_sim.engine"] = "lockstep"
             meta["mc_sim.comm_step"] = repr(tc)
             sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite,
                            topics=machine_topics("lathe"), events=True)
