@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from graph_helpers import ROOT, fresh_domain, read, run_graph, short
+from graph_helpers import fresh_domain, read, run_graph, short
 from mc_sim_bringup.graph import InProcessGraph
 from mc_sim_bringup.lathe import LatheEngine
 from mc_sim_bringup.scenario import load_scenario

@@ -14,15 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_bringup.graph import InProcessGraph, write_params_file
 from mc_sim_bringup.lockstep import LockstepEngine
-from mc_sim_bringup.scenario import load_scenario
 from mc_sim_core.errors import ConfigError
 
-from graph_helpers import ROOT, TS, fresh_domain, read, run_graph, short  # noqa: E402
+from graph_helpers import TS, fresh_domain, read, run_graph, short
 
 
 def test_graph_equals_lockstep_engine(example2_graph):

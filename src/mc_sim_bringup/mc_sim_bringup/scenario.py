@@ -23,7 +23,7 @@ from mc_sim_drives.pmsm_feed_drive import check_step as check_feed_step
 from mc_sim_process.kienzle import KienzleMaterial
 from mc_sim_process.milling import MillingParams
 
-from mc_sim_process.faults import ToothBreakage, parse_faults
+from mc_sim_process.faults import parse_faults
 
 from mc_sim_bringup.timeline import CutStep, FeedSegment, SpindleStep, Timeline, step_index
 from mc_sim_core.yamlio import check_keys, load_yaml, number_in, require_mapping

@@ -11,7 +11,6 @@ The run ends after the tick at ``end_time``; if a participant has not answered w
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from typing import Any

@@ -119,7 +119,7 @@ class CuttingProcessNode(LockstepParticipant):
         (``nc/cut``) of tick k-1; outputs F_t and T_C for [t_k, t_{k+1}) (a static map)."""
         from geometry_msgs.msg import Vector3Stamped
 
-        from mc_sim_process.turning import InsertFracture, TurningForceParams, TurningProcess
+        from mc_sim_process.turning import TurningForceParams, TurningProcess
 
         declare_schema(self, TurningForceParams, "turning")
         if not self.has_parameter("turning.out_of_range"):
@@ -146,7 +146,6 @@ class CuttingProcessNode(LockstepParticipant):
         self.ground_truth = bool(self.get_parameter("ground_truth").value)
         self.fracture_origin = "scenario"
         self.model = TurningProcess(force, r_WP, fracture=faults[0] if faults else None, source=src)
-        self._InsertFracture = InsertFracture
         self.turn_in = (0.0, 0.0, 0.0)  # d (m), f (m/rev), omega_S (rad/s) of tick k-1: at rest
         self.add_on_set_parameters_callback(self._on_set_turning)
         self.add_input("spindle/joint_states", JointState, check_kinematics)
