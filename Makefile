@@ -5,7 +5,7 @@
 #   make install  non-editable install of src/* into .venv (when src/ changed)
 #   make run      run a scenario:  make run SCENARIO=config/scenarios/x.yaml
 #   make test     pytest:          make test PYTEST_ARGS="-k bag -x"
-#   make bench    benchmarks/bench_engine.py
+#   make bench    benchmarks/bench_engine.py, bench_coupling.py, bench_graph.py (MC5 and lathe)
 #   make clean    build artifacts and the install stamp (distclean: also .venv)
 
 SHELL := /bin/bash
@@ -60,7 +60,7 @@ test: install
 bench: install
 	$(ROS_ENV) $(VPY) benchmarks/bench_engine.py $(BENCH_ARGS)
 	$(ROS_ENV) $(VPY) benchmarks/bench_coupling.py
-	$(ROS_ENV) $(VPY) benchmarks/bench_graph.py
+	$(ROS_ENV) $(VPY) benchmarks/bench_graph.py --scenario example1 --scenario lathe_b8
 
 clean:
 	rm -rf $(foreach p,$(PACKAGES),src/$(p)/build src/$(p)/$(p).egg-info) \
