@@ -173,6 +173,10 @@ def test_insert_fracture_flagged_live_as_offline(tmp_path, name, fracture):
     (status,) = data.diagnostics().values()
     sig = {k: data[k] for k in REQUIRED}
     offline = detect_fracture(data.t("spindle.I_S"), sig, params)
+    from mc_sim_diag import plots
+
+    fig = plots.fig_diagnosis(data, (0.0, 3.2))  # status over time above the lathe's motor current
+    assert fig.axes[1].get_ylabel() == "I$_S$ (A)" and len(fig.axes[1].lines[0].get_xdata()) > 3000
     if fracture:
         t_err = status.t[np.argmax(status.level >= 2)]
         assert status.level[status.t < 2.5].max() < 2

@@ -412,8 +412,12 @@ def fig_diagnosis(data: BagData, win: Window):
                  if ((d.t < tf) & (d.level >= 1)).any()]
         if false:
             note += f"; WARN/ERROR already from {min(false):.3f} s (before the fault)"
-    _plot(ax2, data, "spindle.I_A", win, color="C0", lw=0.8, label="armature current I$_A$")
-    ax2.set_ylabel("I$_A$ (A)")
+    if "spindle.I_S" in data:  # the lathe
+        _plot(ax2, data, "spindle.I_S", win, color="C0", lw=0.8, label="motor current I$_S$ (measured)")
+        ax2.set_ylabel("I$_S$ (A)")
+    else:
+        _plot(ax2, data, "spindle.I_A", win, color="C0", lw=0.8, label="armature current I$_A$")
+        ax2.set_ylabel("I$_A$ (A)")
     _mark_faults([ax1, ax2], data, win, ax2)
     _finish(fig, [ax1, ax2], "diagnosis status", data, win, align=False)
     ax1.set_title("diagnosis status (DiagnosticArray level)", loc="left")
