@@ -119,15 +119,20 @@ def stamp_of(data: bytes) -> int:
     return sec * NS + nsec
 
 
-def parse_joint_state(data: bytes) -> JointStateView:
-    """Parse CDR bytes of a sensor_msgs/JointState (any names, any lengths)."""
+def _header_and_count(data: bytes) -> tuple[int, int, int]:
+    """(stamp ns, length of the first sequence, offset of its first element) of a message
+    that is a std_msgs/Header followed by a sequence (JointState, DiagnosticArray)."""
     if data[:4] != _HDR:
         raise ValueError("not little-endian CDR")
-    t = stamp_of(data)
     _, off = _read_string(data, 12)
     off = 4 + _align(off - 4, 4)
     (count,) = struct.unpack_from("<I", data, off)
-    off += 4
+    return stamp_of(data), count, off + 4
+
+
+def parse_joint_state(data: bytes) -> JointStateView:
+    """Parse CDR bytes of a sensor_msgs/JointState (any names, any lengths)."""
+    t, count, off = _header_and_count(data)
     names = []
     for _ in range(count):
         s, off = _read_string(data, off)
@@ -186,13 +191,7 @@ def pack_diagnostic_array(t_ns: int, statuses: Sequence[Status], frame_id: str =
 
 def parse_diagnostic_array(data: bytes) -> tuple[int, list[Status]]:
     """Parse CDR bytes of a diagnostic_msgs/DiagnosticArray: (stamp ns, statuses)."""
-    if data[:4] != _HDR:
-        raise ValueError("not little-endian CDR")
-    t = stamp_of(data)
-    _, off = _read_string(data, 12)
-    off = 4 + _align(off - 4, 4)
-    (count,) = struct.unpack_from("<I", data, off)
-    off += 4
+    t, count, off = _header_and_count(data)
     out = []
     for _ in range(count):
         level = data[off]

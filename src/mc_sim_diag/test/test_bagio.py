@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,30 +14,6 @@ from mc_sim_core.errors import McSimError
 from mc_sim_core.topics import TOPICS
 from mc_sim_diag.bagio import BagError, read_bag
 
-CONFIG = Path(__file__).resolve().parents[3] / "config"
-
-
-def shared_bag(factory: pytest.TempPathFactory) -> Path:
-    """Example 2 with duration 1.2 s run once per session by the direct engine (mcap bag)."""
-    base = factory.getbasetemp() / "mc_sim_diag_example2"
-    bag = base / "bag"
-    if (bag / "metadata.yaml").exists():  # written last: the bag is complete
-        return bag
-    (base / "scenarios").mkdir(parents=True, exist_ok=True)
-    (base / "machines").mkdir(exist_ok=True)
-    for m in (CONFIG / "machines").glob("*.yaml"):
-        (base / "machines" / m.name).write_text(m.read_text())
-    for f in CONFIG.glob("*.yaml"):  # materials, sensors, turning models
-        (base / f.name).write_text(f.read_text())
-    scn = yaml.safe_load((CONFIG / "scenarios" / "example2.yaml").read_text())
-    scn["duration"] = 1.2
-    path = base / "scenarios" / "example2_short.yaml"
-    path.write_text(yaml.safe_dump(scn, sort_keys=False))
-    exe = Path(sys.prefix) / "bin" / "mc-sim"
-    proc = subprocess.run([str(exe), "run", str(path), "--engine", "direct", "--out", str(bag)], capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    return bag
 
 
 def diag_copy(src: Path, dst: Path, t_detect: float = 1.03) -> Path:
@@ -80,11 +54,6 @@ def diag_copy(src: Path, dst: Path, t_detect: float = 1.03) -> Path:
         w.write(truth, ns, ts.serialize_cdr(arr, truth.msgtype))
     w.close()
     return dst
-
-
-@pytest.fixture(scope="module")
-def bag(tmp_path_factory) -> Path:
-    return shared_bag(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import struct
-import subprocess
-import sys
 import zlib
 from pathlib import Path
 
@@ -20,30 +18,7 @@ matplotlib.use("Agg")
 from mc_sim_diag import plots  # noqa: E402
 from mc_sim_diag.bagio import BagError, read_bag  # noqa: E402
 
-CONFIG = Path(__file__).resolve().parents[3] / "config"
 ZOOM = (0.9, 0.95)
-
-
-def shared_bag(factory: pytest.TempPathFactory) -> Path:
-    """Example 2 with duration 1.2 s run once per session (same layout as in test_bagio.py)."""
-    base = factory.getbasetemp() / "mc_sim_diag_example2"
-    bag = base / "bag"
-    if (bag / "metadata.yaml").exists():
-        return bag
-    (base / "scenarios").mkdir(parents=True, exist_ok=True)
-    (base / "machines").mkdir(exist_ok=True)
-    for m in (CONFIG / "machines").glob("*.yaml"):
-        (base / "machines" / m.name).write_text(m.read_text())
-    for f in CONFIG.glob("*.yaml"):  # materials, sensors, turning models
-        (base / f.name).write_text(f.read_text())
-    scn = yaml.safe_load((CONFIG / "scenarios" / "example2.yaml").read_text())
-    scn["duration"] = 1.2
-    path = base / "scenarios" / "example2_short.yaml"
-    path.write_text(yaml.safe_dump(scn, sort_keys=False))
-    proc = subprocess.run([str(Path(sys.prefix) / "bin" / "mc-sim"), "run", str(path), "--engine", "direct", "--out", str(bag)],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    return bag
 
 
 def png_info(path: Path) -> tuple[int, int, dict[str, str]]:
@@ -65,11 +40,6 @@ def png_info(path: Path) -> tuple[int, int, dict[str, str]]:
         pos += 12 + n
     assert kinds[0] == b"IHDR" and kinds[-1] == b"IEND" and b"IDAT" in kinds
     return size[0], size[1], text
-
-
-@pytest.fixture(scope="module")
-def bag(tmp_path_factory) -> Path:
-    return shared_bag(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
