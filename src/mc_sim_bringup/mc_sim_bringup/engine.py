@@ -273,19 +273,16 @@ class Measurements:
     noise-free). Chunks give the same numbers as one call (the sensors keep their state).
     """
 
-    CHANNELS = ("spindle.I_A", "feed_x.I_MF")
-
     def __init__(self, scn: Scenario, rate: float, channels: tuple[str, ...] | None = None) -> None:
-        from mc_sim_drives.measurement import make_sensor
+        from mc_sim_drives.measurement import CHANNELS, make_sensor
 
-        if channels is not None:
-            self.CHANNELS = channels
+        self.channels = channels if channels is not None else CHANNELS  # default: the MC5's
         self.sensors = {ch: make_sensor(p, rate, scn.sensor_seed, ch, source=scn.source, key="sensors")
                         for ch, p in scn.sensors.items()}
 
     def apply(self, sig: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         out = {}
-        for ch in self.CHANNELS:
+        for ch in self.channels:
             s = self.sensors.get(ch)
             out[f"{ch}_meas"] = s.measure_array(sig[ch]) if s is not None else sig[ch]
         return out
