@@ -72,6 +72,32 @@ def test_graph_is_deterministic(tmp_path):
         assert ra == rb, topic
 
 
+def test_lost_messages_are_sent_again(tmp_path):
+    """The lockstep readers are best effort: a lost message holds its tick until sim_clock
+    repeats that tick's /clock and the participants publish their last outputs again. The
+    run is still the lockstep engine's, bit for bit, and the bag has every message once."""
+    scn = short("example2", 0.03)
+    drops = {"nc_program": [3], "spindle_drive": [5, 6], "feed_axes": [9], "cutting_process": [0, 12]}
+    with InProcessGraph(scn, bag=tmp_path / "bag", domain_id=fresh_domain(),
+                        overrides={n: {"drop_ticks": d} for n, d in drops.items()}) as g:
+        res = g.run(wall_limit=120)
+        resends = g.clock.resends
+        answered = {n: g.nodes[n].republished for n in drops}
+    assert res.exit_code == 0 and res.error is None
+    assert resends >= len(drops) + 1  # at least one repeated /clock per lost tick (5, 6 may share one)
+    assert all(n >= 1 for n in answered.values()), answered
+    msgs = read(tmp_path / "bag")
+    ticks = scn.n_ticks + 1
+    for topic, items in msgs.items():
+        if topic != "/mc5/process/events":
+            assert [ts for ts, _ in items] == [k * 1_000_000 for k in range(ticks)], topic
+    ref = LockstepEngine(scn).run(bag=False)
+    np.testing.assert_array_equal([m.vector.x for _, m in msgs["/mc5/spindle/current"]], ref.signals["spindle.I_A_meas"])
+    np.testing.assert_array_equal([m.position[1] for _, m in msgs["/mc5/feed/x/joint_states"]],
+                                  ref.signals["feed_x.x_T"])
+    np.testing.assert_array_equal([m.position[1] for _, m in msgs["/mc5/nc/setpoints"]], ref.signals["nc.x_set"])
+
+
 def test_namespacing(tmp_path):
     """A machine in another namespace publishes all its topics under it."""
     scn = replace(short("example1", 0.05), namespace="cell2/mc5")

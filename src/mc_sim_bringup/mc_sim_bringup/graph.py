@@ -48,15 +48,16 @@ def _fields(obj: Any, prefix: str) -> dict[str, Any]:
 def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float = 10.0,
                      real_time_factor: float = 0.0, passthrough: bool = False,
                      autostart: bool = True, diagnosis: bool = False,
-                     share_clock: bool = True) -> dict[str, dict[str, Any]]:
+                     share_clock: bool = True, lockstep_qos: str = "best_effort") -> dict[str, dict[str, Any]]:
     """ROS parameters of every node of the scenario's graph (flat dotted names).
 
     ``bag`` None leaves the recorder out; ``diagnosis`` adds the tool_diagnosis node (and
     ``/diagnostics`` to the recording); ``share_clock`` False gives every node rclpy's own
-    extra /clock subscription (benchmark comparison).
+    extra /clock subscription and ``lockstep_qos`` "reliable" makes the lockstep readers
+    reliable (benchmark comparisons).
     """
     common = {"dt": scn.dt, "comm_step": scn.comm_step, "use_sim_time": True, "passthrough": passthrough,
-              "share_clock": share_clock}
+              "share_clock": share_clock, "lockstep_qos": lockstep_qos}
     if scn.kind == "lathe":
         return _lathe_parameters(scn, common, bag=bag, timeout=timeout, real_time_factor=real_time_factor,
                                  autostart=autostart, diagnosis=diagnosis)
@@ -82,7 +83,8 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
                       **sensor("feed_x.I_MF", "sensor_x")},
         "cutting_process": {**common, **process},
         "sim_clock": {"comm_step": scn.comm_step, "end_time": scn.duration, "participants": list(WATCHED.values()),
-                      "timeout": timeout, "real_time_factor": real_time_factor, "autostart": autostart},
+                      "timeout": timeout, "real_time_factor": real_time_factor, "autostart": autostart,
+                      "lockstep_qos": lockstep_qos},
     }
     if diagnosis:
         out["tool_diagnosis"] = {"use_sim_time": True, "z": len(proc.radii), "gear_ratio": sp.i_B * sp.i_G}
@@ -131,7 +133,8 @@ def _lathe_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None
         "cutting_process": process,
         "sim_clock": {"comm_step": scn.comm_step, "end_time": scn.duration,
                       "participants": list(LATHE_WATCHED.values()), "timeout": timeout,
-                      "real_time_factor": real_time_factor, "autostart": autostart},
+                      "real_time_factor": real_time_factor, "autostart": autostart,
+                      "lockstep_qos": common["lockstep_qos"]},
     }
     if diagnosis:
         sp = scn.machine.spindle  # machine data known to the control: the observer gains
@@ -200,11 +203,13 @@ class InProcessGraph:
             down by :meth:`close`), e.g. with a private domain id.
         passthrough: replace the physics by pass-through (the lockstep floor benchmark).
         real_time_factor: 0 for as fast as possible, else paced.
+        overrides: further parameters per node name, e.g. ``{"sim_clock": {"timeout": 5.0}}``.
     """
 
     def __init__(self, scenario: Scenario, *, bag: Path | None = None, context: Any = None,
                  passthrough: bool = False, real_time_factor: float = 0.0, timeout: float = 10.0,
-                 domain_id: int | None = None, extra_nodes: tuple = (), diagnosis: bool = False) -> None:
+                 domain_id: int | None = None, extra_nodes: tuple = (), diagnosis: bool = False,
+                 overrides: dict[str, dict[str, Any]] | None = None) -> None:
         import importlib
 
         import rclpy
@@ -218,6 +223,10 @@ class InProcessGraph:
         self.context = context
         params = graph_parameters(scenario, bag=bag, timeout=timeout, real_time_factor=real_time_factor,
                                   passthrough=passthrough, diagnosis=diagnosis)
+        for name, extra in (overrides or {}).items():
+            if name not in params:
+                raise KeyError(f"overrides: no node '{name}' in this graph ({', '.join(params)})")
+            params[name] = {**params[name], **extra}
         self.nodes: dict[str, Any] = {}
         try:
             for name, p in params.items():

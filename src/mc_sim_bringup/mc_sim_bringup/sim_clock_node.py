@@ -6,7 +6,10 @@ topic per participant, relative names resolve in this node's namespace). Modes: 
 as possible (``real_time_factor`` 0) or paced to a target real-time factor. Services
 (std_srvs/Trigger): ``~/start`` (when ``autostart`` is false), ``~/pause``, ``~/resume``.
 The run ends after the tick at ``end_time``; if a participant has not answered within
-``timeout`` wall seconds the node stops with an error naming it (exit code 4).
+``timeout`` wall seconds the node stops with an error naming it (exit code 4). A tick that
+has not completed after ``resend_period`` wall seconds is published again (the lockstep
+readers are best effort, see :data:`mc_sim_core.ros.LOCKSTEP_READER_QOS`): the
+participants answer it with their last outputs, so a lost message costs time, never a tick.
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import CLOCK_QOS, LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
-    raw_stamp_ns, spin_node
+from mc_sim_core.ros import CLOCK_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
+    raw_stamp_ns, reader_qos, spin_node
 
 EXIT_TIMEOUT = 4
 
@@ -43,6 +46,10 @@ class SimClockNode(Node):
         declare(self, "autostart", True, "start ticking as soon as every participant is up (else wait for ~/start)")
         declare(self, "wait_for", [""], "further topics that must have a publisher before tick 0 "
                 "(e.g. bag_recorder/ready)")
+        declare(self, "resend_period", 0.05, "wall-clock seconds after which an incomplete tick's /clock is "
+                "published again, (0, 3600]")
+        declare(self, "lockstep_qos", "best_effort", "reliability of the watch on the participants' outputs: "
+                "best_effort or reliable")
         declare(self, "startup_timeout", 120.0, "wall-clock seconds to wait for every participant to come up "
                 "(a publisher on its watched topic), (0, 3600]")
         self.comm_ns = int(round(number(self, "comm_step", gt=0.0, le=0.1, unit="s") * NS))
@@ -50,6 +57,8 @@ class SimClockNode(Node):
         self.timeout = number(self, "timeout", gt=0.0, le=3600.0, unit="s")
         self.startup_timeout = number(self, "startup_timeout", gt=0.0, le=3600.0, unit="s")
         self.rtf = number(self, "real_time_factor", ge=0.0, le=1000.0)
+        self.resend_period = number(self, "resend_period", gt=0.0, le=3600.0, unit="s")
+        watch_qos = reader_qos(self)
         parts = self.get_parameter("participants").value
         if not isinstance(parts, (list, tuple)) or not parts or not all(isinstance(p, str) and p for p in parts):
             raise ConfigError(src, "participants", f"expected a non-empty list of topic names, got {parts!r}")
@@ -72,16 +81,19 @@ class SimClockNode(Node):
         self.paused = False
         self._ready = False  # all outputs of the current tick are in
         self._tick_wall = 0.0
+        self._sent_wall = 0.0
+        self.resends = 0  # ticks published again (lost messages, or late matching at start)
+        self._clock_msg = Clock()
         self._wall0 = 0.0
         self._sim0 = 0
         self.pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         for topic, cls in zip(self.participants, types):
-            self.create_subscription(cls, topic, lambda data, t=topic: self._on_output(t, data), LOCKSTEP_QOS,
+            self.create_subscription(cls, topic, lambda data, t=topic: self._on_output(t, data), watch_qos,
                                      raw=True)
         self.create_service(Trigger, "~/start", self._srv_start)
         self.create_service(Trigger, "~/pause", self._srv_pause)
         self.create_service(Trigger, "~/resume", self._srv_resume)
-        self.create_timer(0.05, self._watchdog)
+        self.create_timer(min(0.05, self.resend_period / 2), self._watchdog)
         self._pace_timer = None  # created when pacing is asked for (a 1 ms timer costs CPU)
         self.wall_start = time.perf_counter()
         self._created = time.perf_counter()
@@ -135,7 +147,7 @@ class SimClockNode(Node):
         res.success = self.paused
         self.paused = False
         self._wall0, self._sim0 = time.perf_counter(), self.t_ns
-        self._tick_wall = time.perf_counter()
+        self._tick_wall = self._sent_wall = time.perf_counter()
         res.message = f"resumed at t = {self.t_ns / NS:.6f} s"
         self._advance()
         return res
@@ -145,8 +157,8 @@ class SimClockNode(Node):
         self.t_ns = t_ns
         self.waiting = set(self.participants)
         self._ready = False
-        self._tick_wall = time.perf_counter()
-        msg = Clock()
+        self._tick_wall = self._sent_wall = time.perf_counter()
+        msg = self._clock_msg
         msg.clock.sec, msg.clock.nanosec = t_ns // NS, t_ns % NS
         self.pub.publish(msg)
         self.ticks += 1
@@ -165,7 +177,7 @@ class SimClockNode(Node):
         if self.t_ns >= self.end_ns:
             self.wall_s = time.perf_counter() - self.wall_start
             self.get_logger().info(f"finished: {self.ticks} ticks to t = {self.t_ns / NS:g} s in {self.wall_s:.3f} s "
-                                   f"wall ({self.t_ns / NS / max(self.wall_s, 1e-9):.2f}x real time)")
+                                   f"wall ({self.t_ns / NS / max(self.wall_s, 1e-9):.2f}x real time; {self.resends} tick(s) sent again)")
             self.done.set_result(True)
             return
         nxt = self.t_ns + self.comm_ns
@@ -183,7 +195,13 @@ class SimClockNode(Node):
     def _watchdog(self) -> None:
         if not self.running or self.paused or self.done.done() or not self.waiting:
             return
-        if time.perf_counter() - self._tick_wall > self.timeout:
+        now = time.perf_counter()
+        if now - self._sent_wall > self.resend_period and now - self._tick_wall <= self.timeout:
+            self._sent_wall = now
+            self.resends += 1
+            self.pub.publish(self._clock_msg)  # the same tick again
+            return
+        if now - self._tick_wall > self.timeout:
             missing = ", ".join(sorted(self.waiting))
             self.error = (f"sim_clock: no output for t = {self.t_ns / NS:.6f} s from participant(s) {missing} "
                           f"within {self.timeout:g} s; stopping")

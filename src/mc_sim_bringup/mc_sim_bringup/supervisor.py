@@ -65,12 +65,14 @@ def executable(name: str) -> list[str]:
 
 def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = None, timeout: float = 30.0,
                   passthrough: bool = False, real_time_factor: float = 0.0, wall_limit: float = 3600.0,
-                  drain_s: float = 1.0, diagnosis: bool = False, share_clock: bool = True) -> ProcessRunResult:
+                  drain_s: float = 1.0, diagnosis: bool = False, share_clock: bool = True,
+                  lockstep_qos: str = "best_effort") -> ProcessRunResult:
     """Start every node as its own process, supervise, stop them all; raise on failure."""
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"mc-sim-{scn.name}-"))
     log_dir.mkdir(parents=True, exist_ok=True)
     params = write_params_file(scn, log_dir / "params.yaml", bag=bag, timeout=timeout, passthrough=passthrough,
-                               real_time_factor=real_time_factor, diagnosis=diagnosis, share_clock=share_clock)
+                               real_time_factor=real_time_factor, diagnosis=diagnosis, share_clock=share_clock,
+                               lockstep_qos=lockstep_qos)
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("PYTHONUNBUFFERED", "1")

@@ -30,10 +30,25 @@ from mc_sim_core.topics import TOPICS, Topic, TopicEncoder
 #: 100 ticks, so a subscriber that matches late (discovery takes milliseconds, also in one
 #: process) still receives every message; in lockstep at most a few ticks are outstanding,
 #: and the recorder may lag by up to 100 ticks without losing one.
-LOCKSTEP_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+LOCKSTEP_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = LOCKSTEP_QOS
+#: QoS of the lockstep readers: /clock and the inputs of every participant, and sim_clock's
+#: watch on the participants' outputs. Best effort: a reliable reader answers the
+#: writer's heartbeats with acknowledgements, which about doubles the context switches per
+#: delivered message (``benchmarks/bench_graph.py``, "reliable lockstep readers" row). A
+#: lost message cannot go unnoticed: the tick it belongs to never completes, sim_clock
+#: sends that tick's /clock again after ``resend_period`` and every participant answers a
+#: repeated /clock by publishing its last two ticks' outputs again (:class:`TopicPublisher`
+#: keeps them); receivers take the first message per stamp. The writers stay reliable
+#: and transient-local, so the recorder and the diagnosis node (reliable readers) lose
+#: nothing.
+LOCKSTEP_READER_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                                 history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+#: values of the ``lockstep_qos`` parameter
+READER_QOS = {"best_effort": LOCKSTEP_READER_QOS, "reliable": LOCKSTEP_QOS}
 NS = 1_000_000_000
+_CLOCK = struct.Struct("<iI")  # rosgraph_msgs/Clock after the 4-byte CDR header: sec, nanosec
 TOPIC_BY_NAME: dict[str, Topic] = {tp.name: tp for tp in TOPICS}
 
 
@@ -154,16 +169,37 @@ def set_stamp(msg: Any, t_ns: int) -> None:
 
 
 class TopicPublisher:
-    """Publishes one topic of the table as raw CDR bytes (:class:`~mc_sim_core.topics.TopicEncoder`)."""
+    """Publishes one topic of the table as raw CDR bytes (:class:`~mc_sim_core.topics.TopicEncoder`).
+
+    Keeps the last two messages for :meth:`republish` (a lockstep participant's answer to
+    a repeated /clock); a :class:`LockstepParticipant` registers its publishers for that.
+    """
 
     def __init__(self, node: Node, topic: Topic, qos: QoSProfile = LOCKSTEP_QOS) -> None:
         self.topic = topic
         self.encoder = TopicEncoder(topic)
         self.pub = node.create_publisher(message_class(topic.msgtype), topic.name, qos)
+        self._publish = self.pub.publish
+        self.last: list[bytes] = []  # the last two messages, oldest first
+        self.muted = False  # loss injection (LockstepParticipant's drop_ticks): keep, do not send
+        register = getattr(node, "register_output", None)
+        if register is not None:
+            register(self)
 
     def publish(self, t_ns: int, values: Mapping[str, float]) -> None:
         """Publish the topic stamped ``t_ns`` with the given signal values (SI units)."""
-        self.pub.publish(self.encoder.encode(t_ns, values))
+        data = self.encoder.encode(t_ns, values)
+        if not self.muted:
+            self._publish(data)
+        last = self.last
+        last.append(data)
+        if len(last) > 2:
+            del last[0]
+
+    def republish(self) -> None:
+        """Publish the kept messages again (same bytes, same stamps)."""
+        for data in self.last:
+            self._publish(data)
 
 
 def parser_for(msg_type: type) -> Callable[[bytes], Any]:
@@ -185,7 +221,12 @@ class LockstepParticipant(Node):
     stamp is used; a message refused by the input's validator is logged, counted in
     :attr:`rejected` and otherwise ignored (it never reaches the model).
 
-    Parameters: ``dt`` (integration step, s) and ``comm_step`` (s, a multiple of dt).
+    A /clock for a tick it has already received (sim_clock repeats a tick that did not
+    complete, see :data:`LOCKSTEP_READER_QOS`) makes the node publish its last two ticks'
+    outputs again; it does not tick twice.
+
+    Parameters: ``dt`` (integration step, s), ``comm_step`` (s, a multiple of dt) and
+    ``lockstep_qos`` (reliability of the /clock and input subscriptions).
     """
 
     def __init__(self, name: str, **kwargs: Any) -> None:
@@ -195,6 +236,10 @@ class LockstepParticipant(Node):
         declare(self, "passthrough", False, "benchmark only: skip the model, publish the initial state every tick")
         declare(self, "share_clock", True, "feed the node's sim-time clock from the lockstep /clock subscription "
                 "(false: rclpy's TimeSource adds its own, a second delivery per tick)")
+        declare(self, "lockstep_qos", "best_effort", "reliability of the /clock and input subscriptions: "
+                "best_effort (a lost message is sent again on sim_clock's repeated /clock) or reliable")
+        declare(self, "drop_ticks", None, "tests only: tick indices whose outputs are not sent the first time "
+                "(simulated message loss; sim_clock's repeated /clock recovers them)")
         self._feed_clock = share_clock(self) if self.get_parameter("share_clock").value else None
         self.passthrough = bool(self.get_parameter("passthrough").value)
         self.dt = number(self, "dt", gt=0.0, le=1e-3, unit="s")
@@ -205,12 +250,24 @@ class LockstepParticipant(Node):
                               f"{self.comm_step:g} s must be a whole multiple of dt = {self.dt:g} s")
         self.substeps = int(round(ratio))
         self.comm_ns = int(round(self.comm_step * NS))
+        self.reader_qos = reader_qos(self)
+        drop = self.get_parameter("drop_ticks").value
+        if drop is not None and (not isinstance(drop, (list, tuple)) or
+                                 not all(isinstance(k, int) and not isinstance(k, bool) for k in drop)):
+            raise ConfigError(node_source(self), "drop_ticks", f"expected a list of tick indices, got {drop!r}")
+        self._drop_ticks = frozenset(drop or ())
+        self._outputs: list[TopicPublisher] = []
+        self.republished = 0  # repeated /clock ticks answered
         self._inputs: dict[str, dict[int, Any]] = {}
         self._validators: dict[str, Callable[[Any], str | None]] = {}
         self._pending: list[int] = []
         self.rejected: dict[str, int] = {}
         self.ticks = 0
-        self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+        self.create_subscription(Clock, "/clock", self._on_clock, self.reader_qos, raw=True)
+
+    def register_output(self, pub: "TopicPublisher") -> None:
+        """Keep ``pub`` for answering a repeated /clock (TopicPublisher calls this)."""
+        self._outputs.append(pub)
 
     def add_input(self, topic: str, msg_type: type, validate: Callable[[Any], str | None] | None = None) -> None:
         """Subscribe (raw) to an input; messages reach :meth:`tick` as parsed views
@@ -222,16 +279,23 @@ class LockstepParticipant(Node):
             self._validators[topic] = validate
         parse = parser_for(msg_type)
         self.create_subscription(msg_type, topic, lambda data, t=topic: self._on_input(t, parse(data)),
-                                 LOCKSTEP_QOS, raw=True)
+                                 self.reader_qos, raw=True)
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:  # pragma: no cover - abstract
         """Compute and publish the outputs of the tick at ``t_ns``."""
         raise NotImplementedError
 
-    def _on_clock(self, msg: Clock) -> None:
-        t_ns = msg.clock.sec * NS + msg.clock.nanosec
+    def _on_clock(self, data: bytes) -> None:
+        sec, nsec = _CLOCK.unpack_from(data, 4)
+        t_ns = sec * NS + nsec
         expected = (self.ticks + len(self._pending)) * self.comm_ns
-        if t_ns != expected:  # a duplicate, or a stale clock of an earlier run: not ours
+        if (self.ticks - 1) * self.comm_ns <= t_ns < expected:
+            # sim_clock repeats a tick that did not complete: a message of ours may be lost
+            self.republished += 1
+            for pub in self._outputs:
+                pub.republish()
+            return
+        if t_ns != expected:  # a stale clock of an earlier run: not ours
             self.get_logger().warning(f"ignoring /clock {t_ns * 1e-9:.6f} s (expected {expected * 1e-9:.6f} s)",
                                       throttle_duration_sec=5.0)
             return
@@ -276,8 +340,25 @@ class LockstepParticipant(Node):
                     for old in [s for s in buf if s < prev]:
                         del buf[old]
             self._pending.pop(0)
-            self.tick(t_ns, inputs)
+            if self.ticks in self._drop_ticks:
+                for pub in self._outputs:
+                    pub.muted = True
+                try:
+                    self.tick(t_ns, inputs)
+                finally:
+                    for pub in self._outputs:
+                        pub.muted = False
+            else:
+                self.tick(t_ns, inputs)
             self.ticks += 1
+
+
+def reader_qos(node: Node) -> QoSProfile:
+    """The node's ``lockstep_qos`` parameter as a QoS profile; ConfigError if unknown."""
+    value = node.get_parameter("lockstep_qos").value
+    if value not in READER_QOS:
+        raise ConfigError(node_source(node), "lockstep_qos", f"{value!r} is not one of {', '.join(READER_QOS)}")
+    return READER_QOS[value]
 
 
 def spin_node(make: Callable[[], Node], args: list[str] | None = None) -> int:
