@@ -30,7 +30,7 @@ from mc_sim_core.topics import TOPICS, Topic, TopicEncoder
 #: 100 ticks, so a subscriber that matches late (discovery takes milliseconds, also in one
 #: process) still receives every message; in lockstep at most a few ticks are outstanding,
 #: and the recorder may lag by up to 100 ticks without losing one.
-LOCKSTEP_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+LOCKSTEP_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = LOCKSTEP_QOS
 #: QoS of the lockstep readers: /clock and the inputs of every participant, and sim_clock's
