@@ -26,10 +26,13 @@ from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_core.params import from_mapping, range_text
 from mc_sim_core.topics import TOPICS, Topic, TopicEncoder
 
-#: QoS of the lockstep topics and /clock: reliable, and transient-local with a history of
-#: 100 ticks, so a subscriber that matches late (discovery takes milliseconds, also in one
-#: process) still receives every message; in lockstep at most a few ticks are outstanding,
-#: and the recorder may lag by up to 100 ticks without losing one.
+#: QoS of every published topic and /clock (and of the recorder's and diagnosis node's
+#: subscriptions): reliable and transient-local, so a reliable subscriber that matches
+#: late (discovery takes milliseconds, also in one process) or lags still receives every
+#: message. The history holds 10 s of ticks: once a reliable writer's history is full,
+#: Fast DDS sends a heartbeat with every message, every reliable reader answers it, and a
+#: publish waits for the oldest message's acknowledgement (at 1000 the 4 s lathe run ran
+#: at 0.65x instead of 1.1x, README "Coupling in the node graph"); longer runs get slower, not wrong.
 LOCKSTEP_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = LOCKSTEP_QOS
