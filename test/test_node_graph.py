@@ -92,7 +92,8 @@ def test_lost_messages_are_sent_again(tmp_path):
         if topic != "/mc5/process/events":
             assert [ts for ts, _ in items] == [k * 1_000_000 for k in range(ticks)], topic
     ref = LockstepEngine(scn).run(bag=False)
-    np.testing.assert_array_equal([m.vector.x for _, m in msgs["/mc5/spindle/current"]], ref.signals["spindle.I_A_meas"])
+    np.testing.assert_array_equal([m.vector.x for _, m in msgs["/mc5/spindle/current"]],
+                                  ref.signals["spindle.I_A_meas"])
     np.testing.assert_array_equal([m.position[1] for _, m in msgs["/mc5/feed/x/joint_states"]],
                                   ref.signals["feed_x.x_T"])
     np.testing.assert_array_equal([m.position[1] for _, m in msgs["/mc5/nc/setpoints"]], ref.signals["nc.x_set"])

@@ -177,7 +177,8 @@ class SimClockNode(Node):
         if self.t_ns >= self.end_ns:
             self.wall_s = time.perf_counter() - self.wall_start
             self.get_logger().info(f"finished: {self.ticks} ticks to t = {self.t_ns / NS:g} s in {self.wall_s:.3f} s "
-                                   f"wall ({self.t_ns / NS / max(self.wall_s, 1e-9):.2f}x real time; {self.resends} tick(s) sent again)")
+                                   f"wall ({self.t_ns / NS / max(self.wall_s, 1e-9):.2f}x real time; "
+                                   f"{self.resends} tick(s) sent again)")
             self.done.set_result(True)
             return
         nxt = self.t_ns + self.comm_ns

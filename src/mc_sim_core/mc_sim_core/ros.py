@@ -10,6 +10,7 @@ import dataclasses
 import math
 import struct
 import sys
+from collections import deque
 from typing import Any, Callable, Mapping
 
 import rclpy
@@ -32,7 +33,8 @@ from mc_sim_core.topics import TOPICS, Topic, TopicEncoder
 #: message. The history holds 10 s of ticks: once a reliable writer's history is full,
 #: Fast DDS sends a heartbeat with every message, every reliable reader answers it, and a
 #: publish waits for the oldest message's acknowledgement (at 1000 the 4 s lathe run ran
-#: at 0.65x instead of 1.1x, README "Coupling in the node graph"); longer runs get slower, not wrong.
+#: at 0.65x instead of 1.1x, README "Coupling in the node graph"); longer runs get slower,
+#: not wrong.
 LOCKSTEP_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = LOCKSTEP_QOS
@@ -183,7 +185,7 @@ class TopicPublisher:
         self.encoder = TopicEncoder(topic)
         self.pub = node.create_publisher(message_class(topic.msgtype), topic.name, qos)
         self._publish = self.pub.publish
-        self.last: list[bytes] = []  # the last two messages, oldest first
+        self.last: deque[bytes] = deque(maxlen=2)  # the last two messages, oldest first
         self.muted = False  # loss injection (LockstepParticipant's drop_ticks): keep, do not send
         register = getattr(node, "register_output", None)
         if register is not None:
@@ -194,10 +196,7 @@ class TopicPublisher:
         data = self.encoder.encode(t_ns, values)
         if not self.muted:
             self._publish(data)
-        last = self.last
-        last.append(data)
-        if len(last) > 2:
-            del last[0]
+        self.last.append(data)
 
     def republish(self) -> None:
         """Publish the kept messages again (same bytes, same stamps)."""
