@@ -168,6 +168,56 @@ def test_missing_participant_stops_clock_with_its_name():
         rclpy.try_shutdown(context=ctx)
 
 
+def test_clock_keeps_within_the_recorder_lag(tmp_path):
+    """sim_clock never runs more than ``max_recorder_lag`` ahead of what the recorder has
+    written, even when the recorder takes its messages only every 50 ms (about 50 ticks of
+    this graph), and the bag is complete when the run is reported finished."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    scn = short("example1", 0.15)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        watcher = rclpy.create_node("watcher", namespace="mc5", context=ctx)
+        seen = {"progress": -1, "lag": 0, "polls": 0}
+
+        def on_progress(msg: Clock) -> None:
+            seen["progress"] = msg.clock.sec * 10**9 + msg.clock.nanosec
+            seen["polls"] += 1
+
+        def on_clock(msg: Clock) -> None:
+            t = msg.clock.sec * 10**9 + msg.clock.nanosec
+            if seen["progress"] >= 0:
+                seen["lag"] = max(seen["lag"], t - seen["progress"])
+
+        watcher.create_subscription(Clock, "bag_recorder/progress", on_progress, 100)
+        watcher.create_subscription(Clock, "/clock", on_clock, 100)
+        overrides = {"bag_recorder": {"poll_period": 0.05}, "sim_clock": {"max_recorder_lag": 0.01}}
+        with InProcessGraph(scn, bag=tmp_path / "bag", context=ctx, extra_nodes=(watcher,),
+                            overrides=overrides) as g:
+            res = g.run(wall_limit=120)
+            progress = g.nodes["bag_recorder"].progress_ns
+        assert res.exit_code == 0
+        assert progress == round(scn.duration * 1e9)  # the last tick was written before the end
+        assert all(n == res.ticks for t, n in res.counts.items() if not t.endswith("events"))
+        assert seen["polls"] >= 10  # the clock had to wait for the recorder again and again
+        assert 5_000_000 <= seen["lag"] <= 12_000_000  # the bound (10 ms) was reached, never passed
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
+    """A recorder that writes nothing within ``timeout`` stops sim_clock with exit code 4 and
+    an error naming the recorder's progress topic: the run never goes on without the bag."""
+    scn = short("example1", 0.2)
+    overrides = {"bag_recorder": {"poll_period": 1.0}, "sim_clock": {"max_recorder_lag": 0.001, "timeout": 0.5}}
+    with InProcessGraph(scn, bag=tmp_path / "bag", domain_id=fresh_domain(), overrides=overrides) as g:
+        res = g.run(wall_limit=60)
+    assert res.exit_code == 4
+    assert "recorder (/mc5/bag_recorder/progress)" in res.error and "no progress within 0.5 s" in res.error
+
+
 def test_invalid_runtime_setpoints_are_rejected(tmp_path):
     """A foreign set point (NaN, or beyond n_max) sent while the graph runs is refused by the
     drives and never integrated: the run equals the undisturbed lockstep result."""
@@ -221,6 +271,7 @@ def test_invalid_runtime_setpoints_are_rejected(tmp_path):
     ("cutting_process", {"faults": "[{type: tooth_breakage, t: 1.0, tooth: 9}]"}, "faults[0].tooth", "[1, 3]"),
     ("nc_program", {"gear_ratio": 0.0}, "gear_ratio", "(0, 100]"),
     ("sim_clock", {"participants": ["no/such_topic"]}, "participants", "not a topic"),
+    ("sim_clock", {"max_recorder_lag": 10.0}, "max_recorder_lag", "(0, 5]"),
 ])
 def test_bad_parameters_are_refused_at_start(node, params, key, text):
     """Bad parameters: ConfigError naming the node and the parameter, before anything runs."""
@@ -295,5 +346,7 @@ def test_nodes_run_on_sim_time_with_one_clock_subscription(tmp_path):
             node = g.nodes[name]
             assert node.get_parameter("use_sim_time").value is True
             assert node.get_clock().now().nanoseconds == scn.n_ticks * 1_000_000, name
-            clock_subs = [s for s in node.subscriptions if s.topic_name == "/clock"]
+            # the recorder takes its messages from a helper node that is never spun
+            subs = [*node.subscriptions, *(node.sink.subscriptions if name == "bag_recorder" else [])]
+            clock_subs = [s for s in subs if s.topic_name == "/clock"]
             assert len(clock_subs) == 1, name

@@ -8,9 +8,20 @@ destruction, so every message received up to then is in it. Parameters: ``bag`` 
 directory, must not exist), ``storage`` (mcap | sqlite3), ``topics`` (relative or absolute
 names; empty: every topic of the topic table, the ground truth ``process/teeth`` and
 ``process/events``, and /clock), ``metadata`` (JSON object of
-custom metadata strings, e.g. the scenario). Once every recorded topic has a publisher,
-the node creates a publisher on ``~/ready`` (std_msgs/Empty, never published): sim_clock
-(``wait_for``) starts only then, so the first ticks are never missed.
+custom metadata strings, e.g. the scenario), ``poll_period`` (wall seconds between two
+takes). Once every recorded topic has a publisher, the node creates a publisher on
+``~/ready`` (std_msgs/Empty, never published): sim_clock (``wait_for``) starts only then,
+so the first ticks are never missed.
+
+The subscriptions are not served by the executor one message at a time: they belong to a
+helper node, ``<name>_sink``, that no executor spins, and a wall-clock timer takes
+everything queued in them every ``poll_period`` (reliable readers, history 10000 per
+topic). A delivery then costs no executor wake-up and no Python callback in this process,
+which matters because the recorder receives more messages per tick than any other node
+(``benchmarks/bench_graph.py``). After every take the node publishes on ``~/progress``
+(rosgraph_msgs/Clock) the sim time up to which every tick-rate topic is written; sim_clock
+(``recorder``) keeps the lockstep within ``max_recorder_lag`` of it and finishes only once
+the recorder has the last tick.
 """
 
 from __future__ import annotations
@@ -19,7 +30,7 @@ import json
 import struct
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from rclpy.node import Node
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -40,6 +51,8 @@ KNOWN = {"process/teeth": "sensor_msgs/msg/JointState", EVENTS_TOPIC: EVENTS_TYP
          "nc/cut": "geometry_msgs/msg/Vector3Stamped",
          "diagnosis/events": "diagnostic_msgs/msg/DiagnosticStatus"}
 DEFAULT_TOPICS = [tp.name for tp in TOPICS] + ["process/teeth", EVENTS_TOPIC, "/clock"]
+#: topics published on events, not once per tick (name endings); all others count for progress
+EVENT_TOPICS = (f"/{EVENTS_TOPIC}", "/diagnostics", "/diagnosis/events")
 #: a message may run ahead of the newest /clock by at most this (it is published after its
 #: tick's /clock); later stamps are stale history of an earlier run and are dropped
 STALE_NS = 100_000_000
@@ -72,6 +85,7 @@ class BagRecorderNode(Node):
         declare(self, "share_clock", True, "feed the node's sim-time clock from the recorded /clock subscription")
         declare(self, "flush_period", 0.1, "sim time between forced chunk writes to disk [s], [0, 10]; 0: only "
                 "when a 1 MiB chunk is full. Bounds what a SIGKILL loses (mc-sim recover)")
+        declare(self, "poll_period", 0.01, "wall-clock seconds between two takes of everything queued, (0, 1]")
         path = self.get_parameter("bag").value
         if not path:
             raise ConfigError(src, "bag", "missing: the output bag directory")
@@ -103,6 +117,7 @@ class BagRecorderNode(Node):
                                   f"{', '.join(sorted([*TOPIC_BY_NAME, *KNOWN, *EXTRA]))}")
             topics.append((self.resolve_topic_name(name), msgtype))
         self.flush_ns = int(number(self, "flush_period", ge=0.0, le=10.0, unit="s") * NS)
+        poll = number(self, "poll_period", gt=0.0, le=1.0, unit="s")
         self._flushed_ns = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer: Writer | None = Writer(self.path, version=9, storage_plugin=PLUGINS[storage])
@@ -120,28 +135,65 @@ class BagRecorderNode(Node):
         self._clock_ns = 0
         self.counts: dict[str, int] = {}
         self._conns = {}
-        self._subs = []
-        for topic, msgtype in topics:
+        # (subscription, handler): /clock first, so a take sees each tick's /clock before
+        # the tick's other messages (published after it) and the stale filter keeps them
+        self._subs: list[tuple[Any, Callable[[bytes], None]]] = []
+        self._tick_topics = []
+        # the subscriptions live on a node no executor spins: taken in batches (_take)
+        self.sink = Node(f"{self.get_name()}_sink", context=self.context, namespace=self.get_namespace(),
+                          use_global_arguments=False, enable_rosout=False, start_parameter_services=False)
+        for topic, msgtype in sorted(topics, key=lambda tm: tm[0] != "/clock"):
             self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
             self.counts[topic] = 0
-            cb = self._on_clock if topic == "/clock" else (lambda data, t=topic: self._on_msg(t, data))
-            self._subs.append(self.create_subscription(message_class(msgtype), topic, cb, LOCKSTEP_QOS, raw=True))
+            if not topic.endswith(EVENT_TOPICS):
+                self._tick_topics.append(topic)
+            handler = self._on_clock if topic == "/clock" else (lambda data, t=topic: self._on_msg(t, data))
+            sub = self.sink.create_subscription(message_class(msgtype), topic, _never, LOCKSTEP_QOS, raw=True)
+            self._subs.append((sub, handler))
         self._fast_write = fast_write(self.writer)
+        from rclpy.clock import Clock, ClockType
+        from rosgraph_msgs.msg import Clock as ClockMsg
+
+        self.progress_ns = -1  # every tick-rate topic is written up to this stamp
+        self._progress_msg = ClockMsg()
+        self._progress_pub = self.create_publisher(ClockMsg, "~/progress", LOCKSTEP_QOS)
         # Ready = every recorded topic has a matched publisher; sim_clock waits for the
         # publisher of ~/ready (parameter wait_for) before tick 0, so nothing is missed.
         self.ready = False
-        from rclpy.clock import Clock, ClockType
-
-        # wall-clock timer: this node runs on sim time, which stands still until tick 0
-        self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # wall-clock timers: this node runs on sim time, which stands still until tick 0
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._ready_timer = self.create_timer(0.02, self._check_ready, clock=steady)
+        self._take_timer = self.create_timer(poll, self._take, clock=steady)
 
     def _check_ready(self) -> None:
-        if all(sub.get_publisher_count() >= 1 for sub in self._subs):
+        if all(sub.get_publisher_count() >= 1 for sub, _ in self._subs):
             from std_msgs.msg import Empty
 
             self._ready_pub = self.create_publisher(Empty, "~/ready", LOCKSTEP_QOS)
             self.ready = True
             self._ready_timer.cancel()
+
+    def _take(self) -> int:
+        """Take and write every message queued in the subscriptions; publish the progress.
+        Returns the number of messages taken."""
+        n = 0
+        if self.writer is None:
+            return n
+        for sub, handler in self._subs:
+            with sub.handle:
+                take = sub.handle.take_message
+                cls = sub.msg_type
+                while (got := take(cls, True)) is not None:
+                    handler(got[0])
+                    n += 1
+        last = self._last
+        progress = min((last.get(t, -1) for t in self._tick_topics), default=-1)
+        if progress > self.progress_ns:
+            self.progress_ns = progress
+            msg = self._progress_msg
+            msg.clock.sec, msg.clock.nanosec = progress // NS, progress % NS
+            self._progress_pub.publish(msg)
+        return n
 
     def _on_clock(self, data: bytes) -> None:
         sec, nsec = struct.unpack_from("<iI", data, 4)
@@ -179,15 +231,24 @@ class BagRecorderNode(Node):
                 flush_storage(self.writer)
 
     def close(self) -> None:
-        """Finish the bag (metadata.yaml); safe to call twice."""
+        """Take what is still queued, then finish the bag (metadata.yaml); safe to call twice."""
         if self.writer is not None:
+            try:
+                self._take()
+            except Exception:  # noqa: BLE001 - the context may be shut down already: keep what we have
+                pass
             self.writer.close()
             self.writer = None
             (self.path / RECOVERY_FILE).unlink(missing_ok=True)
 
     def destroy_node(self) -> None:
         self.close()
+        self.sink.destroy_node()
         super().destroy_node()
+
+
+def _never(_msg: bytes) -> None:  # pragma: no cover - the sink node is never spun
+    raise AssertionError("bag_recorder: sink subscriptions are taken, not spun")
 
 
 def main(args: list[str] | None = None) -> int:

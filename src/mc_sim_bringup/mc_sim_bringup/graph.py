@@ -30,8 +30,6 @@ NODES: dict[str, tuple[str, str, str]] = {
     "bag_recorder": ("mc_sim_bringup", "bag_recorder", "mc_sim_bringup.bag_recorder_node:BagRecorderNode"),
     "sim_clock": ("mc_sim_bringup", "sim_clock", "mc_sim_bringup.sim_clock_node:SimClockNode"),
 }
-#: recorded topics that carry events, not one message per tick
-EVENT_TOPICS = ("/diagnostics", "/process/events")
 #: participant -> the topic it publishes last in every tick (watched by sim_clock)
 WATCHED = {
     "nc_program": "nc/setpoints",
@@ -97,6 +95,7 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
 
 def _recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topics: list[str]) -> None:
     out["sim_clock"]["wait_for"] = ["bag_recorder/ready"]
+    out["sim_clock"]["recorder"] = "bag_recorder/progress"
     meta = bag_metadata(scn)
     meta["mc_sim.engine"] = "node_graph"
     meta["mc_sim.comm_step"] = repr(scn.comm_step)
@@ -256,20 +255,10 @@ class InProcessGraph:
         wall = time.perf_counter() - t0
         rec = self.nodes.get("bag_recorder")
         if rec is not None:
-            self._drain(rec)
-            rec.close()
+            rec.close()  # sim_clock finished only once the recorder had the last tick
         clock = self.clock
         return GraphResult(wall_s=wall, ticks=clock.ticks, sim_s=clock.t_ns / 1e9, exit_code=clock.exit_code,
                            bag=self.bag, error=clock.error, counts=dict(rec.counts) if rec is not None else {})
-
-    def _drain(self, rec: Any, limit_s: float = 5.0) -> None:
-        """Let the recorder take the messages still in flight: every topic it records gets
-        one message per tick (``/clock`` too), so spin until it has them all."""
-        want = self.clock.ticks
-        end = time.perf_counter() + limit_s
-        while (any(n < want for t, n in rec.counts.items() if not t.endswith(EVENT_TOPICS))
-               and time.perf_counter() < end):
-            self.executor.spin_once(timeout_sec=0.01)
 
     def close(self) -> None:
         """Destroy every node (closing the bag) and shut the private context down."""

@@ -10,6 +10,12 @@ The run ends after the tick at ``end_time``; if a participant has not answered w
 has not completed after ``resend_period`` wall seconds is published again (the lockstep
 readers are best effort, see :data:`mc_sim_core.ros.LOCKSTEP_READER_QOS`): the
 participants answer it with their last outputs, so a lost message costs time, never a tick.
+
+With ``recorder`` set (the bag recorder's ``~/progress`` topic), the clock never runs more
+than ``max_recorder_lag`` of sim time ahead of what the recorder has written (the writers'
+histories hold 10 s, so a slow recorder slows the run down instead of losing messages),
+and the run is finished only once the recorder has written the last tick: a supervisor may
+stop every node as soon as sim_clock is done.
 """
 
 from __future__ import annotations
@@ -50,6 +56,10 @@ class SimClockNode(Node):
                 "published again, (0, 3600]")
         declare(self, "lockstep_qos", "best_effort", "reliability of the watch on the participants' outputs: "
                 "best_effort or reliable")
+        declare(self, "recorder", "", "progress topic of a bag recorder to keep up with (rosgraph_msgs/Clock, "
+                "e.g. bag_recorder/progress); empty: none")
+        declare(self, "max_recorder_lag", 1.0, "sim seconds the clock may run ahead of the recorder's progress, "
+                "(0, 5] (the writers keep 10 s)")
         declare(self, "startup_timeout", 120.0, "wall-clock seconds to wait for every participant to come up "
                 "(a publisher on its watched topic), (0, 3600]")
         self.comm_ns = int(round(number(self, "comm_step", gt=0.0, le=0.1, unit="s") * NS))
@@ -58,6 +68,10 @@ class SimClockNode(Node):
         self.startup_timeout = number(self, "startup_timeout", gt=0.0, le=3600.0, unit="s")
         self.rtf = number(self, "real_time_factor", ge=0.0, le=1000.0)
         self.resend_period = number(self, "resend_period", gt=0.0, le=3600.0, unit="s")
+        self.max_lag_ns = int(round(number(self, "max_recorder_lag", gt=0.0, le=5.0, unit="s") * NS))
+        recorder = self.get_parameter("recorder").value
+        if not isinstance(recorder, str):
+            raise ConfigError(src, "recorder", f"expected a topic name, got {recorder!r}")
         watch_qos = reader_qos(self)
         parts = self.get_parameter("participants").value
         if not isinstance(parts, (list, tuple)) or not parts or not all(isinstance(p, str) and p for p in parts):
@@ -71,6 +85,9 @@ class SimClockNode(Node):
             types.append(message_class(tp.msgtype))
         self.participants = [self.resolve_topic_name(p) for p in parts]
         self.wait_for = [self.resolve_topic_name(t) for t in self.get_parameter("wait_for").value if t]
+        self.recorder = self.resolve_topic_name(recorder) if recorder else None
+        self.recorder_ns = -1  # the recorder's progress: every tick-rate topic written up to here
+        self._lag_wall: float | None = None  # since when the clock has waited for the recorder
         self.done = Future()
         self.exit_code = 0
         self.error: str | None = None
@@ -90,6 +107,9 @@ class SimClockNode(Node):
         for topic, cls in zip(self.participants, types):
             self.create_subscription(cls, topic, lambda data, t=topic: self._on_output(t, data), watch_qos,
                                      raw=True)
+        if self.recorder is not None:
+            self.wait_for.append(self.recorder)
+            self.create_subscription(Clock, self.recorder, self._on_progress, 10)
         self.create_service(Trigger, "~/start", self._srv_start)
         self.create_service(Trigger, "~/pause", self._srv_pause)
         self.create_service(Trigger, "~/resume", self._srv_resume)
@@ -171,9 +191,29 @@ class SimClockNode(Node):
             self._ready = True
             self._advance()
 
+    def _on_progress(self, msg: Clock) -> None:
+        self.recorder_ns = max(self.recorder_ns, msg.clock.sec * NS + msg.clock.nanosec)
+        if self._lag_wall is not None:
+            self._advance()
+
+    def _recorder_behind(self) -> bool:
+        """Whether the next tick (at the end: finishing the run) must wait for the recorder."""
+        if self.recorder is None:
+            return False
+        need = self.t_ns if self.t_ns >= self.end_ns else self.t_ns + self.comm_ns - self.max_lag_ns
+        if self.recorder_ns >= need:
+            self._lag_wall = None
+            return False
+        if self._lag_wall is None:
+            self._lag_wall = time.perf_counter()
+        return True
+
     def _advance(self) -> None:
         if not self._ready or self.paused or self.done.done():
             return
+        nxt = self.t_ns + self.comm_ns
+        if self._recorder_behind():
+            return  # _on_progress goes on
         if self.t_ns >= self.end_ns:
             self.wall_s = time.perf_counter() - self.wall_start
             self.get_logger().info(f"finished: {self.ticks} ticks to t = {self.t_ns / NS:g} s in {self.wall_s:.3f} s "
@@ -181,7 +221,6 @@ class SimClockNode(Node):
                                    f"{self.resends} tick(s) sent again)")
             self.done.set_result(True)
             return
-        nxt = self.t_ns + self.comm_ns
         rtf = self.get_parameter("real_time_factor").value
         if rtf and rtf > 0 and time.perf_counter() < self._wall0 + (nxt - self._sim0) / NS / rtf:
             if self._pace_timer is None:
@@ -194,9 +233,19 @@ class SimClockNode(Node):
             self._advance()
 
     def _watchdog(self) -> None:
-        if not self.running or self.paused or self.done.done() or not self.waiting:
+        if not self.running or self.paused or self.done.done():
             return
         now = time.perf_counter()
+        if self._lag_wall is not None and now - self._lag_wall > self.timeout:
+            self.error = (f"sim_clock: the recorder ({self.recorder}) has written up to t = "
+                          f"{max(self.recorder_ns, 0) / NS:.6f} s and made no progress within {self.timeout:g} s "
+                          f"(clock at t = {self.t_ns / NS:.6f} s); stopping")
+            self.get_logger().error(self.error)
+            self.exit_code = EXIT_TIMEOUT
+            self.done.set_result(False)
+            return
+        if not self.waiting:
+            return
         if now - self._sent_wall > self.resend_period and now - self._tick_wall <= self.timeout:
             self._sent_wall = now
             self.resends += 1

@@ -76,9 +76,6 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("PYTHONUNBUFFERED", "1")
-    # Fast DDS over UDP loopback only: measured faster than its shared-memory transport for
-    # this many small messages (benchmarks/bench_graph.py), and immune to stale /dev/shm locks.
-    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     from mc_sim_bringup.graph import graph_parameters
 
     graph = graph_parameters(scn, bag=bag, diagnosis=diagnosis)  # the nodes of this machine
@@ -109,32 +106,12 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
         wall = time.perf_counter() - t0
         if code != 0:
             raise NodeFailure(f"node 'sim_clock' exited with code {code}: {_tail(log_dir / 'sim_clock.log')}")
-        time.sleep(drain_s)
-        if bag is not None:
-            _wait_for_recorder(bag)
+        time.sleep(drain_s)  # event topics (/diagnostics) of the last ticks; sim_clock waited for the bag
     finally:
         codes = _stop_all(procs)
         for f in logs.values():
             f.close()
     return ProcessRunResult(wall_s=wall, sim_s=scn.duration, exit_codes=codes, bag=bag, log_dir=log_dir)
-
-
-def _wait_for_recorder(bag: Path, quiet_s: float = 0.5, limit_s: float = 120.0) -> None:
-    """Wait until the recorder has caught up: it may lag the lockstep by thousands of
-    messages (the writers keep them, reliable), and it writes a chunk every 0.1 s of sim
-    time, so its bag grows while it catches up. Return once the bag has not grown for
-    ``quiet_s`` (or after ``limit_s``)."""
-    def size() -> int:
-        return sum(f.stat().st_size for f in bag.glob("*") if f.is_file()) if bag.is_dir() else 0
-
-    last, since, end = size(), time.perf_counter(), time.perf_counter() + limit_s
-    while time.perf_counter() < end:
-        time.sleep(0.05)
-        now = size()
-        if now != last:
-            last, since = now, time.perf_counter()
-        elif time.perf_counter() - since >= quiet_s:
-            return
 
 
 def _stop_all(procs: dict[str, subprocess.Popen], grace_s: float = 10.0) -> dict[str, int]:
