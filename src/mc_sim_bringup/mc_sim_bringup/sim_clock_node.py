@@ -192,8 +192,12 @@ class SimClockNode(Node):
             self._advance()
 
     def _on_progress(self, msg: Clock) -> None:
-        self.recorder_ns = max(self.recorder_ns, msg.clock.sec * NS + msg.clock.nanosec)
+        t_ns = msg.clock.sec * NS + msg.clock.nanosec
+        if t_ns <= self.recorder_ns:
+            return
+        self.recorder_ns = t_ns
         if self._lag_wall is not None:
+            self._lag_wall = time.perf_counter()  # progress: the timeout counts from here
             self._advance()
 
     def _recorder_behind(self) -> bool:
