@@ -207,6 +207,16 @@ def test_clock_keeps_within_the_recorder_lag(tmp_path):
         rclpy.try_shutdown(context=ctx)
 
 
+def test_recorder_of_chosen_topics_without_clock(tmp_path):
+    """A recorder asked for one topic (no /clock) still takes its time from /clock and
+    records that topic complete, one message per tick."""
+    scn = short("example1", 0.05)
+    res = run_graph(scn, tmp_path / "bag", overrides={"bag_recorder": {"topics": ["spindle/current"]}})
+    assert res.exit_code == 0
+    assert res.counts == {"/mc5/spindle/current": res.ticks}
+    assert list(read(tmp_path / "bag")) == ["/mc5/spindle/current"]
+
+
 def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
     """A recorder that writes nothing within ``timeout`` stops sim_clock with exit code 4 and
     an error naming the recorder's progress topic: the run never goes on without the bag."""

@@ -137,19 +137,26 @@ class BagRecorderNode(Node):
         self._conns = {}
         # (subscription, handler): /clock first, so a take sees each tick's /clock before
         # the tick's other messages (published after it) and the stale filter keeps them
-        self._subs: list[tuple[Any, Callable[[bytes], None]]] = []
+        self._subs: list[tuple[Any, str]] = []  # (subscription, topic), /clock not among them
         self._tick_topics = []
+        self._held: list[tuple[str, int, bytes]] = []  # taken, stamped after the take's newest /clock
         # the subscriptions live on a node no executor spins: taken in batches (_take)
         self.sink = Node(f"{self.get_name()}_sink", context=self.context, namespace=self.get_namespace(),
                           use_global_arguments=False, enable_rosout=False, start_parameter_services=False)
-        for topic, msgtype in sorted(topics, key=lambda tm: tm[0] != "/clock"):
+        self._record_clock = False
+        for topic, msgtype in topics:
             self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
             self.counts[topic] = 0
             if not topic.endswith(EVENT_TOPICS):
                 self._tick_topics.append(topic)
-            handler = self._on_clock if topic == "/clock" else (lambda data, t=topic: self._on_msg(t, data))
+            if topic == "/clock":
+                self._record_clock = True
+                continue
             sub = self.sink.create_subscription(message_class(msgtype), topic, _never, LOCKSTEP_QOS, raw=True)
-            self._subs.append((sub, handler))
+            self._subs.append((sub, topic))
+        # /clock is taken also when it is not recorded: the recorder's time and stale filter
+        self._clock_sub = self.sink.create_subscription(message_class(CLOCK[1]), "/clock", _never, LOCKSTEP_QOS,
+                                                        raw=True)
         self._fast_write = fast_write(self.writer)
         from rclpy.clock import Clock, ClockType
         from rosgraph_msgs.msg import Clock as ClockMsg
@@ -166,26 +173,30 @@ class BagRecorderNode(Node):
         self._take_timer = self.create_timer(poll, self._take, clock=steady)
 
     def _check_ready(self) -> None:
-        if all(sub.get_publisher_count() >= 1 for sub, _ in self._subs):
+        if all(sub.get_publisher_count() >= 1 for sub, _ in [(self._clock_sub, "/clock"), *self._subs]):
             from std_msgs.msg import Empty
 
             self._ready_pub = self.create_publisher(Empty, "~/ready", LOCKSTEP_QOS)
             self.ready = True
             self._ready_timer.cancel()
 
-    def _take(self) -> int:
-        """Take and write every message queued in the subscriptions; publish the progress.
-        Returns the number of messages taken."""
-        n = 0
+    def _take(self) -> None:
+        """Take and write everything queued in the subscriptions, up to the newest /clock;
+        messages stamped after it are held for the next take, so at the end of every take
+        each topic is written up to the same tick (less what is still in flight) and a
+        flushed chunk ends there too. Publish the progress."""
         if self.writer is None:
-            return n
-        for sub, handler in self._subs:
-            with sub.handle:
-                take = sub.handle.take_message
-                cls = sub.msg_type
-                while (got := take(cls, True)) is not None:
-                    handler(got[0])
-                    n += 1
+            return
+        _drain(self._clock_sub, self._on_clock)
+        limit = self._clock_ns
+        held, self._held = self._held, []
+        for topic, t_ns, data in held:
+            self._on_msg(topic, data, limit, t_ns)
+        for sub, topic in self._subs:
+            _drain(sub, lambda data, t=topic: self._on_msg(t, data, limit))
+        if self.flush_ns and self._clock_ns - self._flushed_ns >= self.flush_ns:
+            self._flushed_ns = self._clock_ns
+            flush_storage(self.writer)
         last = self._last
         progress = min((last.get(t, -1) for t in self._tick_topics), default=-1)
         if progress > self.progress_ns:
@@ -193,7 +204,6 @@ class BagRecorderNode(Node):
             msg = self._progress_msg
             msg.clock.sec, msg.clock.nanosec = progress // NS, progress % NS
             self._progress_pub.publish(msg)
-        return n
 
     def _on_clock(self, data: bytes) -> None:
         sec, nsec = struct.unpack_from("<iI", data, 4)
@@ -201,34 +211,39 @@ class BagRecorderNode(Node):
         if self._feed_clock is not None:
             self._feed_clock(t_ns)
         if self.t0_ns is None:
-            self.t0_ns = t_ns
-            self._write("/clock", t_ns, data)
-            for topic, ts, early in self._early:
+            self.t0_ns = self._clock_ns = t_ns
+            if self._record_clock:
+                self._write("/clock", t_ns, data)
+            early, self._early = self._early, []
+            for topic, ts, msg in early:
                 if t_ns <= ts <= t_ns + STALE_NS:
-                    self._write(topic, ts, early)
-            self._early = []
+                    self._write(topic, ts, msg)
             return
-        if t_ns <= self._clock_ns + STALE_NS:
-            self._write("/clock", t_ns, data)
+        if self._clock_ns < t_ns <= self._clock_ns + STALE_NS:
+            self._clock_ns = t_ns
+            if self._record_clock:
+                self._write("/clock", t_ns, data)
 
-    def _on_msg(self, topic: str, data: bytes) -> None:
-        t_ns = raw_stamp_ns(data)
+    def _on_msg(self, topic: str, data: bytes, limit: int, t_ns: int | None = None) -> None:
+        """Write a message of ``topic`` if stamped in [first /clock, ``limit``]; hold it if
+        stamped after ``limit`` (at most STALE_NS after the newest /clock: later is stale)."""
+        if t_ns is None:
+            t_ns = raw_stamp_ns(data)
         if self.t0_ns is None:
             self._early.append((topic, t_ns, bytes(data)))
-        elif self.t0_ns <= t_ns <= self._clock_ns + STALE_NS:
+        elif t_ns > self._clock_ns + STALE_NS or t_ns < self.t0_ns:
+            return  # history of an earlier run
+        elif t_ns > limit:
+            self._held.append((topic, t_ns, bytes(data)))
+        else:
             self._write(topic, t_ns, data)
 
     def _write(self, topic: str, t_ns: int, data: bytes) -> None:
         """Write if newer than the topic's last message (drops stale history of earlier runs)."""
         if self.writer is not None and t_ns > self._last.get(topic, -1):
             self._last[topic] = t_ns
-            if topic == "/clock":
-                self._clock_ns = t_ns
             self._fast_write(self._conns[topic], t_ns, bytes(data))
             self.counts[topic] += 1
-            if topic == "/clock" and self.flush_ns and t_ns - self._flushed_ns >= self.flush_ns:
-                self._flushed_ns = t_ns
-                flush_storage(self.writer)
 
     def close(self) -> None:
         """Take what is still queued, then finish the bag (metadata.yaml); safe to call twice."""
@@ -237,6 +252,9 @@ class BagRecorderNode(Node):
                 self._take()
             except Exception:  # noqa: BLE001 - the context may be shut down already: keep what we have
                 pass
+            for topic, t_ns, data in self._held:  # ahead of the last /clock that came
+                self._write(topic, t_ns, data)
+            self._held = []
             self.writer.close()
             self.writer = None
             (self.path / RECOVERY_FILE).unlink(missing_ok=True)
@@ -245,6 +263,15 @@ class BagRecorderNode(Node):
         self.close()
         self.sink.destroy_node()
         super().destroy_node()
+
+
+def _drain(sub: Any, handler: Callable[[bytes], None]) -> None:
+    """Call ``handler`` with every message queued in raw subscription ``sub``, oldest first."""
+    with sub.handle:
+        take = sub.handle.take_message
+        cls = sub.msg_type
+        while (got := take(cls, True)) is not None:
+            handler(got[0])
 
 
 def _never(_msg: bytes) -> None:  # pragma: no cover - the sink node is never spun

@@ -96,10 +96,7 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
             code = clock.poll()
             if code is not None:
                 break
-            for name, p in procs.items():
-                if name != "sim_clock" and p.poll() is not None:
-                    raise NodeFailure(f"node '{name}' exited early with code {p.returncode}; "
-                                      f"log: {log_dir / (name + '.log')}\n{_tail(log_dir / (name + '.log'))}")
+            _check_alive(procs, log_dir)
             if time.perf_counter() - t0 > wall_limit:
                 raise NodeFailure(f"run exceeded the wall-clock limit of {wall_limit:g} s")
             time.sleep(0.02)
@@ -107,11 +104,20 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
         if code != 0:
             raise NodeFailure(f"node 'sim_clock' exited with code {code}: {_tail(log_dir / 'sim_clock.log')}")
         time.sleep(drain_s)  # event topics (/diagnostics) of the last ticks; sim_clock waited for the bag
+        _check_alive(procs, log_dir)  # e.g. a recorder that died before it could close the bag
     finally:
         codes = _stop_all(procs)
         for f in logs.values():
             f.close()
     return ProcessRunResult(wall_s=wall, sim_s=scn.duration, exit_codes=codes, bag=bag, log_dir=log_dir)
+
+
+def _check_alive(procs: dict[str, subprocess.Popen], log_dir: Path) -> None:
+    """Raise NodeFailure naming the first node other than sim_clock that has exited."""
+    for name, p in procs.items():
+        if name != "sim_clock" and p.poll() is not None:
+            raise NodeFailure(f"node '{name}' exited early with code {p.returncode}; "
+                              f"log: {log_dir / (name + '.log')}\n{_tail(log_dir / (name + '.log'))}")
 
 
 def _stop_all(procs: dict[str, subprocess.Popen], grace_s: float = 10.0) -> dict[str, int]:
