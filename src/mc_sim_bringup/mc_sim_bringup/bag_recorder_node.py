@@ -135,8 +135,6 @@ class BagRecorderNode(Node):
         self._clock_ns = 0
         self.counts: dict[str, int] = {}
         self._conns = {}
-        # (subscription, handler): /clock first, so a take sees each tick's /clock before
-        # the tick's other messages (published after it) and the stale filter keeps them
         self._subs: list[tuple[Any, str]] = []  # (subscription, topic), /clock not among them
         self._tick_topics = []
         self._held: list[tuple[str, int, bytes]] = []  # taken, stamped after the take's newest /clock
@@ -173,7 +171,7 @@ class BagRecorderNode(Node):
         self._take_timer = self.create_timer(poll, self._take, clock=steady)
 
     def _check_ready(self) -> None:
-        if all(sub.get_publisher_count() >= 1 for sub, _ in [(self._clock_sub, "/clock"), *self._subs]):
+        if all(sub.get_publisher_count() >= 1 for sub in [self._clock_sub, *(sub for sub, _ in self._subs)]):
             from std_msgs.msg import Empty
 
             self._ready_pub = self.create_publisher(Empty, "~/ready", LOCKSTEP_QOS)
