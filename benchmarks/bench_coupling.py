@@ -7,13 +7,17 @@ deviation of armature current, spindle speed, table position and spindle torque 
 feed current and F_x) in the stationary windows of Examples 1 and 2, relative to each
 signal's RMS. Target: under 2 %. The lathe rows compare the LatheEngine's node-graph
 coupling with its coupling at every step, for motor current, spindle speed, belt torque
-and cutting torque, in windows of the B.8 cut.
+and cutting torque, in windows of the B.8 cut. ``--comm-step S`` runs the MC5 rows at
+another communication step (both engines record every S; the current sensors sample at
+1/S, their anti-alias cut-off at most 0.4/S); the lathe rows stay at the default.
 
-    .venv/bin/python benchmarks/bench_coupling.py
+    .venv/bin/python benchmarks/bench_coupling.py [--comm-step 0.002]
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -46,9 +50,20 @@ def lathe_deviations() -> dict[tuple[float, float], dict[str, float]]:
     return out
 
 
-def deviations(name: str) -> dict[tuple[float, float], dict[str, float]]:
+def at_comm_step(scn, step: float):
+    """``scn`` with communication step and record period ``step`` s, the current sensors
+    sampling at 1/step with their cut-off below its Nyquist frequency."""
+    sensors = {k: dataclasses.replace(v, sample_rate=1.0 / step, cutoff_hz=min(v.cutoff_hz, 0.4 / step))
+               for k, v in scn.sensors.items()}
+    return dataclasses.replace(scn, comm_step=step, output=dataclasses.replace(scn.output, period=step),
+                               sensors=sensors)
+
+
+def deviations(name: str, comm_step: float | None = None) -> dict[tuple[float, float], dict[str, float]]:
     """{window: {signal: RMS deviation / RMS of the tight-coupling signal}}."""
     scn = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
+    if comm_step is not None:
+        scn = at_comm_step(scn, comm_step)
     tight = DirectEngine(scn).run(bag=False)
     split = LockstepEngine(scn).run(bag=False)
     assert np.allclose(tight.t, split.t)
@@ -63,10 +78,15 @@ def deviations(name: str) -> dict[tuple[float, float], dict[str, float]]:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--comm-step", type=float, help="communication step of the MC5 rows [s] (default: the scenario's)")
+    args = ap.parse_args()
+    if args.comm_step is not None:
+        print(f"MC5 rows at a communication step of {args.comm_step:g} s")
     print("scenario | window s    | " + " | ".join(f"{s:>16s}" for s in SIGNALS))
     worst = 0.0
     for name in WINDOWS:
-        for w, devs in deviations(name).items():
+        for w, devs in deviations(name, args.comm_step).items():
             worst = max(worst, *devs.values())
             print(f"{name:8s} | {w[0]:4.2f}-{w[1]:4.2f} | " + " | ".join(f"{100 * devs[s]:15.3f}%" for s in SIGNALS))
     print("lathe_b8 | window s    | " + " | ".join(f"{s:>16s}" for s in LATHE_SIGNALS))

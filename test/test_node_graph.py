@@ -217,6 +217,21 @@ def test_recorder_of_chosen_topics_without_clock(tmp_path):
     assert list(read(tmp_path / "bag")) == ["/mc5/spindle/current"]
 
 
+def test_paced_clock_keeps_to_its_real_time_factor():
+    """Paced mode: sim time never runs ahead of real_time_factor x wall time; a factor set at
+    run time outside [0, 1000] is refused with the range named."""
+    from rclpy.parameter import Parameter
+
+    scn = short("example1", 0.1)
+    with InProcessGraph(scn, domain_id=fresh_domain(), overrides={"sim_clock": {"real_time_factor": 0.1}}) as g:
+        refused = g.clock.set_parameters([Parameter("real_time_factor", value=-1.0)])[0]
+        assert not refused.successful and "[0, 1000]" in refused.reason
+        assert g.clock.rtf == 0.1
+        res = g.run(wall_limit=60)
+    assert res.exit_code == 0 and res.sim_s == scn.duration
+    assert res.wall_s >= scn.duration / 0.1 * 0.99  # 0.1 s of sim time took at least 1 s
+
+
 def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
     """A recorder that writes nothing within ``timeout`` stops sim_clock with exit code 4 and
     an error naming the recorder's progress topic: the run never goes on without the bag."""

@@ -24,7 +24,9 @@ import sys
 import time
 from typing import Any
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -119,6 +121,25 @@ class SimClockNode(Node):
         self._created = time.perf_counter()
         self._autostart = bool(self.get_parameter("autostart").value)
         self._startup_timer = self.create_timer(0.02, self._startup)
+        self.add_on_set_parameters_callback(self._check_params)
+        self.add_post_set_parameters_callback(self._params_set)
+
+    def _check_params(self, params: list[Parameter]) -> SetParametersResult:
+        """Refuse a real_time_factor set at run time outside [0, 1000]."""
+        for p in params:
+            v = p.value
+            if p.name == "real_time_factor" and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                                 or not 0.0 <= v <= 1000.0):
+                return SetParametersResult(successful=False,
+                                           reason=f"real_time_factor: {v!r} is outside the allowed range [0, 1000]")
+        return SetParametersResult(successful=True)
+
+    def _params_set(self, params: list[Parameter]) -> None:
+        """A new real_time_factor paces from now on (the pacing restarts at the current tick)."""
+        for p in params:
+            if p.name == "real_time_factor":
+                self.rtf = float(p.value)
+                self._wall0, self._sim0 = time.perf_counter(), self.t_ns
 
     def _startup(self) -> None:
         """Start once every participant is up (kernels loaded: its watched publisher exists)."""
@@ -225,8 +246,8 @@ class SimClockNode(Node):
                                    f"{self.resends} tick(s) sent again)")
             self.done.set_result(True)
             return
-        rtf = self.get_parameter("real_time_factor").value
-        if rtf and rtf > 0 and time.perf_counter() < self._wall0 + (nxt - self._sim0) / NS / rtf:
+        rtf = self.rtf
+        if rtf > 0 and time.perf_counter() < self._wall0 + (nxt - self._sim0) / NS / rtf:
             if self._pace_timer is None:
                 self._pace_timer = self.create_timer(0.001, self._pace)
             return  # _pace publishes it when due
