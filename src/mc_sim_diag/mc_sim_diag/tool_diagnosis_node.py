@@ -58,15 +58,13 @@ class ToolDiagnosisNode(Node):
         self.detector = BreakageDetector(read_schema(self, BreakageDetectorParams, "detector"), int(z),
                                          number(self, "gear_ratio", gt=0.0, le=100.0))
         self.n_parts = 6
-        self._common()
-        subs = {"spindle/current": (Vector3Stamped, self._on_current_sp),
-                "feed/x/current": (Vector3Stamped, self._on_current_x),
-                "spindle/joint_states": (JointState, self._on_spindle),
-                "nc/setpoints": (JointState, self._on_setpoints)}
-        for topic, (cls, cb) in subs.items():
-            self.create_subscription(cls, topic, cb, LOCKSTEP_QOS, raw=True)
+        self._common({"spindle/current": (Vector3Stamped, self._on_current_sp),
+                      "feed/x/current": (Vector3Stamped, self._on_current_x),
+                      "spindle/joint_states": (JointState, self._on_spindle),
+                      "nc/setpoints": (JointState, self._on_setpoints)})
 
-    def _common(self) -> None:
+    def _common(self, subs: dict[str, tuple[type, Any]]) -> None:
+        """State and publishers of both detectors; raw subscriptions ``{topic: (type, callback)}``."""
         self.tool = str(self.get_parameter("tool_name").value)
         self.period_ns = int(number(self, "status_period", gt=0.0, le=10.0, unit="s") * NS)
         self._parts: dict[int, dict[str, float]] = {}
@@ -75,6 +73,8 @@ class ToolDiagnosisNode(Node):
         self.detections = 0
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
         self.pub_event = self.create_publisher(DiagnosticStatus, "diagnosis/events", LOCKSTEP_QOS)
+        for topic, (cls, cb) in subs.items():
+            self.create_subscription(cls, topic, cb, LOCKSTEP_QOS, raw=True)
 
     def _init_fracture(self) -> None:
         """The lathe: insert fracture from the spindle motor current (turning, no teeth)."""
@@ -85,13 +85,10 @@ class ToolDiagnosisNode(Node):
         declare_schema(self, FractureDetectorParams, "detector")
         self.detector = FractureDetector(read_schema(self, FractureDetectorParams, "detector"))
         self.n_parts = 5
-        self._common()
-        subs = {"spindle/current": (Vector3Stamped, self._on_current_is),
-                "spindle/joint_states": (JointState, self._on_spindle_lathe),
-                "nc/setpoints": (JointState, self._on_setpoints_lathe),
-                "nc/cut": (Vector3Stamped, self._on_cut)}
-        for topic, (cls, cb) in subs.items():
-            self.create_subscription(cls, topic, cb, LOCKSTEP_QOS, raw=True)
+        self._common({"spindle/current": (Vector3Stamped, self._on_current_is),
+                      "spindle/joint_states": (JointState, self._on_spindle_lathe),
+                      "nc/setpoints": (JointState, self._on_setpoints_lathe),
+                      "nc/cut": (Vector3Stamped, self._on_cut)})
 
     def _on_current_is(self, data: bytes) -> None:
         v = parse_doubles(data, 3)
