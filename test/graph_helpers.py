@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -39,3 +41,8 @@ def read(path: Path) -> dict[str, list]:
 def run_graph(scn, bag: Path | None, **kw):
     with InProcessGraph(scn, bag=bag, domain_id=fresh_domain(), **kw) as g:
         return g.run(wall_limit=300)
+
+
+def cpu_hog(n: int = 2) -> list[subprocess.Popen]:
+    """``n`` busy processes competing with the graph for the cores (kill them when done)."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]

@@ -1,27 +1,32 @@
 """``bag_recorder`` node: records the simulation topics into a rosbag2 bag (rosbags).
 
 Subscribes raw (``raw=True``) and writes the serialized bytes as received, timestamped in
-sim time (the header stamp; ``/clock`` by its own time). Nothing stamped before the first
-``/clock`` is recorded (messages that overtake that first ``/clock`` on another topic are
-held until it arrives, then written if stamped at or after it). The bag is closed (metadata written) on shutdown, Ctrl-C and node
-destruction, so every message received up to then is in it. Parameters: ``bag`` (output
+sim time (the header stamp; ``/clock`` by its own time). Parameters: ``bag`` (output
 directory, must not exist), ``storage`` (mcap | sqlite3), ``topics`` (relative or absolute
 names; empty: every topic of the topic table, the ground truth ``process/teeth`` and
-``process/events``, and /clock), ``metadata`` (JSON object of
-custom metadata strings, e.g. the scenario), ``poll_period`` (wall seconds between two
-takes). Once every recorded topic has a publisher, the node creates a publisher on
-``~/ready`` (std_msgs/Empty, never published): sim_clock (``wait_for``) starts only then,
-so the first ticks are never missed.
+``process/events``, and /clock), ``metadata`` (JSON object of custom metadata strings, e.g.
+the scenario), ``comm_step`` (sim_clock's tick period), ``flush_period``, ``poll_period``
+(wall seconds between two takes). Once every recorded topic has a publisher, the node
+creates a publisher on ``~/ready`` (std_msgs/Empty, never published): sim_clock
+(``wait_for``) starts only then, so the first ticks are never missed. Nothing stamped
+before the first ``/clock`` is recorded.
 
 The subscriptions are not served by the executor one message at a time: they belong to a
 helper node, ``<name>_sink``, that no executor spins, and a wall-clock timer takes
 everything queued in them every ``poll_period`` (reliable readers, history 10000 per
 topic). A delivery then costs no executor wake-up and no Python callback in this process,
 which matters because the recorder receives more messages per tick than any other node
-(``benchmarks/bench_graph.py``). After every take the node publishes on ``~/progress``
-(rosgraph_msgs/Clock) the sim time up to which every tick-rate topic is written; sim_clock
-(``recorder``) keeps the lockstep within ``max_recorder_lag`` of it and finishes only once
-the recorder has the last tick.
+(``benchmarks/bench_graph.py``).
+
+Per-tick topics are written tick by tick up to the newest tick that every one of them has
+reached (:class:`~mc_sim_bringup.tick_buffer.TickBuffer`), so the bag, every flushed chunk
+and what a SIGKILL leaves end on one common tick; event topics are written as they come.
+After every take the node publishes that tick on ``~/progress`` (rosgraph_msgs/Clock);
+sim_clock (``recorder``) keeps the lockstep within ``max_recorder_lag`` of it and finishes
+only once the recorder has the last tick. A per-tick topic whose stamps skip a tick (a lost
+message) is logged at once with the topic and the missing ticks, the rest is still
+recorded, the problems are stored in the bag's metadata and the node exits with
+:data:`EXIT_INCOMPLETE`: a recording with a hole never passes for complete.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ import json
 import struct
 import sys
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from rclpy.node import Node
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -40,6 +45,8 @@ from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
     raw_stamp_ns, share_clock, spin_node, with_sim_time
 from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS
+
+from mc_sim_bringup.tick_buffer import EXIT_INCOMPLETE, TickBuffer, is_tick_topic
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
@@ -51,11 +58,8 @@ KNOWN = {"process/teeth": "sensor_msgs/msg/JointState", EVENTS_TOPIC: EVENTS_TYP
          "nc/cut": "geometry_msgs/msg/Vector3Stamped",
          "diagnosis/events": "diagnostic_msgs/msg/DiagnosticStatus"}
 DEFAULT_TOPICS = [tp.name for tp in TOPICS] + ["process/teeth", EVENTS_TOPIC, "/clock"]
-#: topics published on events, not once per tick (name endings); all others count for progress
-EVENT_TOPICS = (f"/{EVENTS_TOPIC}", "/diagnostics", "/diagnosis/events")
-#: a message may run ahead of the newest /clock by at most this (it is published after its
-#: tick's /clock); later stamps are stale history of an earlier run and are dropped
-STALE_NS = 100_000_000
+#: message types without a header: recorded at the newest /clock
+UNSTAMPED = {"diagnostic_msgs/msg/DiagnosticStatus"}
 #: custom metadata kept next to an open bag until it is closed (for ``mc-sim recover``)
 RECOVERY_FILE = "mc_sim_recovery.json"
 
@@ -86,6 +90,8 @@ class BagRecorderNode(Node):
         declare(self, "flush_period", 0.1, "sim time between forced chunk writes to disk [s], [0, 10]; 0: only "
                 "when a 1 MiB chunk is full. Bounds what a SIGKILL loses (mc-sim recover)")
         declare(self, "poll_period", 0.01, "wall-clock seconds between two takes of everything queued, (0, 1]")
+        declare(self, "comm_step", 1.0e-3, "sim time between two /clock ticks [s] (sim_clock's comm_step), "
+                "(0, 0.1]: a per-tick topic whose stamps skip a tick has a hole and fails the recording")
         path = self.get_parameter("bag").value
         if not path:
             raise ConfigError(src, "bag", "missing: the output bag directory")
@@ -118,6 +124,7 @@ class BagRecorderNode(Node):
             topics.append((self.resolve_topic_name(name), msgtype))
         self.flush_ns = int(number(self, "flush_period", ge=0.0, le=10.0, unit="s") * NS)
         poll = number(self, "poll_period", gt=0.0, le=1.0, unit="s")
+        comm_ns = int(round(number(self, "comm_step", gt=0.0, le=0.1, unit="s") * NS))
         self._flushed_ns = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer: Writer | None = Writer(self.path, version=9, storage_plugin=PLUGINS[storage])
@@ -128,31 +135,36 @@ class BagRecorderNode(Node):
         # for `mc-sim recover` after a hard kill (metadata.yaml is only written at close)
         (self.path / RECOVERY_FILE).write_text(json.dumps({str(k): str(v) for k, v in meta.items()}))
         self._feed_clock = share_clock(self) if self.get_parameter("share_clock").value else None
-        self.t0_ns: int | None = None  # time of the first /clock
         self._fast_write = None
-        self._early: list[tuple[str, int, bytes]] = []
-        self._last: dict[str, int] = {}
-        self._clock_ns = 0
+        self._clock_ns = -1  # the newest /clock
         self.counts: dict[str, int] = {}
         self._conns = {}
         self._subs: list[tuple[Any, str]] = []  # (subscription, topic), /clock not among them
-        self._tick_topics = []
-        self._held: list[tuple[str, int, bytes]] = []  # taken, stamped after the take's newest /clock
+        self._event_topics: set[str] = set()
+        self._stamped: set[str] = set()  # event topics with a header stamp
+        self._early_events: list[tuple[str, int, bytes]] = []  # before the first /clock
+        self.exit_code = 0
+        self.error: str | None = None
+        self._reported = 0  # problems of the buffer logged so far
         # the subscriptions live on a node no executor spins: taken in batches (_take)
         self.sink = Node(f"{self.get_name()}_sink", context=self.context, namespace=self.get_namespace(),
                           use_global_arguments=False, enable_rosout=False, start_parameter_services=False)
-        self._record_clock = False
+        tick_topics = ["/clock"]  # /clock paces the recording also when it is not recorded
         for topic, msgtype in topics:
             self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
             self.counts[topic] = 0
-            if not topic.endswith(EVENT_TOPICS):
-                self._tick_topics.append(topic)
             if topic == "/clock":
-                self._record_clock = True
                 continue
+            if is_tick_topic(topic):
+                tick_topics.append(topic)
+            else:
+                self._event_topics.add(topic)
+                if msgtype not in UNSTAMPED:
+                    self._stamped.add(topic)
             sub = self.sink.create_subscription(message_class(msgtype), topic, _never, LOCKSTEP_QOS, raw=True)
             self._subs.append((sub, topic))
-        # /clock is taken also when it is not recorded: the recorder's time and stale filter
+        self.buffer = TickBuffer(tick_topics, comm_ns)
+        # /clock is taken also when it is not recorded: the recorder's time and tick grid
         self._clock_sub = self.sink.create_subscription(message_class(CLOCK[1]), "/clock", _never, LOCKSTEP_QOS,
                                                         raw=True)
         self._fast_write = fast_write(self.writer)
@@ -179,83 +191,104 @@ class BagRecorderNode(Node):
             self._ready_timer.cancel()
 
     def _take(self) -> None:
-        """Take and write everything queued in the subscriptions, up to the newest /clock;
-        messages stamped after it are held for the next take, so at the end of every take
-        each topic is written up to the same tick (less what is still in flight) and a
-        flushed chunk ends there too. Publish the progress."""
+        """Take everything queued in the subscriptions, write what every per-tick topic has
+        reached (tick by tick, :class:`~mc_sim_bringup.tick_buffer.TickBuffer`), report
+        holes, flush every ``flush_period`` and publish the progress."""
         if self.writer is None:
             return
-        _drain(self._clock_sub, self._on_clock)
-        limit = self._clock_ns
-        held, self._held = self._held, []
-        for topic, t_ns, data in held:
-            self._on_msg(topic, data, limit, t_ns)
+        buf = self.buffer
+        for data in _drain(self._clock_sub):
+            sec, nsec = struct.unpack_from("<iI", data, 4)
+            t_ns = sec * NS + nsec
+            if buf.t0_ns is None:
+                buf.start(t_ns)
+                self._events_from(t_ns)
+            if t_ns > self._clock_ns:
+                self._clock_ns = t_ns
+                if self._feed_clock is not None:
+                    self._feed_clock(t_ns)
+            buf.add("/clock", t_ns, data)
         for sub, topic in self._subs:
-            _drain(sub, lambda data, t=topic: self._on_msg(t, data, limit))
-        if self.flush_ns and self._clock_ns - self._flushed_ns >= self.flush_ns:
-            self._flushed_ns = self._clock_ns
+            if topic in self._event_topics:
+                for data in _drain(sub):
+                    self._on_event(topic, data)
+            else:
+                add = buf.add
+                for data in _drain(sub):
+                    add(topic, raw_stamp_ns(data), data)
+        write, conns, counts = self._fast_write, self._conns, self.counts
+        for t_ns, topic, data in buf.release():
+            if topic in conns:  # /clock is taken also when it is not recorded
+                write(conns[topic], t_ns, data)
+                counts[topic] += 1
+        self._check_complete()
+        progress = buf.horizon_ns
+        if self.flush_ns and progress - self._flushed_ns >= self.flush_ns:
+            self._flushed_ns = progress
             flush_storage(self.writer)
-        last = self._last
-        progress = min((last.get(t, -1) for t in self._tick_topics), default=-1)
         if progress > self.progress_ns:
             self.progress_ns = progress
             msg = self._progress_msg
             msg.clock.sec, msg.clock.nanosec = progress // NS, progress % NS
             self._progress_pub.publish(msg)
 
-    def _on_clock(self, data: bytes) -> None:
-        sec, nsec = struct.unpack_from("<iI", data, 4)
-        t_ns = sec * NS + nsec
-        if self._feed_clock is not None:
-            self._feed_clock(t_ns)
-        if self.t0_ns is None:
-            self.t0_ns = self._clock_ns = t_ns
-            if self._record_clock:
-                self._write("/clock", t_ns, data)
-            early, self._early = self._early, []
-            for topic, ts, msg in early:
-                if t_ns <= ts <= t_ns + STALE_NS:
-                    self._write(topic, ts, msg)
-            return
-        if self._clock_ns < t_ns <= self._clock_ns + STALE_NS:
-            self._clock_ns = t_ns
-            if self._record_clock:
-                self._write("/clock", t_ns, data)
-
-    def _on_msg(self, topic: str, data: bytes, limit: int, t_ns: int | None = None) -> None:
-        """Write a message of ``topic`` if stamped in [first /clock, ``limit``]; hold it if
-        stamped after ``limit`` (at most STALE_NS after the newest /clock: later is stale)."""
-        if t_ns is None:
-            t_ns = raw_stamp_ns(data)
-        if self.t0_ns is None:
-            self._early.append((topic, t_ns, bytes(data)))
-        elif t_ns > self._clock_ns + STALE_NS or t_ns < self.t0_ns:
-            return  # history of an earlier run
-        elif t_ns > limit:
-            self._held.append((topic, t_ns, bytes(data)))
-        else:
-            self._write(topic, t_ns, data)
-
-    def _write(self, topic: str, t_ns: int, data: bytes) -> None:
-        """Write if newer than the topic's last message (drops stale history of earlier runs)."""
-        if self.writer is not None and t_ns > self._last.get(topic, -1):
-            self._last[topic] = t_ns
-            self._fast_write(self._conns[topic], t_ns, bytes(data))
+    def _on_event(self, topic: str, data: bytes) -> None:
+        """Write an event message at once (stamped by its header, else by the newest /clock)."""
+        t0 = self.buffer.t0_ns
+        t_ns = raw_stamp_ns(data) if topic in self._stamped else self._clock_ns
+        if t0 is None:
+            self._early_events.append((topic, t_ns, data))
+        elif t_ns >= t0:
+            self._fast_write(self._conns[topic], t_ns, data)
             self.counts[topic] += 1
 
+    def _events_from(self, t0_ns: int) -> None:
+        early, self._early_events = self._early_events, []
+        for topic, t_ns, data in early:
+            if t_ns >= t0_ns or topic not in self._stamped:
+                self._fast_write(self._conns[topic], max(t_ns, t0_ns), data)
+                self.counts[topic] += 1
+
+    def _check_complete(self) -> None:
+        """Log every new hole or off-grid message at once; the node then fails (exit_code)."""
+        problems = self.buffer.problems()
+        if len(problems) > self._reported:
+            for line in problems[self._reported:]:
+                self.get_logger().error(f"the bag is incomplete: {line}")
+            self._reported = len(problems)
+            self.exit_code = EXIT_INCOMPLETE
+            self.error = f"bag {self.path} is incomplete: " + "; ".join(problems)
+
     def close(self) -> None:
-        """Take what is still queued, then finish the bag (metadata.yaml); safe to call twice."""
-        if self.writer is not None:
-            try:
-                self._take()
-            except Exception:  # noqa: BLE001 - the context may be shut down already: keep what we have
-                pass
-            for topic, t_ns, data in self._held:  # ahead of the last /clock that came
-                self._write(topic, t_ns, data)
-            self._held = []
-            self.writer.close()
-            self.writer = None
-            (self.path / RECOVERY_FILE).unlink(missing_ok=True)
+        """Take what is still queued, then finish the bag (metadata.yaml); safe to call twice.
+
+        Every per-tick topic ends on the same tick: messages of later ticks that not every
+        topic reached (a run stopped by Ctrl-C) are not written, and the log says how many.
+        Holes found during the run are logged again and stored in the bag's custom metadata
+        (``mc_sim.recording_problems``); :attr:`exit_code` is then EXIT_INCOMPLETE."""
+        if self.writer is None:
+            return
+        try:
+            self._take()
+        except Exception:  # noqa: BLE001 - the context may be shut down already: keep what we have
+            pass
+        buf = self.buffer
+        pending = buf.pending()
+        if pending:
+            newest = max(t for _, t in pending.values())
+            n = buf.discard_pending()
+            self.get_logger().warning(
+                f"stopped with every per-tick topic written up to t = {max(buf.horizon_ns, 0) / NS:.6f} s; "
+                f"{n} message(s) of later ticks (to t = {newest / NS:.6f} s) that not every topic reached "
+                f"were not written")
+        self._check_complete()
+        problems = buf.problems()
+        if problems:
+            self.writer.set_custom_data("mc_sim.recording_problems", json.dumps(problems))
+            self.get_logger().error(self.error or "")
+        self.writer.close()
+        self.writer = None
+        (self.path / RECOVERY_FILE).unlink(missing_ok=True)
 
     def destroy_node(self) -> None:
         self.close()
@@ -263,13 +296,15 @@ class BagRecorderNode(Node):
         super().destroy_node()
 
 
-def _drain(sub: Any, handler: Callable[[bytes], None]) -> None:
-    """Call ``handler`` with every message queued in raw subscription ``sub``, oldest first."""
+def _drain(sub: Any) -> list[bytes]:
+    """Every message queued in raw subscription ``sub``, oldest first."""
+    out = []
     with sub.handle:
         take = sub.handle.take_message
         cls = sub.msg_type
         while (got := take(cls, True)) is not None:
-            handler(got[0])
+            out.append(got[0])
+    return out
 
 
 def _never(_msg: bytes) -> None:  # pragma: no cover - the sink node is never spun
@@ -278,7 +313,7 @@ def _never(_msg: bytes) -> None:  # pragma: no cover - the sink node is never sp
 
 def main(args: list[str] | None = None) -> int:
     """``ros2 run mc_sim_bringup bag_recorder --ros-args -p bag:=runs/x``"""
-    return spin_node(BagRecorderNode, args)
+    return spin_node(BagRecorderNode, args, defer_signals=True)
 
 
 if __name__ == "__main__":

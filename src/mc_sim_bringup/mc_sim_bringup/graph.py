@@ -100,7 +100,7 @@ def _recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topics: 
     meta["mc_sim.engine"] = "node_graph"
     meta["mc_sim.comm_step"] = repr(scn.comm_step)
     out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
-                           "metadata": json.dumps(meta), "topics": topics,
+                           "metadata": json.dumps(meta), "topics": topics, "comm_step": scn.comm_step,
                            "share_clock": out["spindle_drive"]["share_clock"]}
 
 
@@ -246,19 +246,39 @@ class InProcessGraph:
         return self.nodes["sim_clock"]
 
     def run(self, wall_limit: float | None = None) -> GraphResult:
-        """Spin until sim_clock is done (end time or participant timeout)."""
+        """Spin until sim_clock is done (end time or participant timeout).
+
+        Ctrl-C (SIGINT, when called from the main thread) ends the spin between two
+        callbacks, never inside one: the recorder closes the bag on one common tick, then
+        KeyboardInterrupt is raised."""
+        import signal
+        import threading
+
         t0 = time.perf_counter()
         end = t0 + (wall_limit if wall_limit is not None else float("inf"))
-        # bounded slices: EventsExecutor's spin_until_future_complete may not return otherwise
-        while not self.clock.done.done() and time.perf_counter() < end:
-            self.executor.spin_until_future_complete(self.clock.done, timeout_sec=min(0.5, end - time.perf_counter()))
+        stop: list[int] = []
+        main = threading.current_thread() is threading.main_thread()
+        old = signal.signal(signal.SIGINT, lambda signum, _frame: stop.append(signum)) if main else None
+        try:
+            # bounded slices: EventsExecutor's spin_until_future_complete may not return otherwise
+            while not self.clock.done.done() and time.perf_counter() < end and not stop:
+                self.executor.spin_until_future_complete(self.clock.done,
+                                                         timeout_sec=min(0.1, end - time.perf_counter()))
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, old)
         wall = time.perf_counter() - t0
         rec = self.nodes.get("bag_recorder")
         if rec is not None:
             rec.close()  # sim_clock finished only once the recorder had the last tick
+        if stop:
+            raise KeyboardInterrupt
         clock = self.clock
-        return GraphResult(wall_s=wall, ticks=clock.ticks, sim_s=clock.t_ns / 1e9, exit_code=clock.exit_code,
-                           bag=self.bag, error=clock.error, counts=dict(rec.counts) if rec is not None else {})
+        code, error = clock.exit_code, clock.error
+        if rec is not None and rec.exit_code and not code:  # a hole in the bag fails the run
+            code, error = rec.exit_code, rec.error
+        return GraphResult(wall_s=wall, ticks=clock.ticks, sim_s=clock.t_ns / 1e9, exit_code=code,
+                           bag=self.bag, error=error, counts=dict(rec.counts) if rec is not None else {})
 
     def close(self) -> None:
         """Destroy every node (closing the bag) and shut the private context down."""

@@ -5,7 +5,10 @@ its bag: the MCAP summary and ``metadata.yaml`` are written. A SIGKILL (or a pow
 leaves the MCAP data section without summary, footer or ``metadata.yaml``, which rosbag2
 readers refuse. Everything in it is still there: the recorder writes a chunk every
 ``flush_period`` of sim time (0.1 s by default) and flushes the file, so a hard kill loses
-at most that much, the last, partly written chunk. This module scans the data section
+at most that much, the last, partly written chunk. Every per-tick topic of the result ends
+on the same tick (a chunk closed because it was full may end inside a tick; the messages of
+that tick are left out and ``mc_sim.recovered_to`` in the metadata says where the bag ends).
+This module scans the data section
 record by record (MCAP spec: opcode, length, content), keeps every complete chunk, and
 writes a new bag with the same topics, types and messages, plus the custom metadata the
 recorder kept in ``mc_sim_recovery.json`` while the bag was open.
@@ -19,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mc_sim_core.errors import McSimError
+
+from mc_sim_bringup.tick_buffer import common_tick, is_tick_topic
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END = 0x03, 0x04, 0x05, 0x06, 0x0F
@@ -139,9 +144,19 @@ def recover(bag: str | Path, out: str | Path | None = None) -> tuple[Path, dict[
     writer.set_custom_data("mc_sim.recovered_from", str(files[0]))
     conns = {cid: writer.add_connection(topic, scan.schemas[sid], typestore=ts)
              for cid, (topic, sid) in scan.channels.items()}
+    # The recorder writes tick by tick; a chunk closed because it was full may end inside
+    # a tick: keep every per-tick topic up to the newest tick all of them reached.
+    newest: dict[str, int] = {}
+    for cid, t, _ in scan.messages:
+        topic = scan.channels[cid][0]
+        newest[topic] = max(newest.get(topic, -1), t)
+    cut = common_tick(newest.items())
+    keep = [m for m in scan.messages if m[1] <= cut or not is_tick_topic(scan.channels[m[0]][0])]
+    if cut >= 0:
+        writer.set_custom_data("mc_sim.recovered_to", f"{cut / 1e9:.9f}")
     counts: dict[str, int] = {}
     try:
-        for cid, t, data in sorted(scan.messages, key=lambda m: m[1]):
+        for cid, t, data in sorted(keep, key=lambda m: m[1]):
             writer.write(conns[cid], t, data)
             counts[scan.channels[cid][0]] = counts.get(scan.channels[cid][0], 0) + 1
     finally:

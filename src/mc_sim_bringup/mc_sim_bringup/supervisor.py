@@ -5,7 +5,9 @@ and ``-r __ns:=/<namespace>``, exactly as ``ros2 run <pkg> <node>`` would start 
 supervisor waits for ``sim_clock`` to finish, gives the recorder a moment to take the last
 messages, then stops every node with SIGINT (Ctrl-C semantics, so the bag is closed
 cleanly), escalating to SIGTERM/SIGKILL only if a node does not exit. If any node dies
-early, everything is stopped and the run fails with that node's name and exit code.
+early, everything is stopped and the run fails with that node's name and exit code; so
+does a run whose recorder found a hole in the bag (exit code 5, topic and ticks named) or
+exited without closing the bag.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from mc_sim_core.errors import McSimError
 
 from mc_sim_bringup.graph import NODES, write_params_file
 from mc_sim_bringup.scenario import Scenario
+from mc_sim_bringup.tick_buffer import EXIT_INCOMPLETE
 
 START_ORDER = ("bag_recorder", "tool_diagnosis", "nc_program", "spindle_drive", "feed_axes", "cutting_process",
                "sim_clock")
@@ -109,6 +112,8 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
         codes = _stop_all(procs)
         for f in logs.values():
             f.close()
+    if "bag_recorder" in codes:
+        _check_recording(codes["bag_recorder"], bag, log_dir / "bag_recorder.log")
     return ProcessRunResult(wall_s=wall, sim_s=scn.duration, exit_codes=codes, bag=bag, log_dir=log_dir)
 
 
@@ -118,6 +123,17 @@ def _check_alive(procs: dict[str, subprocess.Popen], log_dir: Path) -> None:
         if name != "sim_clock" and p.poll() is not None:
             raise NodeFailure(f"node '{name}' exited early with code {p.returncode}; "
                               f"log: {log_dir / (name + '.log')}\n{_tail(log_dir / (name + '.log'))}")
+
+
+def _check_recording(code: int, bag: Path | None, log: Path) -> None:
+    """Raise NodeFailure if the recorder found a hole (its exit code) or left the bag open."""
+    if code == EXIT_INCOMPLETE:
+        lines = [ln for ln in log.read_text(errors="replace").splitlines() if "incomplete" in ln]
+        raise NodeFailure(f"node 'bag_recorder' exited with code {code}: the bag is incomplete; log: {log}\n"
+                          + "\n".join(lines[-8:]))
+    if bag is not None and not (bag / "metadata.yaml").exists():
+        raise NodeFailure(f"node 'bag_recorder' exited with code {code} without closing the bag {bag} "
+                          f"(`mc-sim recover {bag}` rebuilds what is on disk); log: {log}\n{_tail(log)}")
 
 
 def _stop_all(procs: dict[str, subprocess.Popen], grace_s: float = 10.0) -> dict[str, int]:

@@ -363,16 +363,32 @@ def reader_qos(node: Node) -> QoSProfile:
     return READER_QOS[value]
 
 
-def spin_node(make: Callable[[], Node], args: list[str] | None = None) -> int:
+def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_signals: bool = False) -> int:
     """The Jazzy ``main()`` idiom: init, spin an EventsExecutor, clean shutdown.
 
     ``make()`` builds the node after ``rclpy.init``. A node with a ``done`` future (sim_clock)
-    spins until it completes and returns its ``exit_code``. Returns the process exit code:
-    0, 2 for bad parameters (message on stderr names node and parameter), 1 otherwise.
-    """
-    from rclpy.experimental import EventsExecutor
+    spins until it completes and returns its ``exit_code``; a node with ``close()`` (the bag
+    recorder) is closed first and its ``exit_code`` read after that. Returns the process exit
+    code: 0, 2 for bad parameters (message on stderr names node and parameter), the node's
+    own code, 1 otherwise.
 
-    rclpy.init(args=sys.argv if args is None else args)
+    ``defer_signals``: SIGINT and SIGTERM only end the spin (within 0.1 s) instead of raising
+    KeyboardInterrupt wherever the node happens to be and shutting the context down, so a
+    callback is never cut off halfway (the recorder would lose what it had just taken) and
+    ``close()`` still has a working context to take what is queued.
+    """
+    import signal
+
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop: list[int] = []
+    if defer_signals:
+        rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, _frame: stop.append(signum))
+    else:
+        rclpy.init(args=sys.argv if args is None else args)
     node = None
     code = 0
     try:
@@ -383,8 +399,8 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None) -> int:
         # process events here (rclpy 7.1): spin in bounded slices until the node is done
         # (sim_clock) or the context shuts down (Ctrl-C, SIGTERM).
         done = getattr(node, "done", None) or Future()
-        while not done.done() and node.context.ok():
-            executor.spin_until_future_complete(done, timeout_sec=0.5)
+        while not done.done() and node.context.ok() and not stop:
+            executor.spin_until_future_complete(done, timeout_sec=0.1 if defer_signals else 0.5)
         code = int(getattr(node, "exit_code", 0))
     except KeyboardInterrupt:
         pass
@@ -400,7 +416,8 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None) -> int:
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
-                close()
+                close()  # the recorder: may find the bag incomplete (exit_code)
+                code = code or int(getattr(node, "exit_code", 0))
             node.destroy_node()
         rclpy.try_shutdown()
     return code
