@@ -10,10 +10,14 @@ tick k-1 outputs only (a Jacobi scheme, so the order in which nodes run never ma
   the spindle load torque ``process/load`` of tick k-1; publishes its state at t_k.
 * feed axis: advances t_{k-1} -> t_k following the ramp x_set(k-1) + v_set(k-1) (t - t_{k-1})
   with the load F_x of tick k-1; publishes its state at t_k.
-* cutting process: runs the interval [t_k, t_{k+1}), one tick ahead of the drives, on the
-  spindle angle/speed and table position/velocity of tick k-1 extrapolated linearly; it
-  publishes the instantaneous forces at t_k (``process/wrench``) and their mean over the
-  interval (``process/load``), which the drives apply over [t_k, t_{k+1}] at tick k+1.
+* cutting process: with the spindle angle/speed and table position/velocity of tick k-1
+  (and those of tick k-2, which it kept) it commits the border line over [t_{k-2}, t_{k-1})
+  on the actual motion between the two states (corrector), then predicts the interval
+  [t_k, t_{k+1}), one tick ahead of the drives, from there on the kinematics extrapolated
+  with their acceleration (predictor, undone afterwards: a prediction never removes
+  material); it publishes the instantaneous forces at t_k (``process/wrench``) and their
+  mean over the interval (``process/load``), which the drives apply over [t_k, t_{k+1}]
+  at tick k+1.
 
 At tick 0 nothing advances: each participant publishes its initial state (the process
 computes [t_0, t_1) from the machine at rest). :class:`LockstepEngine` runs exactly these
@@ -94,8 +98,7 @@ class LockstepEngine:
                 if k > 0:
                     self.spindle.advance(n, sp_prev[0], load_prev[3])
                     self.feed.advance_ramp(n, sp_prev[1] - sp_prev[2] * dt, sp_prev[2], load_prev[0])
-                first, mean = self.process.advance_interval(n, kin_prev[0], kin_prev[1], kin_prev[2], kin_prev[3],
-                                                            tc, dt, k * round(tc * 1e9) / 1e9, self.breaks.get(k, ()))
+                first, mean = self.process.advance_tick(k, n, kin_prev, tc, dt, self.breaks.get(k, ()))
                 s_sd, s_fd = self.spindle.state, self.feed.state
                 rsd[k], rfd[k], rout[k], rload[k], rh[k] = s_sd, s_fd, first, mean, self.process.first_h
                 rnc[k] = sp

@@ -1,9 +1,11 @@
 """``cutting_process`` node: the milling process model behind ROS topics, in lockstep.
 
-At tick k the node runs the interval [t_k, t_{k+1}), one tick ahead of the drives, on the
-spindle angle/speed (``spindle/joint_states`` position[1], velocity[1]) and table
-travel/velocity (``feed/x/joint_states`` position[1], velocity[1]) of tick k-1,
-extrapolated linearly. It publishes ``process/wrench`` (instantaneous forces at t_k) and
+At tick k the node gets the spindle angle/speed (``spindle/joint_states`` position[1],
+velocity[1]) and table travel/velocity (``feed/x/joint_states`` position[1], velocity[1])
+of tick k-1 and hands them to :meth:`MillingProcess.advance_tick`: the border line is
+advanced for good over [t_{k-2}, t_{k-1}) on the actual motion between the last two
+states, and the interval [t_k, t_{k+1}), one tick ahead of the drives, is predicted from
+there on extrapolated kinematics and thrown away after. It publishes ``process/wrench`` (instantaneous forces at t_k) and
 ``process/load`` (their mean over the interval, which the drives apply; published last,
 watched by sim_clock). Ground truth, never used by diagnosis: ``process/teeth`` (chip
 thickness and cutting force per tooth at t_k, every tick) and ``process/events`` (run-out
@@ -229,8 +231,8 @@ class CuttingProcessNode(LockstepParticipant):
         if self.passthrough:
             first = mean = self.model.out
         else:
-            first, mean = self.model.advance_interval(self.substeps, *self.kin, self.comm_step, self.dt,
-                                                      t_ns / NS, tuple(self.breaks.pop(k, ())))
+            first, mean = self.model.advance_tick(k, self.substeps, self.kin, self.comm_step, self.dt,
+                                                  tuple(self.breaks.pop(k, ())))
         values = {f"process.{n}": float(first[i]) for i, n in enumerate(OUT_NAMES)}
         values.update({f"process.load_{n}": float(mean[i]) for i, n in enumerate(OUT_NAMES)})
         self.pub_wrench.publish(t_ns, values)

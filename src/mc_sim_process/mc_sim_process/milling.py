@@ -325,8 +325,36 @@ def step(xb, teeth, p, phi_SH, x_T, out):
         out: float64[4] <- F_x, F_y, F_z on the workpiece (N), spindle load torque M (N·m).
 
     Returns:
-        Number of teeth that completed a pass (left the material) in this step; their
-        ``COL_PASS_DONE`` is 1 and ``COL_*_PASS`` hold the pass maxima.
+        Number of teeth that completed a pass (left the material) in this step (see
+        :func:`_step_forces` for the details).
+    """
+    n_done, upd_mask = _step_forces(xb, teeth, p, phi_SH, x_T, out)
+    _update_border(xb, teeth, p, upd_mask)
+    return n_done
+
+
+@kernel
+def step_saving(xb, teeth, p, phi_SH, x_T, out, bak, rng):
+    """:func:`step` that first saves every border-line cell it is about to change, for the
+    first time since ``rng`` was emptied, to ``bak`` (same length as ``xb``): afterwards
+    ``xb[rng[0]:rng[1]+1] = bak[rng[0]:rng[1]+1]`` undoes all these steps (``rng[0] >
+    rng[1]`` = nothing saved yet). Used for the co-simulation's predicted steps."""
+    n_done, upd_mask = _step_forces(xb, teeth, p, phi_SH, x_T, out)
+    _save_border(xb, teeth, p, upd_mask, bak, rng)
+    _update_border(xb, teeth, p, upd_mask)
+    return n_done
+
+
+@kernel
+def _step_forces(xb, teeth, p, phi_SH, x_T, out):
+    """Pass 1 of :func:`step` (same arguments): tooth positions, f_z from the border line
+    as it stood after the previous step, h, forces, pass bookkeeping (spec A.3.2 steps 1-3,
+    A.3.3, A.3.4); ``xb`` is only read.
+
+    Returns:
+        (n_done, upd_mask): number of teeth that completed a pass (left the material) in
+        this step (their ``COL_PASS_DONE`` is 1 and ``COL_*_PASS`` hold the pass maxima),
+        and the bit mask of the teeth whose chord :func:`_update_border` applies (step 4).
 
     Exactness notes: f_z of every tooth is read from the border line as it stood after
     the previous step, then all chord updates ``x_B[j] <- max(x_B[j], a y_j + b)`` are
@@ -436,46 +464,88 @@ def step(xb, teeth, p, phi_SH, x_T, out):
             _finish_pass(teeth, i)
             teeth[i, COL_INCUT] = 0.0
             n_done += 1
-    # ---- pass 2: border-line update along the chords (step 4, one-line max form)
-    for i in range(z):
+    out[0] = f_x
+    out[1] = f_y
+    out[2] = f_zz
+    out[3] = m_sp
+    return n_done, upd_mask
+
+
+@kernel
+def _chord_cells(teeth, p, i):
+    """Border-line cells jlo..jhi under tooth row ``i``'s chord P(k-1) -> P(k) and the chord
+    x = a y + b (jhi < jlo: none)."""
+    n = int(p.n_cells)
+    y_W = p.y_W
+    inv_dy = p.inv_dy
+    x0 = teeth[i, COL_XP]
+    y0 = teeth[i, COL_YP]
+    x1 = teeth[i, COL_X]
+    y1 = teeth[i, COL_Y]
+    a = (x1 - x0) / (y1 - y0)
+    if y0 < y1:
+        ylo = y0
+        yhi = y1
+    else:
+        ylo = y1
+        yhi = y0
+    if ylo < 0.0:
+        ylo = 0.0
+    if yhi > y_W:
+        yhi = y_W
+    jlo = int(math.ceil(ylo * inv_dy))
+    jhi = int(math.floor(yhi * inv_dy))
+    if jlo < 0:
+        jlo = 0
+    if jhi > n:
+        jhi = n
+    b = x1 - a * y1
+    return jlo, jhi, a, b
+
+
+@kernel
+def _update_border(xb, teeth, p, upd_mask):
+    """Pass 2 of one sample step: border-line update along the chords of the teeth in
+    ``upd_mask`` (spec A.3.2 step 4, one-line max form)."""
+    dy = p.dy
+    for i in range(teeth.shape[0]):
         if (upd_mask >> i) & 1 == 0:
             continue
-        x0 = teeth[i, COL_XP]
-        y0 = teeth[i, COL_YP]
-        x1 = teeth[i, COL_X]
-        y1 = teeth[i, COL_Y]
-        a = (x1 - x0) / (y1 - y0)
-        if y0 < y1:
-            ylo = y0
-            yhi = y1
-        else:
-            ylo = y1
-            yhi = y0
-        if ylo < 0.0:
-            ylo = 0.0
-        if yhi > y_W:
-            yhi = y_W
-        jlo = int(math.ceil(ylo * inv_dy))
-        jhi = int(math.floor(yhi * inv_dy))
-        if jlo < 0:
-            jlo = 0
-        if jhi > n:
-            jhi = n
+        jlo, jhi, a, b = _chord_cells(teeth, p, i)
         if jhi < jlo:
             continue
         # x on the chord at y_j = j dy: a y_j + b (spec A.3.2 step 4). A view with a
         # 0-based loop index and a select (not a branch) lets LLVM vectorise this loop.
-        b = x1 - a * y1
         seg = xb[jlo:jhi + 1]
         for jj in range(seg.shape[0]):
             v = a * ((jlo + jj) * dy) + b
             old = seg[jj]
             seg[jj] = v if v > old else old
-    out[0] = f_x
-    out[1] = f_y
-    out[2] = f_zz
-    out[3] = m_sp
-    return n_done
+
+
+@kernel
+def _save_border(xb, teeth, p, upd_mask, bak, rng):
+    """Extend the saved range ``rng`` = [lo, hi] of ``bak`` over the cells that
+    :func:`_update_border` is about to change (cells are saved before their first change)."""
+    for i in range(teeth.shape[0]):
+        if (upd_mask >> i) & 1 == 0:
+            continue
+        jlo, jhi, a, b = _chord_cells(teeth, p, i)
+        if jhi < jlo:
+            continue
+        lo = rng[0]
+        hi = rng[1]
+        if lo > hi:
+            bak[jlo:jhi + 1] = xb[jlo:jhi + 1]
+            rng[0] = jlo
+            rng[1] = jhi
+            continue
+        if jlo < lo:
+            bak[jlo:lo] = xb[jlo:lo]
+            rng[0] = jlo
+        if jhi > hi:
+            bak[hi + 1:jhi + 1] = xb[hi + 1:jhi + 1]
+            rng[1] = jhi
 
 
 @kernel
@@ -542,44 +612,90 @@ def run_prescribed(xb, teeth, p, out, k0, n_steps, dt, phi0, omega, x_T0, v_f, t
 
 
 @kernel
-def advance_extrapolated(xb, teeth, p, out, n, phi0, omega, x0, v, t_lead, dt, first, first_h, mean,
-                         passes, n_pass0, t0):
-    """``n`` steps on kinematics extrapolated linearly from one known state (co-simulation).
+def _apply_breaks(teeth, brk_g, brk_row, g):
+    """Breakages taking effect at global step ``g``: tooth rows ``brk_row[e]`` where ``brk_g[e] == g``."""
+    for e in range(brk_g.shape[0]):
+        if brk_g[e] == g:
+            teeth[brk_row[e], COL_BROKEN] = 1.0
 
-    Step ``j`` (j = 0..n-1) uses ``phi_SH = phi0 + omega tau`` and ``x_T = x0 + v tau`` with
-    ``tau = t_lead + j dt``: the state (phi0, omega, x0, v) is known ``t_lead`` s before the
-    first step. This is how the cutting-process node runs one communication step ahead of
-    the drives (see the README's coupling section).
 
-    Outputs: ``first`` <- out of step 0 (the instantaneous forces at the interval start),
-    ``first_h`` <- the per-tooth chip thickness h_i (m) of step 0;
-    ``mean`` <- mean of out over the n steps (the load applied to the drives over the
-    interval). Completed passes go to ``passes`` from row ``n_pass0`` on, as in
-    :func:`run_prescribed` (time ``t0 + j dt``).
+@kernel
+def advance_cosim(xb, teeth, p, out, n, dt, tc, g_c, kin_a, kin_b, acc, brk_g, brk_row,
+                  teeth_p, bak, rng, first, first_h, mean, passes, n_pass0):
+    """One communication step of the co-simulation as a predictor-corrector (tick k).
+
+    The actual kinematics are known at t_{k-2} (``kin_a``) and t_{k-1} (``kin_b``), each
+    (phi_SH, omega_SH, x_T, v_T); ``g_c = (k-2) n`` is the global index of the step at
+    t_{k-2} (steps are at g dt, ``n`` steps per interval of ``tc`` s).
+
+    Corrector (commits): the ``n`` steps of [t_{k-2}, t_{k-1}) on the actual motion,
+    interpolated between the two known states by cubic Hermite polynomials (position and
+    velocity at both ends), advance ``xb`` and ``teeth`` for good. Only these steps ever
+    remove material, so a prediction error cannot cut anything the actual motion does not.
+
+    Predictor (throw-away): from the committed state, the ``2 n`` steps of [t_{k-1},
+    t_{k+1}) on the kinematics extrapolated from ``kin_b`` with the accelerations ``acc``
+    = (d omega/dt, d v/dt): phi = phi_b + omega_b tau + acc_phi tau^2 / 2 (tau = t -
+    t_{k-1}), the same for x_T, on the copy ``teeth_p`` of the tooth array; ``xb`` is
+    changed in place with every changed cell saved in ``bak`` (see :func:`step_saving`)
+    and restored at the end.
+
+    Breakages: tooth row ``brk_row[e]`` breaks at global step ``brk_g[e]`` (in both parts).
+
+    Outputs: ``first`` <- out at t_k (predicted step n), ``first_h`` <- h_i at t_k;
+    ``mean`` <- mean of out over [t_k, t_{k+1}) (the load the drives apply over the
+    interval). Passes completed in the corrector go to ``passes`` from row ``n_pass0`` on
+    (time g dt), as in :func:`run_prescribed`.
 
     Returns:
-        n_pass0 + number of passes completed.
+        n_pass0 + number of passes completed (committed).
     """
     z = teeth.shape[0]
     n_pass = n_pass0
+    # ---- corrector: [t_{k-2}, t_{k-1}) on the actual motion
+    for j in range(n):
+        g = g_c + j
+        _apply_breaks(teeth, brk_g, brk_row, g)
+        s = j / n
+        s2 = s * s
+        s3 = s2 * s
+        h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+        h10 = (s3 - 2.0 * s2 + s) * tc
+        h01 = 3.0 * s2 - 2.0 * s3
+        h11 = (s3 - s2) * tc
+        phi = h00 * kin_a[0] + h10 * kin_a[1] + h01 * kin_b[0] + h11 * kin_b[1]
+        x_T = h00 * kin_a[2] + h10 * kin_a[3] + h01 * kin_b[2] + h11 * kin_b[3]
+        nd = step(xb, teeth, p, phi, x_T, out)
+        if nd > 0:
+            n_pass = log_passes(teeth, passes, n_pass, g * dt, x_T + p.x_A0)
+    # ---- predictor: [t_{k-1}, t_{k+1}) on extrapolated motion, undone afterwards
+    for i in range(z):
+        for c in range(teeth.shape[1]):
+            teeth_p[i, c] = teeth[i, c]
+    rng[0] = 1
+    rng[1] = 0
     for c in range(4):
         mean[c] = 0.0
-    for j in range(n):
-        tau = t_lead + j * dt
-        x_T = x0 + v * tau
-        nd = step(xb, teeth, p, phi0 + omega * tau, x_T, out)
-        if j == 0:
+    for j in range(2 * n):
+        _apply_breaks(teeth_p, brk_g, brk_row, g_c + n + j)
+        tau = j * dt
+        phi = kin_b[0] + kin_b[1] * tau + 0.5 * acc[0] * tau * tau
+        x_T = kin_b[2] + kin_b[3] * tau + 0.5 * acc[1] * tau * tau
+        step_saving(xb, teeth_p, p, phi, x_T, out, bak, rng)
+        if j == n:
             for c in range(4):
                 first[c] = out[c]
             for i in range(z):
-                first_h[i] = teeth[i, COL_H]
-        for c in range(4):
-            mean[c] += out[c]
-        if nd > 0:
-            n_pass = log_passes(teeth, passes, n_pass, t0 + j * dt, x_T + p.x_A0)
-    if n > 0:
-        for c in range(4):
-            mean[c] = mean[c] / n
+                first_h[i] = teeth_p[i, COL_H]
+        if j >= n:
+            for c in range(4):
+                mean[c] += out[c]
+    for c in range(4):
+        mean[c] = mean[c] / n
+    lo = rng[0]
+    hi = rng[1]
+    if lo <= hi:
+        xb[lo:hi + 1] = bak[lo:hi + 1]
     return n_pass
 
 
@@ -627,6 +743,17 @@ def cutting_forces(params: MillingParams, h: np.ndarray, kp: tuple | None = None
     return out
 
 
+def predictor_acceleration(kin_a: np.ndarray, kin_b: np.ndarray, tc: float) -> np.ndarray:
+    """Accelerations (d omega_SH/dt, d v_T/dt) at t_{k-1} the predictor of :func:`advance_cosim`
+    extrapolates with: the second derivative at the end of the cubic Hermite polynomial
+    through the states ``kin_a`` at t_{k-2} and ``kin_b`` at t_{k-1} (the motion the
+    corrector commits), continuous with it in position, velocity and acceleration."""
+    acc = np.zeros(2)
+    for c, (pos, vel) in enumerate(((0, 1), (2, 3))):
+        acc[c] = (6.0 * (kin_a[pos] - kin_b[pos]) + tc * (2.0 * kin_a[vel] + 4.0 * kin_b[vel])) / (tc * tc)
+    return acc
+
+
 class MillingProcess:
     """Milling process block (spec A.3): inputs phi_SH, x_T; outputs F_x, F_y, F_z, M.
 
@@ -660,6 +787,14 @@ class MillingProcess:
         self.out = np.zeros(N_OUT, dtype=np.float64)
         self.passes_completed = 0  #: teeth that completed a pass in the last step
         self._entry = None  # compiled entry point of `step` (skips numba's per-call typeof)
+        # co-simulation (advance_tick): next tick, state at t_{k-2}, breakages not yet committed,
+        # scratch of the predictor (tooth array copy, saved border-line cells and their range)
+        self._tick = 0
+        self._kin_prev = np.array([float(phi0), 0.0, float(x_T0), 0.0])
+        self._breaks: list[tuple[int, int]] = []
+        self._teeth_p = np.empty_like(self.teeth)
+        self._bak = np.empty_like(self.xb)
+        self._rng = np.zeros(2, dtype=np.int64)
 
     @property
     def z(self) -> int:
@@ -673,48 +808,52 @@ class MillingProcess:
             return
         self.passes_completed = self._entry(self.xb, self.teeth, self.p, float(phi_SH), float(x_T), self.out)
 
-    def advance_interval(self, n: int, phi0: float, omega: float, x0: float, v: float, t_lead: float,
-                         dt: float, t0: float, breaks: tuple[tuple[int, int], ...] = ()
-                         ) -> tuple[np.ndarray, np.ndarray]:
-        """One communication interval of ``n`` steps on extrapolated kinematics.
+    def advance_tick(self, k: int, n: int, kin: Sequence[float], tc: float, dt: float,
+                     breaks: tuple[tuple[int, int], ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+        """Tick ``k`` of the co-simulation (ticks 0, 1, 2, ... in order): the predictor-corrector
+        of :func:`advance_cosim`, ``n`` steps of ``dt`` per communication step of ``tc`` s.
 
-        Step j uses phi = phi0 + omega (t_lead + j dt), x_T = x0 + v (t_lead + j dt) (see
-        :func:`advance_extrapolated`). ``breaks`` lists (j, tooth) breakage events inside
-        the interval (tooth 1-based; the tooth is broken from step j on). Completed passes
-        are appended to :attr:`pass_log`.
+        ``kin`` = (phi_SH rad, omega_SH rad/s, x_T m, v_T m/s) at t_{k-1}, the drives' tick
+        k-1 outputs (the machine at rest before tick 0); the state at t_{k-2} is the
+        ``kin`` of the previous call (at rest before the first). The corrector commits the
+        interval [t_{k-2}, t_{k-1}) on the motion between these two states, the predictor
+        gives the forces of [t_k, t_{k+1}) from there, extrapolating with the acceleration
+        of :func:`predictor_acceleration`. ``breaks`` lists the (j, tooth) breakage events
+        of interval k (tooth 1-based, broken from step k n + j on). Committed passes are
+        appended to :attr:`pass_log` (the last two intervals of a run are never committed).
 
         Returns:
-            (first, mean): forces [F_x, F_y, F_z, M] at step 0 and their mean over the
-            interval (N, N·m); ``self.first_h`` holds h_i at step 0 (m).
+            (first, mean): forces [F_x, F_y, F_z, M] at t_k and their mean over [t_k,
+            t_{k+1}) (N, N·m); ``self.first_h`` holds h_i at t_k (m).
         """
+        if k != self._tick:
+            raise ValueError(f"co-simulation ticks must come in order: expected tick {self._tick}, got {k}")
+        kin_b = np.array([float(v) for v in kin], dtype=np.float64)
+        kin_a = self._kin_prev
+        for j, tooth in breaks:
+            self._breaks.append((k * n + int(j), self._row(tooth)))
+        brk = np.array(self._breaks, dtype=np.int64).reshape(-1, 2)
         first = np.zeros(N_OUT)
         mean = np.zeros(N_OUT)
-        part = np.zeros(N_OUT)
-        scratch_first = np.zeros(N_OUT)
         self.first_h = np.zeros(self.z)
-        scratch_h = np.zeros(self.z)
-        cuts = sorted(breaks) + [(n, 0)]
-        j0 = 0
-        for j_break, tooth in cuts:
-            m = min(max(j_break, j0), n) - j0
-            if m > 0:
-                self._grow_log()
-                self._n_log = advance_extrapolated(
-                    self.xb, self.teeth, self.p, self.out, m, phi0, omega, x0, v, t_lead + j0 * dt, dt,
-                    first if j0 == 0 else scratch_first, self.first_h if j0 == 0 else scratch_h, part,
-                    self._log, self._n_log, t0 + j0 * dt)
-                mean += part * (m / n)
-                j0 += m
-            if tooth:
-                self.break_tooth(tooth)
+        self._grow_log()
+        self._n_log = advance_cosim(
+            self.xb, self.teeth, self.p, self.out, n, dt, tc, (k - 2) * n, kin_a, kin_b,
+            predictor_acceleration(kin_a, kin_b, tc), brk[:, 0].copy(), brk[:, 1].copy(),
+            self._teeth_p, self._bak, self._rng, first, self.first_h, mean, self._log, self._n_log)
+        self._kin_prev = kin_b
+        self._breaks = [b for b in self._breaks if b[0] >= (k - 1) * n]  # not yet committed
+        self._tick = k + 1
         return first, mean
 
     def warm_up(self) -> None:
         """Load (or compile) the co-simulation kernel without changing any state."""
         self._grow_log()
         z4 = np.zeros(N_OUT)
-        advance_extrapolated(self.xb, self.teeth, self.p, z4.copy(), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, z4.copy(),
-                             np.zeros(self.z), np.ones(N_OUT), self._log, self._n_log, 0.0)
+        empty = np.zeros(0, dtype=np.int64)
+        advance_cosim(self.xb, self.teeth, self.p, z4.copy(), 0, 1.0, 1.0, 0, np.zeros(4), np.zeros(4),
+                      np.zeros(2), empty, empty, self._teeth_p, self._bak, self._rng, z4.copy(), np.zeros(self.z),
+                      z4.copy(), self._log, self._n_log)
 
     def _grow_log(self) -> None:
         if not hasattr(self, "_log"):
@@ -725,7 +864,7 @@ class MillingProcess:
 
     @property
     def pass_log(self) -> np.ndarray:
-        """Completed passes of :meth:`advance_interval` calls, rows as :data:`N_PASS_COLS`."""
+        """Completed (committed) passes of :meth:`advance_tick` calls, rows as :data:`N_PASS_COLS`."""
         if not hasattr(self, "_log"):
             return np.zeros((0, N_PASS_COLS))
         return self._log[: self._n_log]

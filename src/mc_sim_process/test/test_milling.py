@@ -664,3 +664,48 @@ def test_h_defaults_and_material_errors(st50):
     with pytest.raises(ConfigError) as ei:
         ml.MillingParams.from_config(milling_cfg([R]), {"k_c11": 1}, "m.yaml")
     assert ei.value.key == "milling.material"
+
+
+def test_cosim_commits_only_the_actual_motion(st50):
+    """Co-simulation (advance_tick, the node graph's coupling): the border line and the tooth
+    state are advanced only along the actual motion (cubic Hermite between the states of
+    the last two ticks), never along the predicted one, also while the spindle brakes hard
+    (issue 11: a committed linear extrapolation once removed material a tooth had not
+    reached yet, and the tooth found no chip). Reference: plain steps on that motion."""
+    par = ml.MillingParams.from_config(milling_cfg([R, R, R]), st50, "t")
+    n, dt = 50, 2e-5
+    tc = n * dt
+    w0, t_brake, alpha = rpm_to_omega(1200), 0.06, -2500.0  # rad/s, s, rad/s^2 (about the -56 A limit)
+
+    def state(t):  # actual (phi, omega, x_T, v_T) at t: constant speed, then braking; feed 30 mm/s
+        tb = max(t - t_brake, 0.0)
+        return (w0 * t + 0.5 * alpha * tb * tb, w0 + alpha * tb, 0.03 * t, 0.03)
+
+    rest = (0.0, 0.0, 0.0, 0.0)
+    K = 100
+    states = [rest, rest] + [state(k * tc) for k in range(K)]  # states[m + 2] = S_m, S_-2 = S_-1 = rest
+    cosim = ml.MillingProcess(par)
+    ref = ml.MillingProcess(par)
+    firsts = []
+    for k in range(K + 1):
+        first, mean = cosim.advance_tick(k, n, states[k + 1], tc, dt)  # S_{k-1}
+        firsts.append(first[ml.OUT_M])
+        a, b = states[k], states[k + 1]  # commit interval k-2 on the Hermite motion S_{k-2} -> S_{k-1}
+        for j in range(n):
+            s = j / n
+            h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, (s**3 - 2 * s**2 + s) * tc, 3 * s**2 - 2 * s**3, (s**3 - s**2) * tc
+            ref.step(h00 * a[0] + h10 * a[1] + h01 * b[0] + h11 * b[1], h00 * a[2] + h10 * a[3] + h01 * b[2] + h11 * b[3])
+        np.testing.assert_allclose(cosim.xb, ref.xb, rtol=0.0, atol=1e-12, err_msg=f"tick {k}")
+        np.testing.assert_allclose(cosim.teeth, ref.teeth, rtol=1e-12, atol=1e-12, err_msg=f"tick {k}")
+    assert ref.xb.max() > 1e-3  # cutting, ...
+    assert max(firsts[int(t_brake / tc) + 2:]) > 5.0  # also while braking
+    # a tooth in the cut keeps its chip while braking: the predicted torque follows the actual motion
+    direct = ml.MillingProcess(par)
+    M = []
+    for g in range(1, (K + 1) * n):
+        direct.step(*state(g * dt)[0::2])
+        if g % n == 0:
+            M.append(direct.M)
+    M_pred = np.array(firsts[1:K + 1])  # first of tick k is the force at t_k
+    stat = float(np.mean(M[20:60]))
+    assert np.max(np.abs(M_pred[: len(M)] - np.array(M))) < 0.2 * stat
