@@ -5,9 +5,9 @@ velocity[1]) and table travel/velocity (``feed/x/joint_states`` position[1], vel
 of tick k-1 and hands them to :meth:`MillingProcess.advance_tick`: the border line is
 advanced for good over [t_{k-2}, t_{k-1}) on the actual motion between the last two
 states, and the interval [t_k, t_{k+1}), one tick ahead of the drives, is predicted from
-there on extrapolated kinematics and thrown away after. It publishes ``process/wrench`` (instantaneous forces at t_k) and
-``process/load`` (their mean over the interval, which the drives apply; published last,
-watched by sim_clock). Ground truth, never used by diagnosis: ``process/teeth`` (chip
+there on extrapolated kinematics and thrown away after. It publishes ``process/wrench``
+(instantaneous forces at t_k) and ``process/load`` (their mean over the interval, which
+the drives apply; published last, watched by sim_clock). Ground truth, never used by diagnosis: ``process/teeth`` (chip
 thickness and cutting force per tooth at t_k, every tick) and ``process/events`` (run-out
 per tooth at t = 0, and each tooth breakage in the tick it takes effect).
 
