@@ -261,6 +261,29 @@ def check_process_step(scn_dt: float, timeline: Timeline, process: MillingParams
                           f"allowed range (0, {dt_max:.3g}] s")
 
 
+def reachable_spindle_rpm(machine: Machine) -> tuple[float, str]:
+    """Highest spindle speed in rpm the machine's spindle drive reaches without load, from
+    its parameters (``max_speed_no_load`` of the drive model), and what limits it."""
+    if machine.kind == "lathe":
+        from mc_sim_drives.pwm_dc_spindle_drive import max_speed_no_load
+    else:
+        from mc_sim_drives.dc_spindle_drive import max_speed_no_load
+    w_motor, why = max_speed_no_load(machine.spindle)
+    return w_motor / machine.motor_per_spindle * 60.0 / (2 * math.pi), why
+
+
+def check_reachable_speed(machine: Machine, timeline: Timeline, source: str) -> None:
+    """Refuse a spindle set point above the highest speed the drive can reach (in the air,
+    no cut: under load it is lower still); the message gives the reachable range."""
+    n_max, why = reachable_spindle_rpm(machine)
+    for i, step in enumerate(timeline.spindle):
+        if step.rpm > n_max:
+            raise ConfigError(source, f"setpoints.spindle_speed[{i}].rpm",
+                              f"{step.rpm:g} rpm cannot be reached by the spindle drive of machine "
+                              f"{machine.name!r} ({machine.source}); reachable range [0, {math.floor(n_max):g}] rpm "
+                              f"without load ({why})")
+
+
 def load_sensors_key(data: Any, source: str, scenario_dir: Path) -> tuple[dict, int, str]:
     """The ``sensors`` key: ``{profile: <name in sensors.yaml>, seed: int, file: path}``.
 
@@ -346,6 +369,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
 
     timeline = _timeline(data, src, duration, len(process.radii))
     check_process_step(dt, timeline, process, max_chord, src)
+    check_reachable_speed(machine, timeline, src)
 
     return _finish(path, data, name, namespace, duration, dt, machine, process, mat_name, timeline, bag, storage)
 
@@ -425,5 +449,6 @@ def _load_turning(path: Path, data: dict, machine: Machine, proc: dict, name: st
 
     faults = parse_faults(data.get("faults", []), src, duration, 1, kinds=("insert_fracture",))
     timeline = Timeline(spindle, (), faults, parse_cut(data.get("setpoints", {}), src))
+    check_reachable_speed(machine, timeline, src)
     return _finish(path, data, name, namespace, duration, dt, machine, TurningSetup(force, r_WP, preset), "",
                    timeline, bag, storage)

@@ -13,6 +13,10 @@ import yaml
 from mc_sim_core.errors import ConfigError
 
 
+#: Larger files are refused before reading: no configuration file comes near it.
+MAX_YAML_BYTES = 4 * 1024 * 1024
+
+
 class _Loader(yaml.SafeLoader):
     """Safe loader that also reads ``1e-5`` and ``3.0e4`` as floats (YAML 1.2 style)."""
 
@@ -31,22 +35,45 @@ _Loader.add_implicit_resolver(
 def load_yaml(path: str | Path) -> Any:
     """Read a YAML file; a missing, unreadable or malformed file raises ConfigError."""
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(str(p), "", "is a directory, expected a YAML file")
     try:
-        text = p.read_text(encoding="utf-8")
+        size = p.stat().st_size
     except OSError as exc:
         raise ConfigError(str(p), "", f"cannot read file: {exc.strerror or exc}") from None
+    if size > MAX_YAML_BYTES:
+        raise ConfigError(str(p), "", f"file of {size} bytes is too large for a configuration file "
+                          f"(at most {MAX_YAML_BYTES} bytes); is it the right file?")
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(str(p), "", f"cannot read file: {exc.strerror or exc}") from None
+    if b"\0" in raw[:8192]:
+        raise ConfigError(str(p), "", "binary file (NUL bytes), expected UTF-8 YAML text")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise ConfigError(str(p), "", f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}, "
+                          f"line {line}); expected a UTF-8 YAML file") from None
+    if not text.strip() or all(not ln.strip() or ln.lstrip().startswith("#") for ln in text.splitlines()):
+        raise ConfigError(str(p), "", "file is empty (no YAML content), expected a mapping of keys")
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ConfigError(str(p), "", f"not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())
+        raise ConfigError(str(p), "", f"not valid YAML{where}: {problem}") from None
+    except RecursionError:
+        raise ConfigError(str(p), "", "not valid YAML: nested too deeply") from None
 
 
 def require_mapping(value: Any, source: str, key: str) -> dict:
     """``value`` as a dict, or ConfigError naming ``key``."""
     if not isinstance(value, dict):
-        raise ConfigError(source, key or "(top level)", f"expected a mapping, got {type(value).__name__}")
+        got = {type(None): "nothing (null)", list: "a list", str: "plain text"}.get(type(value), type(value).__name__)
+        raise ConfigError(source, key or "(top level)", f"expected a mapping, got {got}")
     return value
 
 

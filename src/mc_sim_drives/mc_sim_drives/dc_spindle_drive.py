@@ -225,6 +225,26 @@ def exciting_current_for_flux(params: DcSpindleDriveParams, Psi: float) -> float
     return params.I_EN * r / (1.0 + params.a_sat - params.a_sat * r)
 
 
+def max_speed_no_load(params: DcSpindleDriveParams) -> tuple[float, str]:
+    """Highest steady motor speed in rad/s without cutting load, and how it follows.
+
+    At the top of the flux-weakening range the field is at ``I_E_min`` (flux
+    ``Psi_min = flux(I_E_min)``) and the bridge at its ceiling ``U_A_max``; the armature
+    current carries only the friction of the three bodies (Coulomb and viscous, reflected
+    to the motor), so ``U_A_max = R_A I_A + Psi_min omega_M`` with
+    ``Psi_min I_A = M_f(omega_M)``. Faster set points saturate the drive for good.
+    """
+    p = params
+    psi = flux(p, p.I_E_min)
+    # motor-side friction torque a + b omega_M (steady state: omega_W = omega_M / i_B,
+    # omega_SH = omega_W / i_G, each body's friction reflected through the ratios)
+    a = p.M_C_M + p.M_C_W / p.i_B + p.M_C_SH / (p.i_B * p.i_G)
+    b = p.d_M + p.d_W / p.i_B**2 + p.d_SH / (p.i_B * p.i_G) ** 2
+    w = (p.U_A_max - p.R_A * a / psi) / (psi + p.R_A * b / psi)
+    return max(w, 0.0), (f"U_A_max = {p.U_A_max:g} V at the weakest field I_E_min = {p.I_E_min:g} A "
+                         f"(Psi = {psi:.4g} V·s/rad), R_A = {p.R_A:g} ohm, no-load friction")
+
+
 def _step_impl(s, buf, p, omega_M_set, M_load, dt):  # type: ignore[no-untyped-def]
     """Advance the main drive by one step ``dt`` in place.
 

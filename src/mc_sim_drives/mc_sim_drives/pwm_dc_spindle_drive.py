@@ -268,6 +268,24 @@ def steady_state_current(params: PwmDcSpindleDriveParams, omega_S: float, T_C: f
     return (p.Gamma * T_SD + p.B_SM * omega_1 + p.T_SMF * _sgn(omega_1)) / p.K_T
 
 
+def max_speed_no_load(params: PwmDcSpindleDriveParams) -> tuple[float, str]:
+    """Highest steady motor speed ``omega_1`` in rad/s without cutting load, and how it follows.
+
+    With the speed PI at its limit ``u = u_max`` the amplifier and armature settle at
+    ``K_A (u_max - K_N I_S) = R I_S + K_b omega_1`` while ``I_S`` carries only the
+    friction (:func:`steady_state_current` at ``T_C = 0``, linear in ``omega_1``).
+    Faster set points saturate the speed loop for good.
+    """
+    p = params
+    g = p.Gamma
+    a = (g * p.T_SF + p.T_SMF) / p.K_T  # A, Coulomb part of the no-load current
+    b = (g * g * p.B_S + p.B_SM) / p.K_T  # A·s/rad, viscous part per rad/s of omega_1
+    r = p.R + p.K_A * p.K_N
+    w = (p.K_A * p.u_max - r * a) / (p.K_b + r * b)
+    return max(w, 0.0), (f"u_max = {p.u_max:g} V x K_A = {p.K_A:g}, K_N = {p.K_N:g} V/A, R = {p.R:g} ohm, "
+                         f"K_b = {p.K_b:g} V·s/rad, no-load friction")
+
+
 def steady_twist(params: PwmDcSpindleDriveParams, omega_S: float, T_C: float) -> float:
     """Belt twist ``Gamma phi_1 - phi_S = T_SD / K_C`` (rad) at constant speed (spec B.9 check 2)."""
     p = params
