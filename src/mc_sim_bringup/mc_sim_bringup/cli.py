@@ -45,25 +45,10 @@ ENGINES = ("graph", "processes", "direct", "lockstep")
 
 
 def result_from_bag(scn, bag: Path, wall_s: float):
-    """A RunResult rebuilt from a recorded bag (node-graph runs)."""
-    import numpy as np
+    """A RunResult rebuilt from a recorded bag (node-graph runs); see :func:`summary.result_from_bag`."""
+    from mc_sim_bringup.summary import result_from_bag as from_bag
 
-    from mc_sim_diag.bagio import read_bag
-
-    from mc_sim_bringup.engine import RunResult
-
-    data = read_bag(bag)
-    signals = {name: data[name] for name in data.signals}
-    t = data.t("spindle.I_S" if scn.kind == "lathe" else "spindle.I_A")
-    import yaml
-
-    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    h, passes = np.zeros((len(t), 0)), np.zeros((0, 5))
-    if scn.kind == "mc5":
-        h = data.truth_h
-        passes = passes_from_truth(data.truth_t, h, data.truth_F_c)
-    return RunResult(scenario=scn, t=t, signals=signals, h=h, passes=passes,
-                     bag=bag, wall_s=wall_s, messages=int(info["message_count"]))
+    return from_bag(scn, bag, wall_s)
 
 
 def passes_from_truth(t, h, fc):
@@ -169,6 +154,30 @@ def cmd_recover(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_summary(args: argparse.Namespace) -> int:
+    from mc_sim_diag.bagio import BagError, read_bag
+
+    from mc_sim_bringup.scenario import load_scenario
+    from mc_sim_bringup.summary import format_summary, result_from_bag
+
+    bag = args.bag
+    if args.scenario is not None:
+        path = resolve_scenario(args.scenario)
+    else:
+        meta = read_bag(bag, topics=[]).metadata
+        ref = meta.get("mc_sim.scenario_file")
+        if not ref:
+            raise BagError(bag, "the bag names no scenario file (metadata mc_sim.scenario_file); pass --scenario FILE")
+        path = Path(ref)
+        if not path.exists():
+            raise BagError(bag, f"its scenario file {ref} does not exist (here); pass --scenario FILE")
+    scn = load_scenario(path)
+    res = result_from_bag(scn, bag)
+    engine = read_bag(bag, topics=[]).metadata.get("mc_sim.engine", "unknown engine")
+    print(format_summary(res, f"from bag ({engine})"))
+    return 0
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     from mc_sim_bringup.scenario import load_scenario
 
@@ -229,6 +238,10 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("check", help="validate a scenario and everything it references")
     c.add_argument("scenario", nargs="?")
     c.set_defaults(fn=cmd_check)
+    sm = sub.add_parser("summary", help="print the run summary of a recorded (or recovered) bag, with what it lacks")
+    sm.add_argument("bag", type=Path, help="bag directory")
+    sm.add_argument("--scenario", help="scenario YAML or built-in name (default: the one the bag names)")
+    sm.set_defaults(fn=cmd_summary)
     rc = sub.add_parser("recover", help="rebuild a complete bag from the MCAP file of a recorder killed hard")
     rc.add_argument("bag", type=Path, help="the incomplete bag directory (or its .mcap file)")
     rc.add_argument("--out", type=Path, help="output bag directory (default: <bag>-recovered)")
@@ -246,22 +259,42 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``mc-sim``; returns the exit code (2 for bad input, 3 for a blow-up)."""
+    """Entry point of ``mc-sim``; returns the exit code: 2 for bad input (configuration,
+    bag or file errors), 3 for a run that failed (numerical blow-up, a node that stopped),
+    1 for anything unexpected (one line; ``MC_SIM_TRACEBACK=1`` shows the traceback)."""
+    import os
+
+    from mc_sim_bringup.recover import RecoveryError
+    from mc_sim_diag.bagio import BagError
+
     args = build_parser().parse_args(argv)
     try:
         return args.fn(args)
     except ConfigError as exc:
         print(f"mc-sim: configuration error: {exc}", file=sys.stderr)
         return 2
+    except (BagError, RecoveryError) as exc:
+        print(f"mc-sim {args.cmd}: {exc}", file=sys.stderr)
+        return 2
     except McSimError as exc:
         print(f"mc-sim: {exc}", file=sys.stderr)
         return 3
-    except ValueError as exc:
-        print(f"mc-sim: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("mc-sim: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # a file or directory the command could not create, read or write
+        where = exc.filename if exc.filename is not None else "(file)"
+        print(f"mc-sim {args.cmd}: {where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        print(f"mc-sim {args.cmd}: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - the CLI never ends in a traceback
+        if os.environ.get("MC_SIM_TRACEBACK"):
+            raise
+        print(f"mc-sim {args.cmd}: unexpected error {type(exc).__name__}: {' '.join(str(exc).split())} "
+              "(MC_SIM_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -123,6 +123,9 @@ class RunResult:
     bag_s: float = 0.0
     messages: int = 0
     error: SimulationError | None = field(default=None, repr=False)
+    #: what a result read back from a bag lacks, one line per topic with missing ticks
+    #: (``topic /x: 1639 of 1701 ticks, missing 1505-1569 (...)``); empty when complete
+    gaps: tuple[str, ...] = ()
 
     @property
     def real_time_factor(self) -> float:

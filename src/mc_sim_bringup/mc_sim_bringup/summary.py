@@ -1,4 +1,16 @@
-"""The short run summary printed by ``mc-sim run``: per phase of the NC timeline."""
+"""The short run summary printed by ``mc-sim run`` and ``mc-sim summary``: per phase of the NC timeline.
+
+Every column says which signal it shows: ``true`` (the model's own value: speeds, torques,
+forces, tooth passes, the field current) or ``meas`` (a current after the scenario's
+current-sensor model, ``sensors:``, as the bag carries it). Every engine reports the same
+ones; a run read back from its bag (the node graph) has only the measured currents, so
+the direct and lockstep engines report the measured currents too.
+
+A bag that lacks messages (a recorder that lost some, a recovered bag that ends early)
+still summarizes: the signals are put on the tick grid with NaN where a tick is missing,
+statistics use the ticks that are there (``n/a`` where none is), rows whose statistics
+window is incomplete are marked ``*``, and the summary lists what is missing per topic.
+"""
 
 from __future__ import annotations
 
@@ -12,10 +24,41 @@ from mc_sim_bringup.engine import RunResult
 
 STATIONARY_FRACTION = 1.0 / 3.0  # statistics over the last third of each phase
 
+#: the legend printed under each table
+LEGEND = ("true: model value (noise-free); meas: after the current-sensor model of the scenario "
+          "(sensors:), as recorded in the bag")
+
+
+def _num(v: float, width: int, prec: int) -> str:
+    """``v`` formatted, or ``n/a`` (no sample in the window) right-aligned."""
+    return f"{v:{width}.{prec}f}" if np.isfinite(v) else f"{'n/a':>{width}}"
+
+
+def _stat(x: np.ndarray, fn) -> float:
+    """``fn`` over the finite samples of ``x`` (NaN: none)."""
+    x = x[np.isfinite(x)]
+    return float(fn(x)) if x.size else float("nan")
+
+
+def _complete(res: RunResult, m: np.ndarray, names: tuple[str, ...]) -> bool:
+    """Every one of ``names`` has a finite sample at every tick of mask ``m``."""
+    return all(np.isfinite(res.signals[n][m]).all() for n in names if n in res.signals)
+
+
+def _signal(res: RunResult, name: str) -> np.ndarray:
+    """``res.signals[name]``, or NaN samples if the run does not carry it."""
+    x = res.signals.get(name)
+    return np.full(res.t.shape, np.nan) if x is None else x
+
 
 @dataclass(frozen=True)
 class PhaseSummary:
-    """Statistics of one phase (window between set-point changes), SI units."""
+    """Statistics of one phase (window between set-point changes), SI units.
+
+    ``fz_sim``, ``M_*``, ``I_E_mean`` and ``passes`` are true (model) values; ``I_A_*`` and
+    ``I_MF_*`` are measured (``spindle.I_A_meas``, ``feed_x.I_MF_meas``). ``complete`` is
+    False when the stats window lacks ticks of a signal (a bag with missing messages).
+    """
 
     window: Window
     stats: Window
@@ -31,6 +74,7 @@ class PhaseSummary:
     I_MF_mean: float
     I_MF_peak: float
     passes: int  # completed tooth passes in the stats window (-1: no ground truth recorded)
+    complete: bool = True
 
 
 def summarize(res: RunResult) -> list[PhaseSummary]:
@@ -38,7 +82,6 @@ def summarize(res: RunResult) -> list[PhaseSummary]:
     scn = res.scenario
     tl = scn.timeline
     z = len(scn.process.radii)
-    s = res.signals
     out = []
     for w in phases(tl.change_times(), scn.duration):
         st = tail(w, STATIONARY_FRACTION)
@@ -49,78 +92,147 @@ def summarize(res: RunResult) -> list[PhaseSummary]:
             continue  # spindle not yet commanded: nothing to report
         fz_set = v / (rpm / 60.0 * z) if rpm > 0 else float("nan")
         sel = (res.passes[:, 0] >= st.t0) & (res.passes[:, 0] < st.t1) if res.passes.size else np.zeros(0, bool)
-        # kinematic feed per tooth from the drives' measured motion: v_T / (n z)
-        w_sh = s["spindle.omega_SH"][m].mean() if m.any() else 0.0
-        fz = float(s["feed_x.v_T"][m].mean() / (w_sh / (2 * np.pi) * z)) if w_sh > 0 else float("nan")
+        # kinematic feed per tooth from the drives' motion (true): v_T / (n z)
+        w_sh = _stat(_signal(res, "spindle.omega_SH")[m], np.mean)
+        v_t = _stat(_signal(res, "feed_x.v_T")[m], np.mean)
+        fz = float(v_t / (w_sh / (2 * np.pi) * z)) if w_sh > 0 else float("nan")
 
         def stat(name: str, fn) -> float:
-            x = s[name][m]
-            return float(fn(x)) if x.size else float("nan")
+            return _stat(_signal(res, name)[m], fn)
 
+        used = ("spindle.omega_SH", "feed_x.v_T", "process.M", "spindle.I_A_meas", "spindle.I_E",
+                "feed_x.I_MF_meas")
         out.append(PhaseSummary(w, st, rpm, v, fz_set, fz, stat("process.M", np.mean), stat("process.M", np.max),
-                                stat("spindle.I_A", np.mean), stat("spindle.I_A", np.max),
-                                stat("spindle.I_E", np.mean), stat("feed_x.I_MF", np.mean),
-                                stat("feed_x.I_MF", np.max), int(sel.sum()) if res.passes.shape[0] else -1))
+                                stat("spindle.I_A_meas", np.mean), stat("spindle.I_A_meas", np.max),
+                                stat("spindle.I_E", np.mean), stat("feed_x.I_MF_meas", np.mean),
+                                stat("feed_x.I_MF_meas", np.max), int(sel.sum()) if res.passes.shape[0] else -1,
+                                complete=bool(m.any()) and _complete(res, m, used)))
     return out
 
 
+LATHE_HEADER = ("phase (stats over last third) | n_set rpm | d mm | f mm/rev | n_S rpm (true) | T_C N·m (true) | "
+                "I_S A (meas) | I_S steady formula A (from true n_S, T_C)")
+
+
 def lathe_rows(res: RunResult) -> list[str]:
-    """Lathe: per phase the set points, speed, cutting torque and motor current (true and
-    measured), with the steady-state current of spec B.9 check 3 for comparison."""
+    """Lathe: per phase the set points, speed and cutting torque (true), the measured motor
+    current, and the steady-state current of spec B.9 check 3 for comparison."""
     from mc_sim_drives.pwm_dc_spindle_drive import steady_state_current
 
     scn = res.scenario
-    s = res.signals
-    rows = ["phase (stats over last third) | n_set rpm | d mm | f mm/rev | n_S rpm | T_C N·m | I_S A | "
-            "I_S meas A | I_S steady formula A"]
-    # a run read back from its bag has only the measured current (``nan``: true one not recorded)
-    meas = s.get("spindle.I_S_meas", s["spindle.I_S"])
-    true = s["spindle.I_S"] if "spindle.I_S_meas" in s else np.full_like(meas, np.nan)
+    rows = [LATHE_HEADER]
+    meas = _signal(res, "spindle.I_S_meas")
+    w_all, tc_all = _signal(res, "spindle.omega_S"), _signal(res, "process.T_C")
     for w in phases(scn.timeline.change_times(), scn.duration):
         st = tail(w, STATIONARY_FRACTION)
         m = st.mask(res.t)
         if not m.any():
             continue
         d, f = scn.timeline.cut_at(w.t0)
-        w_S = float(s["spindle.omega_S"][m].mean())
-        T_C = float(s["process.T_C"][m].mean())
+        w_S = _stat(w_all[m], np.mean)
+        T_C = _stat(tc_all[m], np.mean)
+        steady = steady_state_current(scn.machine.spindle, w_S, T_C) if np.isfinite(w_S + T_C) else float("nan")
+        mark = "" if _complete(res, m, ("spindle.omega_S", "process.T_C", "spindle.I_S_meas")) else " *"
         rows.append(f"{w.t0:5.2f}-{w.t1:5.2f} s ({st.t0:4.2f}-{st.t1:4.2f}) | {scn.timeline.spindle_rpm(w.t0):9.0f} | "
-                    f"{d * 1e3:4.2f} | {f * 1e3:8.3f} | {w_S * 60 / (2 * np.pi):7.1f} | {T_C:7.2f} | "
-                    f"{true[m].mean():5.2f} | {meas[m].mean():10.2f} | "
-                    f"{steady_state_current(scn.machine.spindle, w_S, T_C):20.2f}")
+                    f"{d * 1e3:4.2f} | {f * 1e3:8.3f} | {_num(w_S * 60 / (2 * np.pi), 14, 1)} | {_num(T_C, 15, 2)} | "
+                    f"{_num(_stat(meas[m], np.mean), 12, 2)} | {_num(steady, 40, 2)}{mark}")
     return rows
 
 
+def _gap_lines(res: RunResult, rows: list[str]) -> list[str]:
+    """The legend, the ``*`` footnote and one line per topic with missing ticks."""
+    out = [LEGEND]
+    if any(r.endswith(" *") for r in rows):
+        out.append("*: statistics over the ticks that are there; the window lacks some (see missing data)")
+    if res.gaps:
+        out.append("missing data (the bag lacks these ticks):")
+        out += [f"  {g}" for g in res.gaps]
+    return out
+
+
+def _timing(res: RunResult) -> str:
+    if res.wall_s > 0:
+        return f"simulated in {res.wall_s:.3f} s ({res.real_time_factor:.2f}x real time)"
+    return "read from the bag"
+
+
 def format_summary(res: RunResult, engine: str = "direct engine") -> str:
-    """Human-readable summary: header, one row per phase, where the bag went."""
+    """Human-readable summary: header, one row per phase, legend, what is missing, where the bag went."""
     scn = res.scenario
+    head = (f"mc-sim: scenario '{scn.name}' ({scn.source}), {engine}, dt = {scn.dt * 1e6:g} us, "
+            f"comm step = {scn.comm_step * 1e3:g} ms, {scn.duration:g} s {_timing(res)}")
     if scn.kind == "lathe":
-        lines = [f"mc-sim: scenario '{scn.name}' ({scn.source}), {engine}, dt = {scn.dt * 1e6:g} us, "
-                 f"comm step = {scn.comm_step * 1e3:g} ms, {scn.duration:g} s simulated in {res.wall_s:.3f} s "
-                 f"({res.real_time_factor:.2f}x real time)", "", *lathe_rows(res), ""]
+        rows = lathe_rows(res)
+        lines = [head, "", *rows, *_gap_lines(res, rows), ""]
         lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages)" if res.bag is not None
                      else "bag: none (--no-bag)")
         return "\n".join(lines)
-    lines = [
-        f"mc-sim: scenario '{scn.name}' ({scn.source}), {engine}, dt = {scn.dt * 1e6:g} us, "
-        f"comm step = {scn.comm_step * 1e3:g} ms, {scn.duration:g} s simulated in {res.wall_s:.3f} s "
-        f"({res.real_time_factor:.2f}x real time)",
-        "",
-        "phase (stats over last third) | n_set rpm | v_set mm/s | fz set mm | fz sim mm | tooth passes | "
-        "M mean N·m | M peak N·m | I_A mean A | I_A peak A | I_E A | I_x mean A | I_x peak A",
+    rows = [
+        "phase (stats over last third) | n_set rpm | v_set mm/s | fz set mm | fz sim mm (true) | "
+        "tooth passes (true) | M mean N·m (true) | M peak N·m (true) | I_A mean A (meas) | I_A peak A (meas) | "
+        "I_E A (true) | I_x mean A (meas) | I_x peak A (meas)",
     ]
     for p in summarize(res):
-        lines.append(
+        rows.append(
             f"{p.window.t0:5.2f}-{p.window.t1:5.2f} s ({p.stats.t0:4.2f}-{p.stats.t1:4.2f}) | {p.rpm_set:9.0f} | "
-            f"{p.v_set * 1e3:10.2f} | {p.fz_set * 1e3:9.4f} | {p.fz_sim * 1e3:9.4f} | "
-            f"{p.passes if p.passes >= 0 else 'n/a':>12} | "
-            f"{p.M_mean:10.2f} | {p.M_peak:10.2f} | {p.I_A_mean:10.2f} | {p.I_A_peak:10.2f} | "
-            f"{p.I_E_mean:5.3f} | {p.I_MF_mean:10.3f} | {p.I_MF_peak:10.3f}"
+            f"{p.v_set * 1e3:10.2f} | {p.fz_set * 1e3:9.4f} | {_num(p.fz_sim * 1e3, 16, 4)} | "
+            f"{p.passes if p.passes >= 0 else 'n/a':>19} | "
+            f"{_num(p.M_mean, 17, 2)} | {_num(p.M_peak, 17, 2)} | {_num(p.I_A_mean, 17, 2)} | "
+            f"{_num(p.I_A_peak, 17, 2)} | {_num(p.I_E_mean, 12, 3)} | {_num(p.I_MF_mean, 17, 3)} | "
+            f"{_num(p.I_MF_peak, 17, 3)}" + ("" if p.complete else " *")
         )
-    lines.append("")
+    lines = [head, "", *rows, *_gap_lines(res, rows), ""]
     if res.bag is not None:
-        how = f"written in {res.bag_s:.2f} s" if res.bag_s > 0 else "recorded live by bag_recorder"
+        how = f"written in {res.bag_s:.2f} s" if res.bag_s > 0 else "recorded during the run"
         lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages, {how})")
     else:
         lines.append("bag: none (--no-bag)")
     return "\n".join(lines)
+
+
+def result_from_bag(scn, bag, wall_s: float = 0.0) -> RunResult:
+    """A RunResult rebuilt from a recorded bag (node-graph runs, or any bag of ``scn``).
+
+    Every per-tick signal of the machine's topic table is put on the tick grid
+    ``k * period`` (k = 0 .. duration / period) with NaN where the bag lacks the tick, so
+    short, uneven or recovered bags summarize; :attr:`RunResult.gaps` says what is missing.
+    The measured currents (what the bag carries) are stored as ``<channel>_meas``; the
+    true currents are not in the bag and are not invented.
+    """
+    from pathlib import Path
+
+    import yaml
+
+    from mc_sim_core.topics import MACHINE_TOPICS
+    from mc_sim_diag.bagio import BagError, read_bag
+
+    from mc_sim_bringup.cli import passes_from_truth
+    from mc_sim_bringup.lathe import MEASURED as LATHE_MEASURED
+    from mc_sim_drives.measurement import CHANNELS
+
+    bag = Path(bag)
+    data = read_bag(bag)
+    if not any(data.t(sg).size for sg in data.signals):
+        raise BagError(bag, "no message on any per-tick topic of the topic table: nothing to summarize")
+    period = data.tick_period()
+    n = int(round(scn.duration / period)) + 1  # the run's ticks, whatever the bag says
+    measured = set(LATHE_MEASURED if scn.kind == "lathe" else CHANNELS)
+    signals: dict[str, np.ndarray] = {}
+    for tp in MACHINE_TOPICS[scn.kind]:
+        for f in tp.fields:
+            if f.signal:
+                name = f"{f.signal}_meas" if f.signal in measured else f.signal
+                signals[name] = data.on_grid(f.signal, n)
+    t = np.arange(n) * period
+    h, passes = np.zeros((n, 0)), np.zeros((0, 5))
+    if scn.kind == "mc5" and any(tp.endswith("/process/teeth") and items for tp, items in data.raw.items()):
+        h, _ = data.truth_on_grid(n)
+        passes = passes_from_truth(data.truth_t, data.truth_h, data.truth_F_c)
+    try:
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        messages = int(info["message_count"])
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        messages = sum(len(data.raw.get(tp, ())) for tp in data.raw) + sum(
+            data.t(s).size for s in data.signals)
+    return RunResult(scenario=scn, t=t, signals=signals, h=h, passes=passes, bag=data.path, wall_s=wall_s,
+                     messages=messages, gaps=tuple(data.gaps(n)))

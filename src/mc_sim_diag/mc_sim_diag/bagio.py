@@ -72,6 +72,56 @@ class Diagnostic:
     message: list[str]
 
 
+@dataclass(frozen=True)
+class Coverage:
+    """Which ticks (samples on the period grid ``k * period``) of one topic a bag holds.
+
+    Attributes:
+        topic: full topic name.
+        present: ticks with at least one message, in ``0 .. expected - 1``.
+        expected: ticks of the run (``duration / period + 1``; the newest tick seen if
+            the bag names no duration).
+        missing: inclusive tick ranges ``(k0, k1)`` without a message.
+        period: tick period in s.
+    """
+
+    topic: str
+    present: int
+    expected: int
+    missing: tuple[tuple[int, int], ...]
+    period: float
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+    def describe(self, max_ranges: int = 6) -> str:
+        """One line, e.g. ``topic /x: 1639 of 1701 ticks, missing 1505-1569 (1.505-1.569 s)``."""
+        if self.present == 0:
+            return f"topic {self.topic}: 0 of {self.expected} ticks (no message)"
+        if self.complete:
+            return f"topic {self.topic}: {self.present} of {self.expected} ticks"
+        rng = [f"{a}" if a == b else f"{a}-{b}" for a, b in self.missing[:max_ranges]]
+        secs = [f"{a * self.period:.6g}" if a == b else f"{a * self.period:.6g}-{b * self.period:.6g}"
+                for a, b in self.missing[:max_ranges]]
+        more = f" and {len(self.missing) - max_ranges} more gaps" if len(self.missing) > max_ranges else ""
+        return (f"topic {self.topic}: {self.present} of {self.expected} ticks, missing {', '.join(rng)}{more} "
+                f"({', '.join(secs)} s)")
+
+
+def missing_ranges(ticks: np.ndarray, expected: int) -> tuple[tuple[int, int], ...]:
+    """Inclusive ranges of ``0 .. expected - 1`` that are not in ``ticks`` (any order, repeats allowed)."""
+    have = np.zeros(max(expected, 0), bool)
+    k = ticks[(ticks >= 0) & (ticks < expected)]
+    have[k] = True
+    miss = ~have
+    if not miss.any():
+        return ()
+    d = np.diff(np.r_[0, miss.astype(np.int8), 0])
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+    return tuple((int(a), int(b)) for a, b in zip(starts, ends))
+
+
 @dataclass
 class BagData:
     """Signals of one bag as numpy arrays.
@@ -168,9 +218,14 @@ class BagData:
         if topic not in self.raw:
             raise BagError(self.path, f"missing ground-truth topic {topic!r} (sensor_msgs/msg/JointState)")
         items = self.raw[topic]
-        t = np.array([ts for ts, _ in items])
-        h = np.array([list(m.position) for _, m in items], dtype=float).reshape(len(items), -1)
-        fc = np.array([list(m.effort) for _, m in items], dtype=float).reshape(len(items), -1)
+        z = max((len(m.position) for _, m in items), default=0)
+        bad = sum(1 for _, m in items if len(m.position) != z or len(m.effort) != z)
+        if bad:
+            raise BagError(self.path, f"malformed ground truth on {topic}: {bad} of {len(items)} messages have not "
+                           f"{z} teeth in position and effort")
+        t = np.array([ts for ts, _ in items], dtype=float)
+        h = np.array([list(m.position) for _, m in items], dtype=float).reshape(len(items), z)
+        fc = np.array([list(m.effort) for _, m in items], dtype=float).reshape(len(items), z)
         return t, h, fc
 
     @property
@@ -234,6 +289,95 @@ class BagData:
             out[name] = Diagnostic(name, np.asarray(ts)[order], np.asarray(lv, dtype=np.int64)[order],
                                    [ms[i] for i in order])
         return out
+
+    # ----------------------------------------------------------- ticks and coverage
+
+    def tick_period(self) -> float:
+        """Tick period in s: the recorder's communication step (node-graph bags), else the
+        sampling period of the metadata (``mc_sim.comm_step`` / ``mc_sim.period``), else the
+        median stamp spacing of the fullest table topic."""
+        for key in ("mc_sim.comm_step", "mc_sim.period"):
+            try:
+                v = float(self.metadata.get(key, "nan"))
+            except ValueError:
+                continue
+            if np.isfinite(v) and v > 0:
+                return v
+        ts = [t for t in self._times.values() if t.size > 1]
+        if ts:
+            d = np.diff(max(ts, key=len))
+            d = d[d > 0]
+            if d.size:
+                return float(np.median(d))
+        raise BagError(self.path, "cannot tell the tick period (no mc_sim.period metadata, < 2 samples per topic)")
+
+    def n_ticks(self) -> int:
+        """Ticks the run should have: ``duration / period + 1`` from the scenario metadata,
+        else one past the newest tick any table topic holds."""
+        period = self.tick_period()
+        dur = (self.scenario or {}).get("duration")
+        if isinstance(dur, (int, float)) and not isinstance(dur, bool) and np.isfinite(dur) and dur > 0:
+            return int(round(float(dur) / period)) + 1
+        last = [t[-1] for t in self._times.values() if t.size]
+        last += [items[-1][0] for items in self.raw.values() if items]
+        return int(round(max(last) / period)) + 1 if last else 0
+
+    def ticks(self, signal: str) -> np.ndarray:
+        """Tick index ``round(t / period)`` of every sample of ``signal``."""
+        return np.rint(self.t(signal) / self.tick_period()).astype(np.int64)
+
+    def on_grid(self, signal: str, n: int | None = None) -> np.ndarray:
+        """Samples of ``signal`` on the tick grid ``0 .. n - 1`` (default :meth:`n_ticks`),
+        NaN where the bag has no message; a signal the bag lacks is all NaN."""
+        n = self.n_ticks() if n is None else n
+        out = np.full(n, np.nan)
+        if signal in self._values:
+            k = self.ticks(signal)
+            ok = (k >= 0) & (k < n)
+            out[k[ok]] = self._values[signal][ok]
+        return out
+
+    def truth_on_grid(self, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Ground truth (h, F_c) per tooth on the tick grid, shape (n, z), NaN rows where missing."""
+        n = self.n_ticks() if n is None else n
+        t, h, fc = self._truth()
+        z = h.shape[1] if h.ndim == 2 else 0
+        H, F = np.full((n, z), np.nan), np.full((n, z), np.nan)
+        k = np.rint(t / self.tick_period()).astype(np.int64)
+        ok = (k >= 0) & (k < n)
+        H[k[ok]], F[k[ok]] = h[ok], fc[ok]
+        return H, F
+
+    def coverage(self, topics: Iterable[str] | None = None, n: int | None = None) -> list[Coverage]:
+        """Tick coverage of the per-tick topics (the machine's topic table and the ground
+        truth ``process/teeth``): every one the bag should hold unless ``topics`` is given,
+        over ``n`` ticks (default :meth:`n_ticks`). A table topic absent from the bag
+        counts as 0 ticks."""
+        period = self.tick_period()
+        n = self.n_ticks() if n is None else n
+        if topics is None:
+            names = [_join(self.namespace, tp.name) for tp in _table(self.metadata) if any(f.signal for f in tp.fields)]
+            teeth = _join(self.namespace, "process/teeth")
+            if teeth in self.topics:
+                names.append(teeth)
+        else:
+            names = [tp if tp.startswith("/") else _join(self.namespace, tp) for tp in topics]
+        out = []
+        for name in names:
+            if name in self.raw:
+                k = np.rint(np.array([ts for ts, _ in self.raw[name]], dtype=float) / period).astype(np.int64)
+            else:
+                sig = next((s for s, tp in self._topic_of.items() if tp == name), None)
+                k = self.ticks(sig) if sig is not None else np.zeros(0, np.int64)
+            miss = missing_ranges(k, n)
+            present = int(np.unique(k[(k >= 0) & (k < n)]).size)
+            out.append(Coverage(name, present, n, miss, period))
+        return out
+
+    def gaps(self, n: int | None = None) -> list[str]:
+        """One line per per-tick topic with missing ticks of ``0 .. n - 1`` (default
+        :meth:`n_ticks`); empty: the bag is complete."""
+        return [c.describe() for c in self.coverage(n=n) if not c.complete]
 
     def to_dataframe(self, signals: Iterable[str] | None = None):
         """The signals as a pandas DataFrame indexed by time in s (outer join on the stamps).

@@ -118,7 +118,12 @@ def _plot(ax: Any, data: BagData, signal: str, win: Window, scale: float = 1.0, 
         return False
     t = data.t(signal)
     s = _sel(t, win)
-    ax.plot(t[s], data[signal][s] * scale, **kw)
+    t, y = t[s], data[signal][s] * scale
+    d = np.diff(t)
+    if d.size > 1:  # a gap of missing messages is drawn as a gap, not as a straight line across it
+        cut = np.flatnonzero(d > 1.5 * float(np.median(d))) + 1
+        t, y = np.insert(t, cut, np.nan), np.insert(y, cut, np.nan)
+    ax.plot(t, y, **kw)
     return True
 
 
@@ -531,7 +536,7 @@ _SIGNALS = ("spindle.omega_SH", "nc.omega_M_set", "nc.v_set", "feed_x.v_T", "fee
 
 
 def render(bag_path: str | Path, out_dir: str | Path, *, window: Window | None = None,
-           zoom: Window | None = None) -> list[Path]:
+           zoom: Window | None = None, gaps: list[str] | None = None) -> list[Path]:
     """Write the PNG figures of a bag (see the module doc) into ``out_dir``.
 
     Args:
@@ -539,6 +544,9 @@ def render(bag_path: str | Path, out_dir: str | Path, *, window: Window | None =
         out_dir: output directory (created).
         window: time range (s) of the overview figures; default: the whole run.
         zoom: detail window (s) of the zoom figure; default: :func:`default_zoom`.
+
+        gaps: if given, receives one line per per-tick topic with missing ticks
+            (:meth:`BagData.gaps`); a bag with gaps is plotted with the gaps left blank.
 
     Returns:
         The written files, in figure order.
@@ -551,6 +559,11 @@ def render(bag_path: str | Path, out_dir: str | Path, *, window: Window | None =
     import matplotlib
 
     data = read_bag(bag_path)
+    if gaps is not None:
+        try:
+            gaps.extend(data.gaps())
+        except BagError as exc:
+            gaps.append(exc.message)
     lathe = data.metadata.get("mc_sim.kind") == "lathe"
     if lathe:
         data.require("spindle.omega_S", "spindle.I_S", "process.T_C", "process.F_t", "nc.d", "nc.f")
@@ -591,9 +604,12 @@ def _configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
 def cmd_plot(args: argparse.Namespace) -> int:
     """``mc-sim plot``: write the figures, print their paths; returns 0."""
     out = args.out if args.out is not None else Path(args.bag) / "plots"
+    gaps: list[str] = []
     for path in render(args.bag, out, window=tuple(args.window) if args.window else None,
-                       zoom=tuple(args.zoom) if args.zoom else None):
+                       zoom=tuple(args.zoom) if args.zoom else None, gaps=gaps):
         print(path)
+    for line in gaps:
+        print(f"mc-sim plot: {args.bag}: warning: {line} (left blank in the figures)", file=sys.stderr)
     return 0
 
 
