@@ -13,9 +13,14 @@ per tooth at t = 0, and each tooth breakage in the tick it takes effect).
 
 Parameters: ``model``, ``process.*`` (geometry, radii per tooth), ``material.*`` (Kienzle
 constants), ``faults`` (YAML list of tooth_breakage events), ``ground_truth`` (publish the
-two ground-truth topics), and ``inject_fault``, the one parameter that can be set while the
-graph runs: ``ros2 param set /mc5/cutting_process inject_fault "{type: tooth_breakage,
-tooth: 2}"`` breaks tooth 2 at the next communication step (or at ``t`` if given).
+two ground-truth topics). Faults injected while the graph runs, the only parameters that
+can be set then: ``break_tooth`` (integer) on the milling machine, ``ros2 param set
+/mc5/cutting_process break_tooth 2`` breaks tooth 2 at the next communication step;
+``insert_force_factor`` (double) on the lathe, ``ros2 param set /lathe/cutting_process
+insert_force_factor 1.3`` fractures the insert at the next communication step. Both are
+plain scalars, typed and range-checked by their descriptors, so the command line needs no
+quoting. ``inject_fault`` (a YAML mapping as a string, with an optional future ``t``) is the
+same for programs that set parameters from code.
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ from typing import Any
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, \
+    SetParametersResult
 from sensor_msgs.msg import JointState
 
 from mc_sim_core.cdr import DoublesView, JointStateView, Status, pack_diagnostic_array
@@ -98,6 +104,11 @@ class CuttingProcessNode(LockstepParticipant):
         declare(self, "inject_fault", "", "set at run time to inject a fault: YAML mapping "
                 "{type: tooth_breakage, tooth: N[, t: s]}; without t at the next communication step",
                 read_only=False)
+        self.declare_parameter("break_tooth", 0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=False,
+            integer_range=[IntegerRange(from_value=0, to_value=self.params.z, step=1)],
+            description=f"set at run time: tooth N in [1, {self.params.z}] breaks at the next communication step "
+                        "(ros2 param set <ns>/cutting_process break_tooth N); 0: none"))
         self.ground_truth = bool(self.get_parameter("ground_truth").value)
         self.breaks: dict[int, list[tuple[int, int]]] = {}
         self.events: dict[int, list[ToothBreakage]] = {}
@@ -145,6 +156,12 @@ class CuttingProcessNode(LockstepParticipant):
         faults = parse_faults(items, src, math.inf, 1, "faults", kinds=("insert_fracture",))
         if len(faults) > 1:
             raise ConfigError(src, "faults", "at most one insert_fracture per run (the insert is changed after it)")
+        self.declare_parameter("insert_force_factor", 1.0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE, read_only=False,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0, step=0.0)],
+            description="set at run time: the insert fractures at the next communication step and the cutting "
+                        "force becomes this multiple of the intact insert's, [0, 5] (ros2 param set "
+                        "<ns>/cutting_process insert_force_factor 1.3); 1: intact"))
         self.ground_truth = bool(self.get_parameter("ground_truth").value)
         self.fracture_origin = "scenario"
         self.model = TurningProcess(force, r_WP, fracture=faults[0] if faults else None, source=src)
@@ -160,9 +177,14 @@ class CuttingProcessNode(LockstepParticipant):
     def _on_set_turning(self, params: list) -> SetParametersResult:
         """``inject_fault`` on the lathe: an insert fracture (replaces a scheduled one)."""
         for p in params:
+            t_next = self.ticks * self.comm_ns / NS
+            if p.name == "insert_force_factor":
+                if p.value == 1.0:
+                    return SetParametersResult(successful=False, reason="insert_force_factor: 1 is the intact "
+                                               "insert; give the fractured insert's factor in [0, 5]")
+                p = _as_mapping({"type": "insert_fracture", "t": t_next, "force_factor": float(p.value)})
             if p.name != "inject_fault" or not p.value:
                 continue
-            t_next = self.ticks * self.comm_ns / NS
             try:
                 item = yaml.safe_load(str(p.value))
                 item = dict(item) if isinstance(item, dict) else item
@@ -209,9 +231,13 @@ class CuttingProcessNode(LockstepParticipant):
     def _on_set_parameters(self, params: list) -> SetParametersResult:
         """Validate and schedule ``inject_fault``; refuse anything else at run time."""
         for p in params:
+            t_next = self.ticks * self.comm_ns / NS
+            if p.name == "break_tooth":
+                if p.value == 0:
+                    continue
+                p = _as_mapping({"type": "tooth_breakage", "t": t_next, "tooth": int(p.value)})
             if p.name != "inject_fault" or not p.value:
                 continue
-            t_next = self.ticks * self.comm_ns / NS
             try:
                 fault = parse_live_fault(str(p.value), node_source(self), self.params.z, t_next)
             except ConfigError as exc:
@@ -252,6 +278,13 @@ class CuttingProcessNode(LockstepParticipant):
         statuses += [breakage_status(f, self.dt) for f in self.events.pop(k, ())]
         if statuses:
             self.pub_events.publish(pack_diagnostic_array(t_ns, statuses))
+
+
+def _as_mapping(item: dict[str, Any]) -> Any:
+    """A scalar live-fault parameter as the ``inject_fault`` mapping it stands for."""
+    from rclpy.parameter import Parameter
+
+    return Parameter("inject_fault", value=yaml.safe_dump(item, default_flow_style=True).strip())
 
 
 def main(args: list[str] | None = None) -> int:
