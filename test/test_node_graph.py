@@ -245,7 +245,8 @@ def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
 
 def test_invalid_runtime_setpoints_are_rejected(tmp_path):
     """A foreign set point (NaN, or beyond n_max) sent while the graph runs is refused by the
-    drives and never integrated: the run equals the undisturbed lockstep result."""
+    drives and never integrated: the drives' signals equal the undisturbed lockstep result,
+    and the recording fails (two messages on nc/setpoints for one tick)."""
     import rclpy
     from sensor_msgs.msg import JointState
 
@@ -268,7 +269,7 @@ def test_invalid_runtime_setpoints_are_rejected(tmp_path):
             msg = JointState()
             msg.header.stamp = clock.clock
             msg.name = ["spindle_motor", "x"]
-            msg.position = [float("nan"), 0.0]
+            msg.position = [float("nan"), float("nan")]  # refused by feed_axes too (a valid one stops the run)
             msg.velocity = [float("nan") if len(sent) % 2 else 1e6, 0.0]
             msg.effort = [0.0, 0.0]
             pub.publish(msg)
@@ -278,11 +279,57 @@ def test_invalid_runtime_setpoints_are_rejected(tmp_path):
         with InProcessGraph(scn, bag=tmp_path / "bag", context=ctx, extra_nodes=(intruder,)) as g:
             res = g.run(wall_limit=120)
             rejected = g.nodes["spindle_drive"].rejected["nc/setpoints"]
-        assert res.exit_code == 0
-        assert len(sent) >= 100 and rejected >= len(sent) // 2
+            feed_rejected = g.nodes["feed_axes"].rejected["nc/setpoints"]
+        # the drives refused every foreign set point; the bag would hold whichever message
+        # came first for a tick, so the recording fails, naming the topic
+        assert res.exit_code == 5 and "/mc5/nc/setpoints: a second, different message" in res.error
+        assert len(sent) >= 100 and rejected >= len(sent) // 2 and feed_rejected >= len(sent) // 2
         ref = LockstepEngine(scn).run(bag=False)
         got = np.array([m.vector.x for _, m in read(tmp_path / "bag")["/mc5/spindle/current"]])
         np.testing.assert_array_equal(got, ref.signals["spindle.I_A_meas"])
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_a_foreign_publisher_on_a_lockstep_topic_stops_the_run(tmp_path):
+    """``ros2 topic pub --once nc/setpoints`` with the next tick's stamp and a valid set
+    point (what a user may try): the drives see two different messages for one tick and
+    the run stops with an error naming the topic's publishers, instead of going on with an
+    input the bag may not hold."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from mc_sim_core.errors import ForeignInputError
+    from mc_sim_core.ros import CLOCK_QOS, LOCKSTEP_QOS
+
+    scn = short("example1", 0.3)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        intruder = rclpy.create_node("intruder", namespace="mc5", context=ctx)
+        pub = intruder.create_publisher(JointState, "nc/setpoints", LOCKSTEP_QOS)
+        sent = []
+
+        def once(clock: Clock) -> None:
+            t = clock.clock.sec * 10**9 + clock.clock.nanosec
+            if sent or t < 100_000_000:
+                return
+            msg = JointState()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t + 1_000_000, 10**9)
+            msg.name = ["spindle_motor", "x"]
+            msg.position, msg.velocity, msg.effort = [float("nan"), 0.0], [100.0, 0.0], [0.0, 0.0]
+            pub.publish(msg)
+            sent.append(t)
+
+        intruder.create_subscription(Clock, "/clock", once, CLOCK_QOS)
+        with InProcessGraph(scn, bag=tmp_path / "bag", context=ctx, extra_nodes=(intruder,)) as g:
+            with pytest.raises(ForeignInputError) as exc:
+                g.run(wall_limit=120)
+        assert sent
+        msg = str(exc.value)
+        assert "/mc5/nc/setpoints" in msg and "t = 0.101000 s" in msg
+        assert "/mc5/intruder" in msg and "/mc5/nc_program" in msg
     finally:
         rclpy.try_shutdown(context=ctx)
 

@@ -254,7 +254,10 @@ class BagRecorderNode(Node):
         problems = self.buffer.problems()
         if len(problems) > self._reported:
             for line in problems[self._reported:]:
-                self.get_logger().error(f"the bag is incomplete: {line}")
+                topic = line.split(": ", 1)[0]
+                who = ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                                for i in self.sink.get_publishers_info_by_topic(topic))
+                self.get_logger().error(f"the bag is incomplete: {line} (publishers of {topic}: {who or 'none'})")
             self._reported = len(problems)
             self.exit_code = EXIT_INCOMPLETE
             self.error = f"bag {self.path} is incomplete: " + "; ".join(problems)

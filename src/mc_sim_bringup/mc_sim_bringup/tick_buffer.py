@@ -14,7 +14,9 @@ older than the first ``/clock`` (a recorder that joined a running graph). A stam
 skips ticks is a *hole*: it is recorded with topic and ticks (:attr:`TickBuffer.holes`),
 the topic's later messages are still written, and the recorder fails the run. A stamp
 off the tick grid (a foreign publisher, or a ``comm_step`` that differs from
-sim_clock's) is kept and reported the same way. Pure Python; no rclpy.
+sim_clock's) is reported the same way, and so is a second message for one of the last two
+ticks that differs from the first (a publisher that is not the graph's; the bag keeps the
+first, which is what the graph's nodes use too). Pure Python; no rclpy.
 """
 
 from __future__ import annotations
@@ -56,6 +58,18 @@ class Hole:
 
 
 @dataclass(frozen=True)
+class Conflict:
+    """A second message of ``topic`` for the tick ``t_ns`` that differs from the first (a
+    publisher that is not the graph's): the bag holds the first."""
+
+    topic: str
+    t_ns: int
+
+    def __str__(self) -> str:
+        return f"{self.topic}: a second, different message for the tick at t = {self.t_ns / NS:.6f} s"
+
+
+@dataclass(frozen=True)
 class OffGrid:
     """A message of ``topic`` stamped ``t_ns``, which is not a tick of the /clock grid."""
 
@@ -85,11 +99,13 @@ class TickBuffer:
         self.horizon_ns = -1  # every topic is released up to this stamp
         self.holes: list[Hole] = []
         self.off_grid: list[OffGrid] = []
+        self.conflicts: list[Conflict] = []
         self.repeats = 0  # messages of a tick already received (sim_clock's resends)
         self.before_start = 0  # history older than t0 (not recorded)
         self._order = {t: i for i, t in enumerate(self.topics)}
         self._queue: dict[str, list[tuple[int, bytes]]] = {t: [] for t in self.topics}
         self._newest: dict[str, int] = {}  # newest stamp received per topic
+        self._recent: dict[str, dict[int, bytes]] = {t: {} for t in self.topics}  # the last two ticks' bytes
         self._early: list[tuple[str, int, bytes]] = []  # received before t0 was known
 
     # --- input ------------------------------------------------------------------------
@@ -113,7 +129,10 @@ class TickBuffer:
             self.before_start += 1
             return
         newest = self._newest.get(topic, t0 - self.comm_ns)
+        recent = self._recent[topic]
         if t_ns <= newest:
+            if t_ns in recent and recent[t_ns] != data:
+                self.conflicts.append(Conflict(topic, t_ns))
             self.repeats += 1
             return
         if (t_ns - t0) % self.comm_ns:
@@ -123,6 +142,9 @@ class TickBuffer:
             self.holes.append(Hole(topic, newest + self.comm_ns, t_ns - self.comm_ns, self.comm_ns))
         self._newest[topic] = t_ns
         self._queue[topic].append((t_ns, data))
+        recent[t_ns] = data
+        if len(recent) > 2:
+            del recent[min(recent)]
 
     # --- output -----------------------------------------------------------------------
     def reached(self) -> int:
@@ -162,8 +184,9 @@ class TickBuffer:
         return n
 
     def problems(self) -> list[str]:
-        """One line per hole and off-grid message (empty: the recording is complete)."""
-        return [str(p) for p in [*self.holes, *self.off_grid]]
+        """One line per hole, off-grid and conflicting message (empty: the recording is
+        complete and every tick has one message per topic)."""
+        return [str(p) for p in [*self.holes, *self.off_grid, *self.conflicts]]
 
 
 def _count_upto(queue: list[tuple[int, bytes]], t_ns: int) -> int:

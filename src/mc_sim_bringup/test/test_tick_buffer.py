@@ -107,3 +107,18 @@ def test_bad_arguments():
 def test_common_tick_ignores_event_topics():
     assert common_tick([("/mc5/a", 5), ("/mc5/b", 3), ("/mc5/process/events", 1)]) == 3
     assert common_tick([("/diagnostics", 1)]) == -1
+
+
+def test_a_second_different_message_for_a_tick_is_a_conflict():
+    """Repeats (sim_clock's resend: the same bytes) pass; a different message for a tick
+    already received is reported, and the bag keeps the first."""
+    buf = TickBuffer(TOPICS, MS)
+    buf.start(0)
+    _feed(buf, "/a", [0, 1, 2])
+    _feed(buf, "/a", [1, 2])  # the same bytes again
+    assert not buf.problems() and buf.repeats == 2
+    buf.add("/a", 2 * MS, b"someone else's")
+    assert buf.problems() == ["/a: a second, different message for the tick at t = 0.002000 s"]
+    _feed(buf, "/clock", [0, 1, 2])
+    _feed(buf, "/b", [0, 1, 2])
+    assert [d for t, tp, d in buf.release() if tp == "/a"] == [b"/a0", b"/a1", b"/a2"]

@@ -49,3 +49,25 @@ class SimulationError(McSimError):
 
     def __reduce__(self):  # picklable across worker processes (multiprocessing)
         return (type(self), (self.model, self.state, self.t, self.value))
+
+
+class ForeignInputError(McSimError):
+    """Two different messages for one tick on a lockstep input: a publisher that is not the
+    graph's (or a second graph in the same domain) is driving the machine.
+
+    Args:
+        node: fully qualified name of the node that detected it.
+        topic: the input topic.
+        t: the tick's time in s.
+        publishers: fully qualified names of the topic's publishers.
+    """
+
+    def __init__(self, node: str, topic: str, t: float, publishers: list[str]) -> None:
+        self.node, self.topic, self.t, self.publishers = node, topic, t, list(publishers)
+        super().__init__(
+            f"node '{node}': two different messages on '{topic}' for the tick at t = {t:.6f} s; publishers of "
+            f"the topic: {', '.join(publishers) or 'none left'}. Only the graph's own node may publish on a "
+            "lockstep topic (lock the graph down with SROS2 enclaves); stopping")
+
+    def __reduce__(self):
+        return (type(self), (self.node, self.topic, self.t, self.publishers))

@@ -23,7 +23,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
 
 from mc_sim_core.cdr import parse_doubles, parse_joint_state
-from mc_sim_core.errors import ConfigError, McSimError
+from mc_sim_core.errors import ConfigError, ForeignInputError, McSimError
 from mc_sim_core.params import from_mapping, range_text
 from mc_sim_core.topics import TOPICS, Topic, TopicEncoder
 
@@ -221,7 +221,11 @@ class LockstepParticipant(Node):
     message; a tick runs once the clock and every input of the previous tick are there, so
     the result never depends on delivery order. The first valid message per input and
     stamp is used; a message refused by the input's validator is logged, counted in
-    :attr:`rejected` and otherwise ignored (it never reaches the model).
+    :attr:`rejected` and otherwise ignored (it never reaches the model). A second valid
+    message for a stamp that differs from the first (a publisher that is not the graph's)
+    raises :class:`~mc_sim_core.errors.ForeignInputError` naming the topic's publishers: the
+    run stops rather than go on with inputs the bag may not hold. Repeats of a message
+    (sim_clock's resent ticks) are the same bytes and are ignored.
 
     A /clock for a tick it has already received (sim_clock repeats a tick that did not
     complete, see :data:`LOCKSTEP_READER_QOS`) makes the node publish its last two ticks'
@@ -261,6 +265,7 @@ class LockstepParticipant(Node):
         self._outputs: list[TopicPublisher] = []
         self.republished = 0  # repeated /clock ticks answered
         self._inputs: dict[str, dict[int, Any]] = {}
+        self._raw: dict[str, dict[int, bytes]] = {}  # bytes of the messages in _inputs and of the last used
         self._validators: dict[str, Callable[[Any], str | None]] = {}
         self._pending: list[int] = []
         self.rejected: dict[str, int] = {}
@@ -276,11 +281,12 @@ class LockstepParticipant(Node):
         (:class:`~mc_sim_core.cdr.JointStateView`, :class:`~mc_sim_core.cdr.DoublesView`);
         ``validate(view)`` returns None or the reason to refuse it."""
         self._inputs[topic] = {}
+        self._raw[topic] = {}
         self.rejected[topic] = 0
         if validate is not None:
             self._validators[topic] = validate
         parse = parser_for(msg_type)
-        self.create_subscription(msg_type, topic, lambda data, t=topic: self._on_input(t, parse(data)),
+        self.create_subscription(msg_type, topic, lambda data, t=topic: self._on_input(t, parse(data), data),
                                  self.reader_qos, raw=True)
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:  # pragma: no cover - abstract
@@ -306,7 +312,7 @@ class LockstepParticipant(Node):
         self._pending.append(t_ns)
         self._try_ticks()
 
-    def _on_input(self, topic: str, msg: Any) -> None:
+    def _on_input(self, topic: str, msg: Any, data: bytes) -> None:
         ns = msg.stamp_ns
         buf = self._inputs[topic]
         # An input of tick j is published after /clock j, so it can be at most one tick ahead
@@ -322,8 +328,14 @@ class LockstepParticipant(Node):
             self.get_logger().warning(f"rejected message on '{topic}' stamped {ns * 1e-9:.6f} s: {reason}",
                                       throttle_duration_sec=1.0)
             return
-        if ns in buf:
-            return  # the first valid message per stamp wins
+        raw = self._raw[topic]
+        if ns in raw:
+            if raw[ns] != data:
+                raise ForeignInputError(self.get_fully_qualified_name(), self.resolve_topic_name(topic), ns / NS,
+                                        [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                                         for i in self.get_publishers_info_by_topic(self.resolve_topic_name(topic))])
+            return  # a repeat (sim_clock's resent tick)
+        raw[ns] = bytes(data)
         buf[ns] = msg
         self._try_ticks()
 
@@ -341,6 +353,9 @@ class LockstepParticipant(Node):
                     inputs[topic] = buf.pop(prev)
                     for old in [s for s in buf if s < prev]:
                         del buf[old]
+                    raw = self._raw[topic]  # kept one tick longer: repeats come for the last two
+                    for old in [s for s in raw if s < prev - self.comm_ns]:
+                        del raw[old]
             self._pending.pop(0)
             if self.ticks in self._drop_ticks:
                 for pub in self._outputs:
