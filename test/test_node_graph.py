@@ -291,6 +291,48 @@ def test_invalid_runtime_setpoints_are_rejected(tmp_path):
         rclpy.try_shutdown(context=ctx)
 
 
+def test_live_observer_qos_gets_the_current_tick_not_history():
+    """The topics keep 10 s of history for late reliable readers (the recorder, the
+    diagnosis node), so an observer with the publishers' durability (what ``ros2 topic
+    echo`` picks by default) first gets the last ``depth`` messages of that history, from
+    before it subscribed (all of them old once the run has ended). With
+    ``--qos-durability volatile`` (documented in the README) it gets the live tick only."""
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    scn = short("example1", 0.6)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        obs = rclpy.create_node("observer", namespace="mc5", context=ctx)
+        seen: dict[str, list] = {"latched": [], "live": []}
+        clock = {"t": -1, "at_subscribe": None}
+
+        def subscribe(msg: Clock) -> None:
+            t = msg.clock.sec * 10**9 + msg.clock.nanosec
+            clock["t"] = t
+            if t >= 300_000_000 and clock["at_subscribe"] is None:
+                clock["at_subscribe"] = t
+                for key, durability in (("latched", DurabilityPolicy.TRANSIENT_LOCAL),
+                                        ("live", DurabilityPolicy.VOLATILE)):
+                    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+                    obs.create_subscription(Vector3Stamped, "spindle/current",
+                                            lambda m, k=key: seen[k].append(
+                                                m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), qos)
+
+        obs.create_subscription(Clock, "/clock", subscribe, 10)
+        with InProcessGraph(scn, context=ctx, extra_nodes=(obs,)) as g:
+            assert g.run(wall_limit=120).exit_code == 0
+        t_sub = clock["at_subscribe"]
+        assert seen["latched"] and seen["live"]
+        assert seen["latched"][0] <= t_sub - 5_000_000  # its depth of history, from before it subscribed
+        assert seen["live"][0] >= t_sub - 2_000_000  # only the ticks since it subscribed
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
 def test_a_foreign_publisher_on_a_lockstep_topic_stops_the_run(tmp_path):
     """``ros2 topic pub --once nc/setpoints`` with the next tick's stamp and a valid set
     point (what a user may try): the drives see two different messages for one tick and
