@@ -138,8 +138,8 @@ def cmd_ros_params(args: argparse.Namespace) -> int:
     scn = load_scenario(resolve_scenario(args.scenario))
     from mc_sim_bringup.graph import graph_parameters
 
-    path = write_params_file(scn, args.output, bag=args.bag)
-    print(f"wrote {path}: parameters of {', '.join(graph_parameters(scn, bag=args.bag))}")
+    path = write_params_file(scn, args.output, bag=args.bag, diagnosis=args.diagnosis)
+    print(f"wrote {path}: parameters of {', '.join(graph_parameters(scn, bag=args.bag, diagnosis=args.diagnosis))}")
     return 0
 
 
@@ -234,6 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("scenario", nargs="?")
     rp.add_argument("-o", "--output", type=Path, required=True, help="params file to write")
     rp.add_argument("--bag", type=Path, help="bag directory for the bag_recorder section (default: none)")
+    rp.add_argument("--diagnosis", action="store_true",
+                    help="also the tool_diagnosis section (the scenario's tooth count and gear ratio) and "
+                    "/diagnostics in the bag_recorder's topics")
     rp.set_defaults(fn=cmd_ros_params)
     c = sub.add_parser("check", help="validate a scenario and everything it references")
     c.add_argument("scenario", nargs="?")

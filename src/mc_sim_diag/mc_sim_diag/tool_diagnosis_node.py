@@ -10,7 +10,7 @@ time, and ``diagnosis/events`` (diagnostic_msgs/DiagnosticStatus) once per detec
 Parameters: ``detector_kind`` (``tooth_breakage``: the milling detector above; or
 ``insert_fracture``: :class:`mc_sim_diag.fracture.FractureDetector` for the lathe, on
 ``spindle/current`` (I_S), ``spindle/joint_states`` (spindle speed), ``nc/setpoints`` and
-``nc/cut``), ``z``, ``gear_ratio``, ``tool_name``, ``status_period``, ``detector.*``.
+``nc/cut``), ``z`` and ``gear_ratio`` (tooth_breakage: required, no default), ``tool_name``, ``status_period``, ``detector.*``.
 """
 
 from __future__ import annotations
@@ -47,11 +47,16 @@ class ToolDiagnosisNode(Node):
         if self.kind == "insert_fracture":
             self._init_fracture()
             return
-        declare(self, "z", 3, "number of teeth of the monitored cutter, [1, 64]")
-        declare(self, "gear_ratio", 1.5, "main motor speed / spindle speed (i_B i_G), (0, 100]")
+        # tool and machine data: no default, a wrong guess would mis-time every tooth period
+        declare(self, "z", None, "number of teeth of the monitored cutter, [1, 64] (required)")
+        declare(self, "gear_ratio", None, "main motor speed / spindle speed (i_B i_G), (0, 100] (required)")
         declare(self, "tool_name", "cutter", "name of the monitored tool in the diagnostic status")
         declare(self, "status_period", 0.1, "sim-time period of the /diagnostics heartbeat [s], (0, 10]")
         declare_schema(self, BreakageDetectorParams, "detector")
+        _require(self, "z", "the tooth count of the monitored cutter (e.g. -p z:=6, or the params file of "
+                 "`mc-sim ros-params --diagnosis`)")
+        _require(self, "gear_ratio", "main motor speed / spindle speed i_B i_G of the machine (e.g. -p "
+                 "gear_ratio:=1.5, or the params file of `mc-sim ros-params --diagnosis`)")
         z = number(self, "z", ge=1, le=64)
         if not z.is_integer():
             raise ConfigError(node_source(self), "z", f"expected a whole number of teeth in [1, 64], got {z:g}")
@@ -155,6 +160,12 @@ class ToolDiagnosisNode(Node):
         set_stamp(arr, t_ns)
         arr.status = [self._status(t_ns)]
         self.pub_diag.publish(arr)
+
+
+def _require(node: Node, name: str, what: str) -> None:
+    """ConfigError naming node and parameter unless ``name`` was given (it has no default)."""
+    if node.get_parameter(name).value is None:
+        raise ConfigError(node_source(node), name, f"missing: {what}; there is no default")
 
 
 def main(args: list[str] | None = None) -> int:
