@@ -140,12 +140,17 @@ def test_cli_builtin_scenario_by_name(tmp_path):
     assert "share/mc_sim_bringup/config/scenarios/example2.yaml: ok" in proc.stdout
 
 
-def test_fast_write_is_byte_identical(tmp_path):
+@pytest.mark.parametrize("jazzy", [False, True])
+def test_fast_write_is_byte_identical(tmp_path, jazzy):
     """The recorder's and BagSink's write path gives the MCAP file rosbags' own
-    ``Writer.write`` gives, byte for byte (chunks closing at 1 MiB included)."""
+    ``Writer.write`` gives, byte for byte (chunks closing at 1 MiB included), also with
+    the JazzyWriter the recorder and BagSink use."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from mc_sim_bringup.bag import TYPESTORE, fast_write
+    from mc_sim_bringup.bag import TYPESTORE, JazzyWriter, fast_write
+
+    if jazzy:
+        Writer = JazzyWriter  # noqa: N806
 
     rng = np.random.default_rng(3)
     msgs = [(int(i % 3), 1000 * i, rng.bytes(int(rng.integers(40, 400)))) for i in range(9000)]

@@ -8,12 +8,16 @@ that stops early (blow-up, Ctrl-C) still leaves a complete, readable bag of what
 
 from __future__ import annotations
 
+import re
 import shutil
 import struct
+import threading
+from io import BytesIO
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -71,6 +75,118 @@ def fast_write(writer: Writer) -> Callable[[Any, int, bytes], None]:
     return write
 _PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 
+#: the ``ros_distro`` rosbag2 Jazzy writes into metadata.yaml and the MCAP ``rosbag2`` record
+ROS_DISTRO = "jazzy"
+_INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE: {sec: 9223372036, nsec: 854775807}
+
+
+def _time(ns: int) -> QosTime:
+    return QosTime(*divmod(int(ns), 1_000_000_000))
+
+
+def offered_qos(profile: Any) -> Qos:
+    """A rosbags :class:`Qos` of an rclpy QoSProfile (duck-typed, no rclpy import here), as
+    the rmw reports a publisher's offered QoS: an unset (0) deadline, lifespan or lease is
+    infinite and a system-default liveliness is automatic. rclpy's and rosbags' policy
+    enums share their numbers (rmw's)."""
+    def dur(d: Any) -> QosTime:
+        ns = int(d.nanoseconds)
+        return _time(_INFINITE_NS if ns in (0, _INFINITE_NS) or ns < 0 else ns)
+
+    liveliness = int(profile.liveliness)
+    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+               reliability=QosReliability(int(profile.reliability)),
+               durability=QosDurability(int(profile.durability)), deadline=dur(profile.deadline),
+               lifespan=dur(profile.lifespan),
+               liveliness=QosLiveliness(liveliness or QosLiveliness.AUTOMATIC.value),
+               liveliness_lease_duration=dur(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+#: what every publisher of the node graph offers (mc_sim_core.ros.LOCKSTEP_QOS: reliable,
+#: transient-local, keep-last 10000; ``offered_qos(LOCKSTEP_QOS)``, checked by the tests);
+#: the offered QoS of every topic of the engines' bags, which stand for the graph's
+LOCKSTEP_OFFERED = Qos(history=QosHistory.KEEP_LAST, depth=10000, reliability=QosReliability.RELIABLE,
+                       durability=QosDurability.TRANSIENT_LOCAL, deadline=_time(_INFINITE_NS),
+                       lifespan=_time(_INFINITE_NS), liveliness=QosLiveliness.AUTOMATIC,
+                       liveliness_lease_duration=_time(_INFINITE_NS), avoid_ros_namespace_conventions=False)
+
+_CLOSE_LOCK = threading.Lock()
+
+
+class JazzyWriter(Writer):
+    """A rosbags Writer (version 9) whose bag carries what rosbag2 Jazzy writes and rosbags
+    0.11 leaves out: every MCAP channel has ``topic_type_hash`` (the RIHS01 type hash
+    rosbags computes from the Jazzy typestore, equal to the hash the rmw reports for the
+    rclpy types, see the tests) next to ``offered_qos_profiles``; ``ros_distro`` is
+    ``jazzy`` in metadata.yaml, in the metadata stored in the bag and, for MCAP, as
+    ``ROS_DISTRO`` of the ``rosbag2`` metadata record. Messages are written by rosbags
+    unchanged (:func:`fast_write` applies). Pass ``offered_qos_profiles`` to
+    :meth:`add_connection` (rosbag2 Jazzy: one profile per publisher)."""
+
+    def open(self) -> None:
+        super().open()
+        st = self.storage
+        close = st.close
+        if type(st).__name__ == "McapWriter":
+            st.add_connection = lambda connection, qos: _mcap_add_connection(st, connection, qos)
+            st.close = lambda version, metadata: _mcap_close(close, version, _distro(metadata))
+        else:  # sqlite3: the schema table names the distro too
+            def close_sqlite(version: int, metadata: str) -> None:
+                st.cursor.execute("UPDATE schema SET ros_distro = ?", (ROS_DISTRO,))
+                close(version, _distro(metadata))
+
+            st.close = close_sqlite
+
+    def close(self) -> None:
+        super().close()
+        self.metapath.write_text(_distro(self.metapath.read_text()))
+
+
+def _distro(yaml_text: str) -> str:
+    """rosbags' metadata YAML with ``ros_distro: jazzy`` instead of ``rosbags``."""
+    return re.sub(r"^(\s*ros_distro: )rosbags$", rf"\g<1>{ROS_DISTRO}", yaml_text, flags=re.M)
+
+
+def _mcap_add_connection(st: Any, connection: Any, offered_qos_profiles: str) -> None:
+    """rosbags' McapWriter.add_connection with rosbag2 Jazzy's channel metadata."""
+    from rosbags.rosbag2.storage_mcap import Channel, write_channel, write_string
+
+    metadata = BytesIO()
+    for key, value in (("offered_qos_profiles", offered_qos_profiles), ("topic_type_hash", connection.digest)):
+        write_string(metadata, key)
+        write_string(metadata, value)
+    st.channels.append(Channel(connection.id, connection.msgtype, connection.topic,
+                               connection.ext.serialization_format, metadata.getvalue()))
+    st.channel_stats[connection.id] = 0
+    write_channel(st.chunk.bio, st.channels[-1], st.schemas)
+
+
+def _mcap_close(close: Callable[[int, str], None], version: int, metadata: str) -> None:
+    """rosbags' McapWriter.close, its ``rosbag2`` metadata record (0x0C) with rosbag2's
+    ``ROS_DISTRO`` next to rosbags' ``serialized_metadata``."""
+    from rosbags.rosbag2 import storage_mcap as sm
+
+    original = sm.write_record
+
+    def write_record(bio: Any, op: int, rec: BytesIO) -> None:
+        if op == 0x0C:
+            rec, sub = BytesIO(), BytesIO()
+            sm.write_string(rec, "rosbag2")
+            for key, value in (("ROS_DISTRO", ROS_DISTRO), ("serialized_metadata", metadata)):
+                sm.write_string(sub, key)
+                sm.write_string(sub, value)
+            sm.write_uint32(rec, sub.tell())
+            rec.write(sub.getbuffer())
+        original(bio, op, rec)
+
+    with _CLOSE_LOCK:
+        sm.write_record = write_record
+        try:
+            close(version, metadata)
+        finally:
+            sm.write_record = original
+
 
 class BagSink:
     """A rosbag2 bag receiving sampled signals.
@@ -98,16 +214,19 @@ class BagSink:
                                   "exists and is not a rosbag2 directory; refusing to delete it")
             shutil.rmtree(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = Writer(self.path, version=9, storage_plugin=_PLUGINS[storage])
+        self.writer = JazzyWriter(self.path, version=9, storage_plugin=_PLUGINS[storage])
         self.writer.open()
         for key, value in metadata.items():
             self.writer.set_custom_data(key, value)
         ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+        qos = (LOCKSTEP_OFFERED,)  # the graph's publishers' QoS, which this bag stands for
         self.connections = [
-            (self.writer.add_connection(f"{ns}/{tp.name}", tp.msgtype, typestore=TYPESTORE), TopicEncoder(tp))
+            (self.writer.add_connection(f"{ns}/{tp.name}", tp.msgtype, typestore=TYPESTORE, offered_qos_profiles=qos),
+             TopicEncoder(tp))
             for tp in topics
         ]
-        self.events = (self.writer.add_connection(f"{ns}/{EVENTS_TOPIC}", EVENTS_TYPE, typestore=TYPESTORE)
+        self.events = (self.writer.add_connection(f"{ns}/{EVENTS_TOPIC}", EVENTS_TYPE, typestore=TYPESTORE,
+                                                  offered_qos_profiles=qos)
                        if events else None)
         self._write = fast_write(self.writer)
         self.count = 0

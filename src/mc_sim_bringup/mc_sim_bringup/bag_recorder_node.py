@@ -127,7 +127,9 @@ class BagRecorderNode(Node):
         comm_ns = int(round(number(self, "comm_step", gt=0.0, le=0.1, unit="s") * NS))
         self._flushed_ns = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.writer: Writer | None = Writer(self.path, version=9, storage_plugin=PLUGINS[storage])
+        from mc_sim_bringup.bag import JazzyWriter, offered_qos
+
+        self.writer: Writer | None = JazzyWriter(self.path, version=9, storage_plugin=PLUGINS[storage])
         self.writer.open()
         for key, value in meta.items():
             self.writer.set_custom_data(str(key), str(value))
@@ -150,8 +152,12 @@ class BagRecorderNode(Node):
         self.sink = Node(f"{self.get_name()}_sink", context=self.context, namespace=self.get_namespace(),
                           use_global_arguments=False, enable_rosout=False, start_parameter_services=False)
         tick_topics = ["/clock"]  # /clock paces the recording also when it is not recorded
+        # the QoS every publisher of the graph (sim_clock's /clock included) offers, as a
+        # player re-offers it; the connections exist before any publisher is matched
+        qos = (offered_qos(LOCKSTEP_QOS),)
         for topic, msgtype in topics:
-            self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE,
+                                                            offered_qos_profiles=qos)
             self.counts[topic] = 0
             if topic == "/clock":
                 continue

@@ -10,7 +10,7 @@ on the same tick (a chunk closed because it was full may end inside a tick; the 
 that tick are left out and ``mc_sim.recovered_to`` in the metadata says where the bag ends).
 This module scans the data section
 record by record (MCAP spec: opcode, length, content), keeps every complete chunk, and
-writes a new bag with the same topics, types and messages, plus the custom metadata the
+writes a new bag with the same topics, types, offered QoS and messages, plus the custom metadata the
 recorder kept in ``mc_sim_recovery.json`` while the bag was open.
 """
 
@@ -46,6 +46,7 @@ class Scan:
 
     schemas: dict[int, str] = field(default_factory=dict)  # schema id -> message type
     channels: dict[int, tuple[str, int]] = field(default_factory=dict)  # channel id -> (topic, schema id)
+    channel_metadata: dict[int, dict[str, str]] = field(default_factory=dict)  # e.g. offered_qos_profiles
     messages: list[tuple[int, int, bytes]] = field(default_factory=list)  # (channel id, log time ns, data)
     chunks: int = 0
     complete: bool = False  # the file ends with a summary (it was closed normally)
@@ -68,8 +69,15 @@ def _records(buf: bytes, scan: Scan) -> None:
             scan.schemas[sid], _ = _string(body, 2)
         elif op == OP_CHANNEL:
             cid, sid = struct.unpack_from("<HH", body, 0)
-            topic, _ = _string(body, 4)
+            topic, p = _string(body, 4)
+            _encoding, p = _string(body, p)
+            (n_meta,) = struct.unpack_from("<I", body, p)
+            meta, p, end = {}, p + 4, p + 4 + n_meta
+            while p < end:
+                key, p = _string(body, p)
+                meta[key], p = _string(body, p)
             scan.channels[cid] = (topic, sid)
+            scan.channel_metadata[cid] = meta
         elif op == OP_MESSAGE:
             cid, _seq, log_time = struct.unpack_from("<HIQ", body, 0)
             scan.messages.append((cid, log_time, bytes(body[22:])))
@@ -121,8 +129,11 @@ def recover(bag: str | Path, out: str | Path | None = None) -> tuple[Path, dict[
     Raises:
         RecoveryError: no MCAP file, or no complete chunk in it.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2.metadata import parse_qos
     from rosbags.typesys import Stores, get_typestore
+
+    from mc_sim_bringup.bag import JazzyWriter
 
     bag = Path(bag)
     files = sorted(bag.glob("*.mcap")) if bag.is_dir() else [bag]
@@ -135,14 +146,16 @@ def recover(bag: str | Path, out: str | Path | None = None) -> tuple[Path, dict[
     if out.exists():
         raise RecoveryError(out, "output exists already; choose another --out")
     ts = get_typestore(Stores.ROS2_JAZZY)
-    writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer = JazzyWriter(out, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     meta_file = (bag if bag.is_dir() else bag.parent) / "mc_sim_recovery.json"
     if meta_file.exists():
         for key, value in json.loads(meta_file.read_text()).items():
             writer.set_custom_data(key, value)
     writer.set_custom_data("mc_sim.recovered_from", str(files[0]))
-    conns = {cid: writer.add_connection(topic, scan.schemas[sid], typestore=ts)
+    # the recorded offered QoS carries over (the type hash is the typestore's, as recorded)
+    conns = {cid: writer.add_connection(topic, scan.schemas[sid], typestore=ts, offered_qos_profiles=parse_qos(
+                 scan.channel_metadata.get(cid, {}).get("offered_qos_profiles", "")))
              for cid, (topic, sid) in scan.channels.items()}
     # The recorder writes tick by tick; a chunk closed because it was full may end inside
     # a tick: keep every per-tick topic up to the newest tick all of them reached.
