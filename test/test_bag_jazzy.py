@@ -73,11 +73,13 @@ def check_bag(bag: Path, storage: str = "mcap") -> dict[str, dict[str, str]]:
     return channels
 
 
-@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
-def test_engine_bag_is_rosbag2_jazzy(make_scenario, tmp_path, storage):
-    """The direct engine's bag (BagSink) offers the graph's QoS on every topic."""
+@pytest.mark.parametrize("engine,storage", [("direct", "mcap"), ("direct", "sqlite3"), ("lockstep", "mcap")])
+def test_engine_bag_is_rosbag2_jazzy(make_scenario, tmp_path, engine, storage):
+    """The direct and lockstep engines' bags (BagSink) offer the graph's QoS on every topic."""
+    from mc_sim_bringup.lockstep import LockstepEngine
+
     scn = load_scenario(make_scenario("example1", {"duration": 0.05}), bag=tmp_path / "bag", storage=storage)
-    DirectEngine(scn).run()
+    (DirectEngine if engine == "direct" else LockstepEngine)(scn).run()
     check_bag(tmp_path / "bag", storage)
 
 

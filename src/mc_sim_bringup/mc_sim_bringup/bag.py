@@ -4,6 +4,8 @@ Messages are standard common_interfaces types, encoded to CDR by the same
 :class:`~mc_sim_core.topics.TopicEncoder` the nodes publish with, stamped with sim time
 (header stamp = bag timestamp = k * period). The bag is written chunk by chunk, so a run
 that stops early (blow-up, Ctrl-C) still leaves a complete, readable bag of what ran.
+:class:`JazzyWriter` (also the recorder's and ``mc-sim recover``'s) adds what rosbag2 Jazzy
+writes and rosbags leaves out: offered QoS and type hash per channel, ``ros_distro`` jazzy.
 """
 
 from __future__ import annotations
