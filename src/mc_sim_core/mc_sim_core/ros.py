@@ -384,8 +384,8 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
     ``make()`` builds the node after ``rclpy.init``. A node with a ``done`` future (sim_clock)
     spins until it completes and returns its ``exit_code``; a node with ``close()`` (the bag
     recorder) is closed first and its ``exit_code`` read after that. Returns the process exit
-    code: 0, 2 for bad parameters (message on stderr names node and parameter), the node's
-    own code, 1 otherwise.
+    code: 0 (also for a requested shutdown: Ctrl-C, SIGTERM), 2 for bad parameters (message on
+    stderr names node and parameter), 3 for another mc-sim error, or the node's own code.
 
     ``defer_signals``: SIGINT and SIGTERM only end the spin (within 0.1 s) instead of raising
     KeyboardInterrupt wherever the node happens to be and shutting the context down, so a
@@ -417,10 +417,8 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
         while not done.done() and node.context.ok() and not stop:
             executor.spin_until_future_complete(done, timeout_sec=0.1 if defer_signals else 0.5)
         code = int(getattr(node, "exit_code", 0))
-    except KeyboardInterrupt:
-        pass
-    except ExternalShutdownException:
-        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # a requested shutdown (Ctrl-C, SIGTERM: rclpy's handler shuts the context down)
     except ConfigError as exc:
         print(f"mc-sim: configuration error: {exc}", file=sys.stderr)
         code = 2
