@@ -87,3 +87,28 @@ def test_ros2_run_resolves_mc_sim():
     assert ros2_run_lookup("mc_sim_bringup", "mc-sim", env) == PREFIX / "lib" / "mc_sim_bringup" / "mc-sim"
     assert ros2_run_lookup("mc_sim_bringup", "no-such-exe", env) is None
     assert ros2_run_lookup("no_such_package", "mc-sim", env) is None
+
+
+def test_builtin_scenarios_found_from_a_colcon_like_install(tmp_path):
+    """An isolated install per package, as ``colcon build`` makes (``install/<pkg>``), run by
+    another interpreter (colcon's system Python, not this venv) from outside a checkout:
+    ``mc-sim``'s built-in scenario names resolve to that install's ``share/`` (found from the
+    package's own location, not ``sys.prefix``)."""
+    ROOT = Path(__file__).resolve().parents[1]
+    system = Path("/usr/bin/python3.11")
+    if not system.exists():  # pragma: no cover - the brief's machine has it
+        pytest.skip("no system python3.11 to play colcon's interpreter")
+    paths = []  # --ignore-installed: never uninstall this venv's copy
+    for pkg in ("mc_sim_core", "mc_sim_bringup"):
+        prefix = tmp_path / "install" / pkg
+        subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                        "--ignore-installed", "--prefix", str(prefix), str(ROOT / "src" / pkg)],
+                       check=True, capture_output=True)
+        paths.append(str(prefix / "lib" / "python3.11" / "site-packages"))
+    code = ("from mc_sim_bringup.cli import resolve_scenario; "
+            "print(resolve_scenario('example2')); print(resolve_scenario('lathe_b8'))")
+    out = subprocess.run([str(system), "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                         env={"PYTHONPATH": os.pathsep.join(paths), "PATH": os.environ["PATH"]})
+    assert out.returncode == 0, out.stderr
+    share = tmp_path / "install" / "mc_sim_bringup" / "share" / "mc_sim_bringup" / "config" / "scenarios"
+    assert out.stdout.split() == [str(share / "example2.yaml"), str(share / "lathe_b8.yaml")]

@@ -12,11 +12,11 @@ DEFAULT_SCENARIO = "example1"
 
 
 def builtin_config_dir() -> Path:
-    """The config directory: ``./config`` in a checkout, else the installed share copy."""
-    here = Path.cwd() / "config"
-    if (here / "scenarios").is_dir():
-        return here
-    return Path(sys.prefix) / "share" / "mc_sim_bringup" / "config"
+    """The config directory: ``./config`` in a checkout, else the installed share copy
+    (pip or colcon install, :func:`mc_sim_bringup.share.config_dir`)."""
+    from mc_sim_bringup.share import config_dir
+
+    return config_dir()
 
 
 def resolve_scenario(ref: str | None) -> Path:
@@ -27,8 +27,10 @@ def resolve_scenario(ref: str | None) -> Path:
         return p
     cand = builtin_config_dir() / "scenarios" / f"{ref}.yaml"
     if not cand.exists():
-        names = sorted(q.stem for q in (builtin_config_dir() / "scenarios").glob("*.yaml"))
-        raise ConfigError(ref, "", f"no such scenario file or built-in scenario; built-in: {', '.join(names)}")
+        where = builtin_config_dir() / "scenarios"
+        names = sorted(q.stem for q in where.glob("*.yaml"))
+        raise ConfigError(ref, "", f"no such scenario file or built-in scenario; built-in ({where}): "
+                          f"{', '.join(names) or 'none: the package data is not installed there'}")
     return cand
 
 

@@ -236,18 +236,16 @@ def config_from_mapping(data: Any, source: str = "dataset config", prefix: str =
 
 def default_base() -> Path:
     """``config/scenarios/example2.yaml`` of a checkout, else the installed copy."""
-    here = Path.cwd() / "config" / "scenarios" / "example2.yaml"
-    if here.exists():
-        return here
-    return Path(sys.prefix) / "share" / "mc_sim_bringup" / "config" / "scenarios" / "example2.yaml"
+    from mc_sim_bringup.share import config_dir
+
+    return config_dir() / "scenarios" / "example2.yaml"
 
 
 def default_sensor_file() -> Path:
     """``config/sensors.yaml`` of a checkout, else the installed copy."""
-    here = Path.cwd() / "config" / "sensors.yaml"
-    if here.exists():
-        return here
-    return Path(sys.prefix) / "share" / "mc_sim_bringup" / "config" / "sensors.yaml"
+    from mc_sim_bringup.share import config_dir
+
+    return config_dir() / "sensors.yaml"
 
 
 def load_sensor_profile(path: str | Path | None = None, profile: str = "default") -> dict:
