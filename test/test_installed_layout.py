@@ -112,3 +112,26 @@ def test_builtin_scenarios_found_from_a_colcon_like_install(tmp_path):
     assert out.returncode == 0, out.stderr
     share = tmp_path / "install" / "mc_sim_bringup" / "share" / "mc_sim_bringup" / "config" / "scenarios"
     assert out.stdout.split() == [str(share / "example2.yaml"), str(share / "lathe_b8.yaml")]
+
+
+@pytest.mark.parametrize("copied,message", [
+    (["mc_sim_core"], "../setup_common.py not found"),
+    (["setup_common.py", "mc_sim_bringup"], "../../config/scenarios not found"),
+])
+def test_a_package_outside_the_repository_fails_to_build_loudly(tmp_path, copied, message):
+    """A workspace holding only some of the repository (a package without the shared setup
+    helper, or mc_sim_bringup without config/) does not build a package silently missing
+    its configuration: the build stops with a message saying what is missing."""
+    import shutil
+
+    ROOT = Path(__file__).resolve().parents[1]
+    src = tmp_path / "ws" / "src"
+    src.mkdir(parents=True)
+    for name in copied:
+        (shutil.copytree if (ROOT / "src" / name).is_dir() else shutil.copy)(ROOT / "src" / name, src / name)
+    pkg = copied[-1]
+    out = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation",
+                          "--ignore-installed", "--prefix", str(tmp_path / "install"), str(src / pkg)],
+                         capture_output=True, text=True)
+    assert out.returncode != 0
+    assert message in out.stdout + out.stderr

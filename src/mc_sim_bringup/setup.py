@@ -3,12 +3,19 @@ import glob
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SRC = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if not os.path.isfile(os.path.join(SRC, "setup_common.py")):
+    raise SystemExit("mc_sim_bringup: ../setup_common.py not found; the mc-sim packages build from the "
+                     "repository's src/ folder: put the whole repository into the workspace")
+sys.path.insert(0, SRC)
 from setup_common import ament_python_setup  # noqa: E402
 
 # The repository's config/ (scenarios, machines, materials) is installed to
 # share/mc_sim_bringup/config, so `mc-sim run example1` works outside a checkout.
 CONFIG = os.path.join("..", "..", "config")
+if not os.path.isdir(os.path.join(CONFIG, "scenarios")):
+    raise SystemExit("mc_sim_bringup: ../../config/scenarios not found; this package installs the "
+                     "repository's config/ (scenarios, machines, materials): build from a whole checkout")
 config_files = [
     (os.path.join("share", "mc_sim_bringup", "config", os.path.relpath(d, CONFIG)).rstrip("/."),
      sorted(glob.glob(os.path.join(d, "*.yaml"))))

@@ -2,7 +2,11 @@
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SRC = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if not os.path.isfile(os.path.join(SRC, "setup_common.py")):
+    raise SystemExit("mc_sim_process: ../setup_common.py not found; the mc-sim packages build from the "
+                     "repository's src/ folder: put the whole repository into the workspace")
+sys.path.insert(0, SRC)
 from setup_common import ament_python_setup  # noqa: E402
 
 ament_python_setup(
