@@ -5,6 +5,7 @@ invalid run-time set points, and nodes started alone by their console scripts.""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -464,3 +465,54 @@ def test_nodes_run_on_sim_time_with_one_clock_subscription(tmp_path):
             subs = [*node.subscriptions, *(node.sink.subscriptions if name == "bag_recorder" else [])]
             clock_subs = [s for s in subs if s.topic_name == "/clock"]
             assert len(clock_subs) == 1, name
+
+
+def _start_by_hand(scn, tmp_path, extra: list[str] = ()) -> dict:
+    """Every node of the graph started as ``ros2 run`` would (console script, params file),
+    with no supervisor: the processes by node name."""
+    from mc_sim_bringup.graph import NODES, graph_parameters
+    from mc_sim_bringup.supervisor import START_ORDER, executable
+
+    params = write_params_file(scn, tmp_path / "params.yaml", bag=tmp_path / "bag")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain()))
+    names = [n for n in START_ORDER if n in graph_parameters(scn, bag=tmp_path / "bag")]
+    assert set(names) <= set(NODES)
+    return {n: subprocess.Popen(executable(n) + ["--ros-args", "--params-file", str(params), "-r",
+                                                 f"__ns:=/{scn.namespace}", *extra],
+                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for n in names}
+
+
+def test_hand_started_graph_finishes_by_itself(tmp_path):
+    """Started by hand, every node exits 0 by itself at the end of the run (sim_clock's
+    ~/finished), the recorder once it has closed a complete bag."""
+    scn = short("example1", 0.2)
+    procs = _start_by_hand(scn, tmp_path)
+    try:
+        codes = {n: p.wait(timeout=180) for n, p in procs.items()}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+    assert codes == {n: 0 for n in procs}
+    assert (tmp_path / "bag" / "metadata.yaml").exists()
+    msgs = read(tmp_path / "bag")
+    assert {len(v) for k, v in msgs.items() if not k.endswith("events")} == {scn.n_ticks + 1}
+
+
+def test_exit_at_end_false_keeps_the_nodes_running(tmp_path):
+    """``exit_at_end: false`` (interactive use): the nodes outlive the run until stopped."""
+    scn = short("example1", 0.1)
+    procs = _start_by_hand(scn, tmp_path, ["-p", "exit_at_end:=false"])
+    try:
+        assert procs["sim_clock"].wait(timeout=180) == 0
+        time.sleep(3.0)
+        alive = [n for n, p in procs.items() if p.poll() is None]
+        assert set(alive) == set(procs) - {"sim_clock"}
+        for n in alive:
+            procs[n].send_signal(signal.SIGINT)
+        assert {n: procs[n].wait(timeout=60) for n in alive} == {n: 0 for n in alive}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+    assert (tmp_path / "bag" / "metadata.yaml").exists()

@@ -42,8 +42,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
-    raw_stamp_ns, share_clock, spin_node, with_sim_time
+from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, exit_at_end, message_class, node_source, \
+    number, raw_stamp_ns, share_clock, spin_node, with_sim_time
 from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS
 
 from mc_sim_bringup.tick_buffer import EXIT_INCOMPLETE, TickBuffer, is_tick_topic
@@ -187,6 +187,12 @@ class BagRecorderNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=steady)
         self._take_timer = self.create_timer(poll, self._take, clock=steady)
+        declare(self, "end_timeout", 10.0, "with exit_at_end: wall seconds after the end of the run to wait for "
+                "the publishers of event topics (the diagnosis node) to finish before closing, [0, 600]")
+        self._end_timeout = number(self, "end_timeout", ge=0.0, le=600.0, unit="s")
+        self._steady = steady
+        self._end_since: float | None = None
+        exit_at_end(self, self._on_finished)
 
     def _check_ready(self) -> None:
         if all(sub.get_publisher_count() >= 1 for sub in [self._clock_sub, *(sub for sub, _ in self._subs)]):
@@ -237,6 +243,28 @@ class BagRecorderNode(Node):
             msg = self._progress_msg
             msg.clock.sec, msg.clock.nanosec = progress // NS, progress % NS
             self._progress_pub.publish(msg)
+
+    def _on_finished(self, t_end_ns: int) -> None:
+        """sim_clock has finished: close once the event topics' publishers are gone (they
+        exit after their last message) or ``end_timeout`` has passed; then exit."""
+        import time
+
+        if self._end_since is None:
+            self._end_since = time.monotonic()
+            self._end_timer = self.create_timer(0.05, self._end_check, clock=self._steady)
+
+    def _end_check(self) -> None:
+        import time
+
+        if self.done.done():
+            return
+        left = [t for t in self._event_topics if self.sink.count_publishers(t)]
+        if not left or time.monotonic() - self._end_since > self._end_timeout:
+            if left:
+                self.get_logger().warning(f"closing the bag {self._end_timeout:g} s after the end of the run; "
+                                          f"still publishing: {', '.join(left)}")
+            self._take()
+            self.done.set_result(True)
 
     def _on_event(self, topic: str, data: bytes) -> None:
         """Write an event message at once (stamped by its header, else by the newest /clock)."""

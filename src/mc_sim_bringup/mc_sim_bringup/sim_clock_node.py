@@ -15,7 +15,10 @@ With ``recorder`` set (the bag recorder's ``~/progress`` topic), the clock never
 than ``max_recorder_lag`` of sim time ahead of what the recorder has written (the writers'
 histories hold 10 s, so a slow recorder slows the run down instead of losing messages),
 and the run is finished only once the recorder has written the last tick: a supervisor may
-stop every node as soon as sim_clock is done.
+stop every node as soon as sim_clock is done. At the end (or when it gives up) the node
+publishes the last tick's time once on ``~/finished`` (rosgraph_msgs/Clock, reliable,
+transient-local): every other node with ``exit_at_end`` (the default) exits on it by
+itself, the recorder once it has closed the bag.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import CLOCK_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
+from mc_sim_core.ros import CLOCK_QOS, LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
     raw_stamp_ns, reader_qos, spin_node
 
 EXIT_TIMEOUT = 4
@@ -106,6 +109,7 @@ class SimClockNode(Node):
         self._wall0 = 0.0
         self._sim0 = 0
         self.pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self._finished_pub = self.create_publisher(Clock, "~/finished", LOCKSTEP_QOS)
         for topic, cls in zip(self.participants, types):
             self.create_subscription(cls, topic, lambda data, t=topic: self._on_output(t, data), watch_qos,
                                      raw=True)
@@ -123,6 +127,19 @@ class SimClockNode(Node):
         self._startup_timer = self.create_timer(0.02, self._startup)
         self.add_on_set_parameters_callback(self._check_params)
         self.add_post_set_parameters_callback(self._params_set)
+
+    def _finish(self, ok: bool) -> None:
+        """End the run: announce it on ``~/finished`` (the other nodes exit on it), then done."""
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = self.t_ns // NS, self.t_ns % NS
+        self._finished_pub.publish(msg)
+        self.done.set_result(ok)
+
+    def close(self) -> None:
+        """Before the process exits: wait until every node has the end-of-run message."""
+        from mc_sim_core.ros import flush_publishers
+
+        flush_publishers(self, timeout_s=5.0)
 
     def _check_params(self, params: list[Parameter]) -> SetParametersResult:
         """Refuse a real_time_factor set at run time outside [0, 1000]."""
@@ -157,7 +174,7 @@ class SimClockNode(Node):
                           f"{', '.join(missing)}; stopping")
             self.get_logger().error(self.error)
             self.exit_code = EXIT_TIMEOUT
-            self.done.set_result(False)
+            self._finish(False)
 
     # --- control ---------------------------------------------------------------------
     def start(self) -> None:
@@ -244,7 +261,7 @@ class SimClockNode(Node):
             self.get_logger().info(f"finished: {self.ticks} ticks to t = {self.t_ns / NS:g} s in {self.wall_s:.3f} s "
                                    f"wall ({self.t_ns / NS / max(self.wall_s, 1e-9):.2f}x real time; "
                                    f"{self.resends} tick(s) sent again)")
-            self.done.set_result(True)
+            self._finish(True)
             return
         rtf = self.rtf
         if rtf > 0 and time.perf_counter() < self._wall0 + (nxt - self._sim0) / NS / rtf:
@@ -267,7 +284,7 @@ class SimClockNode(Node):
                           f"(clock at t = {self.t_ns / NS:.6f} s); stopping")
             self.get_logger().error(self.error)
             self.exit_code = EXIT_TIMEOUT
-            self.done.set_result(False)
+            self._finish(False)
             return
         if not self.waiting:
             return
@@ -282,7 +299,7 @@ class SimClockNode(Node):
                           f"within {self.timeout:g} s; stopping")
             self.get_logger().error(self.error)
             self.exit_code = EXIT_TIMEOUT
-            self.done.set_result(False)
+            self._finish(False)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -2,9 +2,10 @@
 
 Each node is started as its console script with ``--ros-args --params-file <generated>``
 and ``-r __ns:=/<namespace>``, exactly as ``ros2 run <pkg> <node>`` would start it. The
-supervisor waits for ``sim_clock`` to finish, gives the recorder a moment to take the last
-messages, then stops every node with SIGINT (Ctrl-C semantics, so the bag is closed
-cleanly), escalating to SIGTERM/SIGKILL only if a node does not exit. If any node dies
+supervisor waits for ``sim_clock`` to finish and every node to exit by itself (code 0) on
+sim_clock's end-of-run message, the recorder once it has closed the bag; a node still
+running after that is stopped with SIGINT (Ctrl-C semantics, so the bag is closed cleanly),
+escalating to SIGTERM/SIGKILL only if it does not exit. If any node fails
 early, everything is stopped and the run fails with that node's name and exit code; so
 does a run whose recorder found a hole in the bag (exit code 5, topic and ticks named) or
 exited without closing the bag.
@@ -106,8 +107,15 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
         wall = time.perf_counter() - t0
         if code != 0:
             raise NodeFailure(f"node 'sim_clock' exited with code {code}: {_tail(log_dir / 'sim_clock.log')}")
-        time.sleep(drain_s)  # event topics (/diagnostics) of the last ticks; sim_clock waited for the bag
-        _check_alive(procs, log_dir)  # e.g. a recorder that died before it could close the bag
+        # every node exits by itself on sim_clock's ~/finished (the recorder once the bag is
+        # closed); wait for that, then stop what is left (a node that ignored it)
+        end = time.perf_counter() + drain_s + 20.0
+        while time.perf_counter() < end and any(p.poll() is None for p in procs.values()):
+            time.sleep(0.02)
+        for name, p in procs.items():
+            if p.poll() not in (None, 0):
+                raise NodeFailure(f"node '{name}' exited with code {p.returncode} at the end of the run; "
+                                  f"log: {log_dir / (name + '.log')}\n{_tail(log_dir / (name + '.log'))}")
     finally:
         codes = _stop_all(procs)
         for f in logs.values():
@@ -118,9 +126,11 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
 
 
 def _check_alive(procs: dict[str, subprocess.Popen], log_dir: Path) -> None:
-    """Raise NodeFailure naming the first node other than sim_clock that has exited."""
+    """Raise NodeFailure naming the first node other than sim_clock that has failed (a node
+    exits 0 by itself once sim_clock has announced the end; if that happened too early,
+    sim_clock stops with the missing participant named)."""
     for name, p in procs.items():
-        if name != "sim_clock" and p.poll() is not None:
+        if name != "sim_clock" and p.poll() not in (None, 0):
             raise NodeFailure(f"node '{name}' exited early with code {p.returncode}; "
                               f"log: {log_dir / (name + '.log')}\n{_tail(log_dir / (name + '.log'))}")
 

@@ -271,6 +271,7 @@ class LockstepParticipant(Node):
         self.rejected: dict[str, int] = {}
         self.ticks = 0
         self.create_subscription(Clock, "/clock", self._on_clock, self.reader_qos, raw=True)
+        exit_at_end(self)
 
     def register_output(self, pub: "TopicPublisher") -> None:
         """Keep ``pub`` for answering a repeated /clock (TopicPublisher calls this)."""
@@ -370,6 +371,46 @@ class LockstepParticipant(Node):
             self.ticks += 1
 
 
+#: sim_clock's end-of-run topic, relative to the machine namespace (sim_clock's ``~/finished``):
+#: rosgraph_msgs/Clock, the time of the last tick; published once, reliable and transient-local
+FINISHED_TOPIC = "sim_clock/finished"
+
+
+def exit_at_end(node: Node, on_finished: Callable[[int], None] | None = None) -> None:
+    """Declare ``exit_at_end``; if true, give the node a ``done`` future (:func:`spin_node`
+    stops on it, exit code 0) that completes when sim_clock announces the end of the run on
+    :data:`FINISHED_TOPIC`: at once, or, with ``on_finished(t_end_ns)``, when that callback
+    (or a later one of the node) completes ``node.done``."""
+    declare(node, "exit_at_end", True, "exit by itself (code 0) once sim_clock has finished the run (the "
+            "recorder after closing the bag); false: keep running, e.g. for interactive use")
+    if not node.get_parameter("exit_at_end").value:
+        return
+    node.done = Future()
+
+    def finished(data: bytes) -> None:
+        sec, nsec = _CLOCK.unpack_from(data, 4)
+        if node.done.done():
+            return
+        if on_finished is None:
+            node.done.set_result(True)
+        else:
+            on_finished(sec * NS + nsec)
+
+    node.create_subscription(Clock, FINISHED_TOPIC, finished, LOCKSTEP_QOS, raw=True)
+
+
+def flush_publishers(node: Node, timeout_s: float = 2.0) -> None:
+    """Wait (at most ``timeout_s`` each) until every reliable reader has acknowledged what the
+    node's publishers sent, so a process that exits right after publishing loses nothing."""
+    from rclpy.duration import Duration
+
+    for pub in list(node.publishers):
+        try:
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+        except Exception:  # noqa: BLE001 - a publisher of a context that is gone already
+            pass
+
+
 def reader_qos(node: Node) -> QoSProfile:
     """The node's ``lockstep_qos`` parameter as a QoS profile; ConfigError if unknown."""
     value = node.get_parameter("lockstep_qos").value
@@ -417,6 +458,7 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
         while not done.done() and node.context.ok() and not stop:
             executor.spin_until_future_complete(done, timeout_sec=0.1 if defer_signals else 0.5)
         code = int(getattr(node, "exit_code", 0))
+        flush_publishers(node)  # the end of a run: the last messages reach the recorder
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # a requested shutdown (Ctrl-C, SIGTERM: rclpy's handler shuts the context down)
     except ConfigError as exc:

@@ -25,8 +25,8 @@ from sensor_msgs.msg import JointState
 
 from mc_sim_core.cdr import parse_doubles, parse_joint_state
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import LOCKSTEP_QOS, NS, declare, declare_schema, node_source, number, read_schema, \
-    set_stamp, spin_node, with_sim_time
+from mc_sim_core.ros import LOCKSTEP_QOS, NS, declare, declare_schema, exit_at_end, node_source, number, \
+    read_schema, set_stamp, spin_node, with_sim_time
 from mc_sim_diag.breakage import BreakageDetector, BreakageDetectorParams
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR}
@@ -80,6 +80,30 @@ class ToolDiagnosisNode(Node):
         self.pub_event = self.create_publisher(DiagnosticStatus, "diagnosis/events", LOCKSTEP_QOS)
         for topic, (cls, cb) in subs.items():
             self.create_subscription(cls, topic, cb, LOCKSTEP_QOS, raw=True)
+        self._processed_ns = -1  # newest sample given to the detector
+        self._end_ns: int | None = None  # the run's last tick, once sim_clock has finished
+        exit_at_end(self, self._on_finished)
+        if getattr(self, "done", None) is not None:
+            # inputs that never complete the last sample must not keep the node alive
+            from rclpy.clock import Clock as WallClock, ClockType
+
+            steady = WallClock(clock_type=ClockType.STEADY_TIME)
+            self._end_timer = self.create_timer(1.0, self._end_check, clock=steady)
+            self._end_wait = 0
+
+    def _on_finished(self, t_end_ns: int) -> None:
+        """sim_clock has finished: exit once every sample up to its last tick is processed."""
+        self._end_ns = t_end_ns
+        if self._processed_ns >= t_end_ns:
+            self.done.set_result(True)
+
+    def _end_check(self) -> None:
+        if self._end_ns is not None and not self.done.done():
+            self._end_wait += 1
+            if self._end_wait >= 10:
+                self.get_logger().warning(f"run finished at t = {self._end_ns / NS:.6f} s, last complete sample "
+                                          f"at {self._processed_ns / NS:.6f} s; exiting")
+                self.done.set_result(True)
 
     def _init_fracture(self) -> None:
         """The lathe: insert fracture from the spindle motor current (turning, no teeth)."""
@@ -141,6 +165,9 @@ class ToolDiagnosisNode(Node):
             self.detections += 1
             self.pub_event.publish(self._status(t_ns))
         self._publish_status(t_ns)
+        self._processed_ns = t_ns
+        if self._end_ns is not None and t_ns >= self._end_ns and not self.done.done():
+            self.done.set_result(True)
 
     # --- diagnostics --------------------------------------------------------------------
     def _status(self, t_ns: int) -> DiagnosticStatus:
