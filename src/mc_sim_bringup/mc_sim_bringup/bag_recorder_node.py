@@ -42,7 +42,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
+from mc_sim_core.ros import pin_use_sim_time, LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
     raw_stamp_ns, share_clock, spin_node, with_sim_time
 from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS
 
@@ -81,6 +81,7 @@ class BagRecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         overrides = with_sim_time(kwargs)
         super().__init__(kwargs.pop("node_name", "bag_recorder"), parameter_overrides=overrides, **kwargs)
+        pin_use_sim_time(self)
         src = node_source(self)
         declare(self, "bag", "", "output bag directory (must not exist)")
         declare(self, "storage", "mcap", "bag storage: mcap or sqlite3")

@@ -32,7 +32,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import CLOCK_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
+from mc_sim_core.ros import pin_use_sim_time, CLOCK_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
     raw_stamp_ns, reader_qos, spin_node
 
 EXIT_TIMEOUT = 4
@@ -43,6 +43,7 @@ class SimClockNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(kwargs.pop("node_name", "sim_clock"), **kwargs)
+        pin_use_sim_time(self)
         src = node_source(self)
         declare(self, "comm_step", 1.0e-3, "communication step: sim time between two /clock ticks [s], (0, 0.1]")
         declare(self, "end_time", 1.0, "simulated time of the last tick [s], [0, 1e6]")
@@ -128,8 +129,12 @@ class SimClockNode(Node):
         """Refuse a real_time_factor set at run time outside [0, 1000]."""
         for p in params:
             v = p.value
-            if p.name == "real_time_factor" and (isinstance(v, bool) or not isinstance(v, (int, float))
-                                                 or not 0.0 <= v <= 1000.0):
+            if p.name != "real_time_factor":
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                return SetParametersResult(successful=False,
+                                           reason=f"real_time_factor: expected a number in [0, 1000], got {v!r}")
+            if not 0.0 <= v <= 1000.0:
                 return SetParametersResult(successful=False,
                                            reason=f"real_time_factor: {v!r} is outside the allowed range [0, 1000]")
         return SetParametersResult(successful=True)

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rosgraph_msgs.msg import Clock
 
 from mc_sim_core.cdr import parse_doubles, parse_joint_state
@@ -92,6 +92,25 @@ def share_clock(node: Node) -> Callable[[int], None] | None:
             clock.set_ros_time_override(t)
 
     return feed
+
+
+def pin_use_sim_time(node: Node) -> None:
+    """Refuse a run-time change of ``use_sim_time`` (``ros2 param set ... use_sim_time false``)
+    with a reason: time belongs to sim_clock, every other node follows its /clock (and
+    sim_clock itself runs on wall time); switching would silently change nothing or break
+    the lockstep. Setting the current value again is accepted."""
+    def check(params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name == "use_sim_time" and node.has_parameter("use_sim_time") and \
+                    p.value != node.get_parameter("use_sim_time").value:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"use_sim_time cannot be changed at run time (it is "
+                           f"{str(node.get_parameter('use_sim_time').value).lower()}): time belongs to sim_clock, "
+                           "which publishes /clock from wall time and drives every other node's clock")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)
 
 
 def node_source(node: Node) -> str:
@@ -233,6 +252,7 @@ class LockstepParticipant(Node):
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, parameter_overrides=with_sim_time(kwargs), **kwargs)
+        pin_use_sim_time(self)
         declare(self, "dt", 2.0e-5, "integration step of the model [s], allowed (0, 1e-3]")
         declare(self, "comm_step", 1.0e-3, "communication step: one /clock tick [s], a multiple of dt")
         declare(self, "passthrough", False, "benchmark only: skip the model, publish the initial state every tick")

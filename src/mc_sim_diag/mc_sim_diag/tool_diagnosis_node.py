@@ -25,7 +25,7 @@ from sensor_msgs.msg import JointState
 
 from mc_sim_core.cdr import parse_doubles, parse_joint_state
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import LOCKSTEP_QOS, NS, declare, declare_schema, node_source, number, read_schema, \
+from mc_sim_core.ros import pin_use_sim_time, LOCKSTEP_QOS, NS, declare, declare_schema, node_source, number, read_schema, \
     set_stamp, spin_node, with_sim_time
 from mc_sim_diag.breakage import BreakageDetector, BreakageDetectorParams
 
@@ -39,6 +39,7 @@ class ToolDiagnosisNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         overrides = with_sim_time(kwargs)
         super().__init__(kwargs.pop("node_name", "tool_diagnosis"), parameter_overrides=overrides, **kwargs)
+        pin_use_sim_time(self)
         declare(self, "detector_kind", "tooth_breakage", "tooth_breakage (milling) or insert_fracture (turning)")
         self.kind = self.get_parameter("detector_kind").value
         if self.kind not in ("tooth_breakage", "insert_fracture"):
