@@ -35,7 +35,7 @@ from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, \
     declare_schema, node_source, number, read_schema, spin_node
 from mc_sim_core.topics import EVENTS_TOPIC, TURNING_PROCESS_TOPICS, teeth_topic
-from mc_sim_process.faults import ToothBreakage, breakage_schedule, breakage_status, parse_faults, \
+from mc_sim_process.faults import ToothBreakage, breakage_schedule, breakage_status, parse_fault, parse_faults, \
     parse_live_fault, runout_status
 from mc_sim_process.kienzle import KienzleMaterial
 from mc_sim_process.milling import MillingParams, MillingProcess, _MillingScalars, cutting_forces
@@ -168,8 +168,8 @@ class CuttingProcessNode(LockstepParticipant):
                 item = dict(item) if isinstance(item, dict) else item
                 if isinstance(item, dict):
                     item.setdefault("t", t_next)
-                (fault,) = parse_faults([item], node_source(self), math.inf, 1, "inject_fault",
-                                        kinds=("insert_fracture",))
+                fault = parse_fault(item, node_source(self), math.inf, 1, "inject_fault",
+                                    kinds=("insert_fracture",))
                 if fault.t < t_next:
                     raise ConfigError(node_source(self), "inject_fault.t", f"{fault.t!r} s is in the past; allowed: "
                                       f"[{t_next:g}, inf) s, or leave t out")

@@ -29,29 +29,32 @@ def parse_faults(items: Any, source: str, duration: float, z: int, prefix: str =
         items = []
     if not isinstance(items, list):
         raise ConfigError(source, prefix, f"expected a list of fault events, got {type(items).__name__}")
-    faults: list[ToothBreakage] = []
-    for i, item in enumerate(items):
-        key = f"{prefix}[{i}]"
-        item = require_mapping(item, source, key)
-        kind = item.get("type")
-        if kind not in kinds:
-            raise ConfigError(source, f"{key}.type", f"unknown fault type {kind!r}; allowed: {', '.join(kinds)}")
-        if kind == "insert_fracture":
-            from mc_sim_process.turning import InsertFracture
-
-            check_keys(item, source, key, {"type", "t", "force_factor"}, set())
-            t = number_in(item, "t", source, key, ge=0.0, le=duration if math.isfinite(duration) else None, unit="s")
-            factor = number_in(item, "force_factor", source, key, ge=0.0, le=5.0, unit="(force multiplier)")
-            faults.append(InsertFracture(t, factor))
-            continue
-        check_keys(item, source, key, {"type", "t", "tooth"}, set())
-        t = number_in(item, "t", source, key, ge=0.0, le=duration if math.isfinite(duration) else None, unit="s")
-        tooth = number_in(item, "tooth", source, key, ge=1, le=z, unit="(tooth number)")
-        if not float(tooth).is_integer():
-            raise ConfigError(source, f"{key}.tooth", f"expected a whole tooth number in [1, {z}], got {tooth:g}")
-        faults.append(ToothBreakage(t, int(tooth)))
+    faults = [parse_fault(item, source, duration, z, f"{prefix}[{i}]", kinds) for i, item in enumerate(items)]
     faults.sort(key=lambda f: f.t)
     return tuple(faults)
+
+
+def parse_fault(item: Any, source: str, duration: float, z: int, key: str,
+                kinds: tuple[str, ...] = ("tooth_breakage",)) -> Any:
+    """Validate one fault event (a mapping); messages name it ``key`` (``faults[2]`` in a
+    list, ``inject_fault`` for a single mapping set at run time)."""
+    item = require_mapping(item, source, key)
+    kind = item.get("type")
+    if kind not in kinds:
+        raise ConfigError(source, f"{key}.type", f"unknown fault type {kind!r}; allowed: {', '.join(kinds)}")
+    if kind == "insert_fracture":
+        from mc_sim_process.turning import InsertFracture
+
+        check_keys(item, source, key, {"type", "t", "force_factor"}, set())
+        t = number_in(item, "t", source, key, ge=0.0, le=duration if math.isfinite(duration) else None, unit="s")
+        factor = number_in(item, "force_factor", source, key, ge=0.0, le=5.0, unit="(force multiplier)")
+        return InsertFracture(t, factor)
+    check_keys(item, source, key, {"type", "t", "tooth"}, set())
+    t = number_in(item, "t", source, key, ge=0.0, le=duration if math.isfinite(duration) else None, unit="s")
+    tooth = number_in(item, "tooth", source, key, ge=1, le=z, unit="(tooth number)")
+    if not float(tooth).is_integer():
+        raise ConfigError(source, f"{key}.tooth", f"expected a whole tooth number in [1, {z}], got {tooth:g}")
+    return ToothBreakage(t, int(tooth))
 
 
 def breakage_schedule(faults: tuple[ToothBreakage, ...], dt: float, substeps: int) -> dict[int, tuple[tuple[int, int], ...]]:
@@ -78,7 +81,7 @@ def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "
     if isinstance(item["t"], (int, float)) and not isinstance(item["t"], bool) and item["t"] < t_next:
         raise ConfigError(source, f"{key}.t", f"{item['t']!r} s is in the past; allowed: [{t_next:g}, inf) s "
                           "(the next communication step), or leave t out")
-    (fault,) = parse_faults([item], source, math.inf, z, key)
+    fault = parse_fault(item, source, math.inf, z, key)
     return ToothBreakage(fault.t, fault.tooth, "live")
 
 
@@ -89,11 +92,17 @@ def fracture_status(t: float, force_factor: float, origin: str = "scenario") -> 
                                       ("origin", origin)))
 
 
+def clean_length(x: float) -> float:
+    """A length (m) rounded to 1e-12 m (a picometre, far below any run-out that matters):
+    the float noise of a difference of equal radii (-3.5e-18) becomes 0.0, never -0.0."""
+    return round(float(x), 12) + 0.0
+
+
 def runout_status(radii: "tuple[float, ...] | list[float]") -> Status:
     """Ground-truth event: the tool's tooth radii r_i (m) and run-out r_i - mean(r) (m)."""
     mean = sum(radii) / len(radii)
     values = [(f"r_{i + 1}", repr(float(r))) for i, r in enumerate(radii)]
-    values += [(f"runout_{i + 1}", repr(float(r - mean))) for i, r in enumerate(radii)]
+    values += [(f"runout_{i + 1}", repr(clean_length(r - mean))) for i, r in enumerate(radii)]
     return Status(0, "cutter/runout", f"z = {len(radii)}, max run-out {max(radii) - min(radii):.3g} m",
                   "cutting_process", tuple(values))
 
