@@ -295,3 +295,38 @@ class InProcessGraph:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def help_samples(make: Any) -> list[tuple[str, dict[str, Any], Any]]:
+    """Parameter sets that build the node class ``make`` once per model, for its ``--help``
+    (:func:`mc_sim_core.ros.node_help`): ``(section label, parameters, cleanup or None)``.
+
+    The first set is that of the mc5 scenario example1; the lathe scenario lathe_b8 adds the
+    parameters of the node's lathe model. The recorder gets a bag path in a temporary
+    directory (removed by the cleanup) and sim_clock its defaults.
+    """
+    import shutil
+    import tempfile
+
+    from mc_sim_bringup.cli import builtin_config_dir
+    from mc_sim_bringup.scenario import load_scenario
+
+    target = f"{getattr(make, '__module__', '')}:{getattr(make, '__qualname__', '')}"
+    name = next((n for n, spec in NODES.items() if spec[2] == target), None)
+    if name in (None, "sim_clock"):
+        return [("", {}, None)]
+    out: list[tuple[str, dict[str, Any], Any]] = []
+    for scenario in ("example1", "lathe_b8"):
+        try:
+            scn = load_scenario(builtin_config_dir() / "scenarios" / f"{scenario}.yaml")
+        except Exception:  # noqa: BLE001 - help without the config files: what can be declared
+            continue
+        tmp = Path(tempfile.mkdtemp(prefix="mc-sim-help-"))
+        params = graph_parameters(scn, bag=tmp / "bag", diagnosis=True).get(name)
+        if params is None:
+            shutil.rmtree(tmp, ignore_errors=True)
+            continue
+        label = "" if not out else (f"model={params['model']} ({scn.kind} scenario {scn.name}) adds"
+                                    if "model" in params else f"{scn.kind} scenario {scn.name} adds")
+        out.append((label, params, lambda d=tmp: shutil.rmtree(d, ignore_errors=True)))
+    return out or [("", {}, None)]

@@ -118,8 +118,14 @@ def node_source(node: Node) -> str:
     return f"node '{node.get_fully_qualified_name()}' parameters"
 
 
+#: while :func:`node_help` builds a node: (name, default, description) of every declaration
+_DECLARED: list[tuple[str, Any, str]] | None = None
+
+
 def declare(node: Node, name: str, default: Any, description: str, *, read_only: bool = True) -> Any:
     """Declare a parameter with a description (dynamic typing: the value is validated by us)."""
+    if _DECLARED is not None:
+        _DECLARED.append((name, default, description))
     desc = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
     return node.declare_parameter(name, default, desc).value
 
@@ -390,7 +396,8 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
     spins until it completes and returns its ``exit_code``; a node with ``close()`` (the bag
     recorder) is closed first and its ``exit_code`` read after that. Returns the process exit
     code: 0, 2 for bad parameters (message on stderr names node and parameter), the node's
-    own code, 1 otherwise.
+    own code, 1 otherwise. A requested shutdown (SIGINT or SIGTERM) exits 0. ``-h`` or
+    ``--help`` (before ``--ros-args``) prints :func:`node_help` and returns 0.
 
     ``defer_signals``: SIGINT and SIGTERM only end the spin (within 0.1 s) instead of raising
     KeyboardInterrupt wherever the node happens to be and shutting the context down, so a
@@ -402,13 +409,18 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    argv = sys.argv if args is None else args
+    cli = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in cli or "--help" in cli:
+        print(node_help(make, argv[0] if argv else ""))
+        return 0
     stop: list[int] = []
     if defer_signals:
-        rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, _frame: stop.append(signum))
     else:
-        rclpy.init(args=sys.argv if args is None else args)
+        rclpy.init(args=argv)
     node = None
     code = 0
     try:
@@ -422,10 +434,10 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
         while not done.done() and node.context.ok() and not stop:
             executor.spin_until_future_complete(done, timeout_sec=0.1 if defer_signals else 0.5)
         code = int(getattr(node, "exit_code", 0))
-    except KeyboardInterrupt:
-        pass
-    except ExternalShutdownException:
-        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        # A requested shutdown: SIGINT (KeyboardInterrupt, or rclpy's handler shutting the
+        # context down when the starting shell ignored SIGINT) or SIGTERM. Not a failure.
+        code = 0
     except ConfigError as exc:
         print(f"mc-sim: configuration error: {exc}", file=sys.stderr)
         code = 2
@@ -441,3 +453,74 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _help_value(value: Any) -> str:
+    if value is None:
+        return "required"
+    if isinstance(value, bool):
+        return f"default {str(value).lower()}"
+    return f"default {value!r}"
+
+
+def node_help(make: Callable[..., Node], prog: str = "") -> str:
+    """Usage and parameters (name, default, description) of a node console script.
+
+    Generated from the node's own declarations: the node is built (in a private context,
+    nothing published) with each parameter set of
+    :func:`mc_sim_bringup.graph.help_samples` (one per model: the mc5 and the lathe
+    scenario), recording every :func:`declare`; a model's extra parameters get a section of
+    their own. Defaults are the declared ones ("required": no default).
+    """
+    import importlib
+    import os
+    import textwrap
+
+    global _DECLARED
+    try:
+        samples = importlib.import_module("mc_sim_bringup.graph").help_samples(make)
+    except ImportError:  # pragma: no cover - mc_sim_bringup is installed with every node
+        samples = [("", {}, None)]
+    sections: list[tuple[str, list[tuple[str, Any, str]]]] = []
+    seen: dict[str, Any] = {}
+    name = ""
+    for label, params, cleanup in samples:
+        ctx = rclpy.Context()
+        rclpy.init(args=[], context=ctx, domain_id=232)  # a domain of its own: nothing is seen
+        _DECLARED = []
+        node = None
+        try:
+            node = make(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        except (McSimError, KeyError, ValueError, TypeError):
+            pass  # every declaration before the failure is recorded
+        finally:
+            declared, _DECLARED = _DECLARED, None
+            if node is not None:
+                name = node.get_name()
+                node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+            if cleanup is not None:
+                cleanup()
+        new = [d for d in declared if d[0] not in seen or seen[d[0]] != d[1]]
+        for d in declared:
+            seen.setdefault(d[0], d[1])
+        if new:
+            sections.append((label, new))
+    module = sys.modules.get(getattr(make, "__module__", ""), None)
+    doc = (getattr(module, "__doc__", None) or "").strip()
+    prog = os.path.basename(prog) or name or "node"
+    lines = [f"usage: {prog} [-h] [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] [-r __ns:=/NAMESPACE]]",
+             ""]
+    if doc:
+        lines += [doc, ""]
+    lines += ["Parameters (ROS parameters: --ros-args -p name:=value, or a params file; "
+              "use_sim_time is fixed, time comes from sim_clock):"]
+    for label, decls in sections:
+        if label:
+            lines += ["", f"  {label}:"]
+        for pname, default, desc in decls:
+            lines.append(f"  {pname} ({_help_value(default)})")
+            lines += textwrap.wrap(desc, width=96, initial_indent="      ", subsequent_indent="      ")
+    lines += ["", "Exit codes: 0 done or stopped (SIGINT, SIGTERM), 2 bad parameters, 3 other mc-sim errors, "
+              "4 participant timeout (sim_clock), 5 incomplete bag (bag_recorder), 1 otherwise."]
+    return "\n".join(lines)
