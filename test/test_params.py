@@ -98,3 +98,154 @@ def test_runout_of_equal_radii_is_zero():
     vals = [float(v) for k, v in st.values if k.startswith("runout_")]
     assert vals[4] == pytest.approx(0.02510 - (0.025 * 4 + 0.02505 + 0.02510) / 6, abs=1e-12)
     assert all(math.copysign(1.0, v) == 1.0 for v in vals if v == 0.0)  # 0.0, never -0.0
+
+
+# --- ros2 param dump, and starting the graph from the dumps -----------------------------------
+
+def param_dump(executor, client: AsyncParameterClient, fqn: str) -> str:
+    """What ``ros2 param dump <fqn>`` prints: ListParameters, GetParameters, names nested by
+    dots under ``<fqn>: {ros__parameters: ...}``, ``yaml.dump(default_flow_style=False)``."""
+    import yaml
+    from rclpy.parameter import parameter_value_to_python
+
+    names = sorted(_wait(executor, client.list_parameters()).result.names)
+    values = _wait(executor, client.get_parameters(names)).values
+    params: dict = {}
+    for name, value in zip(names, values):
+        *parents, leaf = name.split(".")
+        d = params
+        for p in parents:
+            d = d.setdefault(p, {})
+        d[leaf] = parameter_value_to_python(value)
+    return yaml.dump({fqn: {"ros__parameters": params}}, default_flow_style=False)
+
+
+def _raw(path):
+    from rosbags.highlevel import AnyReader
+
+    from graph_helpers import TS
+
+    out: dict[str, list] = {}
+    with AnyReader([path], default_typestore=TS) as reader:
+        for conn, ts, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((ts, bytes(raw)))
+    return out
+
+
+def _nulls(tree, path=""):
+    if isinstance(tree, dict):
+        return [n for k, v in tree.items() for n in _nulls(v, f"{path}.{k}" if path else k)]
+    return [path] if tree is None else []
+
+
+def test_parameter_dumps_load_back_and_run_the_same_graph(tmp_path):
+    """Dump every node of a live graph as ``ros2 param dump`` does; start every node's
+    console script with ``--params-file`` its dump (nothing else but the namespace); the
+    second run records the same bytes on every topic. No dumped value is null, every
+    parameter has a description, test-only parameters are not shown."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import yaml
+
+    scn = short("example1", 0.3)
+    bag = tmp_path / "bag"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    cli = Node("param_dumper", context=ctx)
+    dumps: dict[str, Path] = {}
+    try:
+        with InProcessGraph(scn, bag=bag, context=ctx, extra_nodes=(cli,), diagnosis=True) as g:
+            res = g.run(wall_limit=300)
+            assert res.exit_code == 0, res.error
+            for name, node in g.nodes.items():  # still alive: their parameter services answer
+                fqn = node.get_fully_qualified_name()
+                client = _client(g, cli, name)
+                text = param_dump(g.executor, client, fqn)
+                doc = yaml.safe_load(text)
+                assert list(doc) == [fqn] and "use_sim_time" in doc[fqn]["ros__parameters"]
+                assert _nulls(doc) == [], f"{fqn}: unset parameters in the dump: {_nulls(doc)}"
+                assert "drop_ticks" not in doc[fqn]["ros__parameters"]
+                names = _wait(g.executor, client.list_parameters()).result.names
+                described = _wait(g.executor, client.describe_parameters(names)).descriptors
+                bare = [d.name for d in described if not d.description and d.name not in
+                        ("use_sim_time", "start_type_description_service")]
+                assert bare == [], f"{fqn}: parameters without a description: {bare}"
+                dumps[name] = tmp_path / f"{name}.yaml"
+                dumps[name].write_text(text)
+    finally:
+        cli.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    first = _raw(bag)
+    bag.rename(tmp_path / "bag_first")  # the dumped recorder writes to the same path again
+    # second run: one process per node, parameters from its dump only (as ros2 run would)
+    domain = fresh_domain()
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    from mc_sim_bringup.graph import NODES
+
+    procs, logs = {}, {}
+    for name, path in dumps.items():
+        logs[name] = tmp_path / f"{name}.log"
+        with open(logs[name], "w") as log:
+            procs[name] = subprocess.Popen([str(Path(sys.prefix) / "bin" / NODES[name][1]), "--ros-args",
+                                            "--params-file", str(path), "-r", f"__ns:=/{scn.namespace}"],
+                                           stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
+    try:
+        end = time.monotonic() + 300
+        while procs["sim_clock"].poll() is None and time.monotonic() < end:
+            early = {n: p.returncode for n, p in procs.items() if n != "sim_clock" and p.poll() is not None}
+            assert not early, {n: (c, logs[n].read_text()[-600:]) for n, c in early.items()}
+            time.sleep(0.1)
+        assert procs["sim_clock"].poll() == 0, logs["sim_clock"].read_text()[-800:]
+        time.sleep(1.0)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        codes = {n: p.wait(timeout=60) for n, p in procs.items()}
+    assert codes == {n: 0 for n in procs}, {n: logs[n].read_text()[-600:] for n, c in codes.items() if c}
+    second = _raw(bag)
+    assert sorted(second) == sorted(first)
+    differ = {t: (len(first[t]), len(second[t]), next((i for i, (a, b) in enumerate(zip(first[t], second[t]))
+                                                       if not _same_message(a, b)), None))
+              for t in first if len(first[t]) != len(second[t])
+              or not all(_same_message(a, b) for a, b in zip(first[t], second[t]))}
+    assert differ == {}, differ
+
+
+def _same_message(a: tuple[int, bytes], b: tuple[int, bytes]) -> bool:
+    """Same stamp and serialized bytes, up to the (0..3 zero bytes) CDR end padding that
+    differs between an in-process and a one-process-per-node writer."""
+    (ta, ra), (tb, rb) = a, b
+    n = min(len(ra), len(rb))
+    return ta == tb and ra[:n] == rb[:n] and abs(len(ra) - len(rb)) < 4 and not (ra[n:] + rb[n:]).strip(b"\0")
+
+
+def test_test_only_drop_ticks_is_hidden_unless_given():
+    """drop_ticks (simulated message loss, tests only) is not declared unless given; given,
+    it is an integer array; ``drop_ticks: null`` of an older dump (rcl reads it as the
+    string 'null') loads as no drops instead of failing with exit 2."""
+    from mc_sim_bringup.graph import _to_ros, graph_parameters
+    from mc_sim_bringup.nc_program_node import NcProgramNode
+
+    scn = short("example1", 0.05)
+    base = graph_parameters(scn)["nc_program"]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        for extra, declared, drops in (({}, False, set()), ({"drop_ticks": [3, 7]}, True, {3, 7}),
+                                       ({"drop_ticks": "null"}, True, set())):
+            node = NcProgramNode(context=ctx, namespace="mc5", parameter_overrides=_to_ros({**base, **extra}))
+            try:
+                assert node.has_parameter("drop_ticks") is declared
+                assert node._drop_ticks == drops
+            finally:
+                node.destroy_node()
+        with pytest.raises(ConfigError, match="drop_ticks"):
+            NcProgramNode(context=ctx, namespace="mc5", parameter_overrides=_to_ros({**base, "drop_ticks": "3"}))
+    finally:
+        rclpy.try_shutdown(context=ctx)

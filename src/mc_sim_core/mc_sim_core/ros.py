@@ -266,8 +266,11 @@ class LockstepParticipant(Node):
                 "(false: rclpy's TimeSource adds its own, a second delivery per tick)")
         declare(self, "lockstep_qos", "best_effort", "reliability of the /clock and input subscriptions: "
                 "best_effort (a lost message is sent again on sim_clock's repeated /clock) or reliable")
-        declare(self, "drop_ticks", None, "tests only: tick indices whose outputs are not sent the first time "
-                "(simulated message loss; sim_clock's repeated /clock recovers them)")
+        # Tests only (simulated message loss: tick indices whose outputs are not sent the
+        # first time; sim_clock's repeated /clock recovers them). Declared only when given,
+        # so users never see it and a parameter dump never holds an unset (null) value.
+        if "drop_ticks" in self._parameter_overrides:
+            declare(self, "drop_ticks", [0], "tests only: tick indices whose outputs are not sent the first time")
         self._feed_clock = share_clock(self) if self.get_parameter("share_clock").value else None
         self.passthrough = bool(self.get_parameter("passthrough").value)
         self.dt = number(self, "dt", gt=0.0, le=1e-3, unit="s")
@@ -279,7 +282,9 @@ class LockstepParticipant(Node):
         self.substeps = int(round(ratio))
         self.comm_ns = int(round(self.comm_step * NS))
         self.reader_qos = reader_qos(self)
-        drop = self.get_parameter("drop_ticks").value
+        drop = self.get_parameter("drop_ticks").value if self.has_parameter("drop_ticks") else None
+        if drop in ("null", "~"):  # a dump of an older version (rcl reads YAML null as a string)
+            drop = None
         if drop is not None and (not isinstance(drop, (list, tuple)) or
                                  not all(isinstance(k, int) and not isinstance(k, bool) for k in drop)):
             raise ConfigError(node_source(self), "drop_ticks", f"expected a list of tick indices, got {drop!r}")
