@@ -138,7 +138,8 @@ def _nulls(tree, path=""):
     return [path] if tree is None else []
 
 
-def test_parameter_dumps_load_back_and_run_the_same_graph(tmp_path):
+@pytest.mark.parametrize("scenario", ["example1", "lathe_b8"])
+def test_parameter_dumps_load_back_and_run_the_same_graph(tmp_path, scenario):
     """Dump every node of a live graph as ``ros2 param dump`` does; start every node's
     console script with ``--params-file`` its dump (nothing else but the namespace); the
     second run records the same bytes on every topic. No dumped value is null, every
@@ -152,7 +153,7 @@ def test_parameter_dumps_load_back_and_run_the_same_graph(tmp_path):
 
     import yaml
 
-    scn = short("example1", 0.3)
+    scn = short(scenario, 0.3)
     bag = tmp_path / "bag"
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=fresh_domain())
