@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rosgraph_msgs.msg import Clock
 
 from mc_sim_core.cdr import parse_doubles, parse_joint_state
@@ -94,13 +94,38 @@ def share_clock(node: Node) -> Callable[[int], None] | None:
     return feed
 
 
+def pin_use_sim_time(node: Node) -> None:
+    """Refuse a run-time change of ``use_sim_time`` (``ros2 param set ... use_sim_time false``)
+    with a reason: time belongs to sim_clock, every other node follows its /clock (and
+    sim_clock itself runs on wall time); switching would silently change nothing or break
+    the lockstep. Setting the current value again is accepted."""
+    def check(params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name == "use_sim_time" and node.has_parameter("use_sim_time") and \
+                    p.value != node.get_parameter("use_sim_time").value:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"use_sim_time cannot be changed at run time (it is "
+                           f"{str(node.get_parameter('use_sim_time').value).lower()}): time belongs to sim_clock, "
+                           "which publishes /clock from wall time and drives every other node's clock")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)
+
+
 def node_source(node: Node) -> str:
     """Origin string of a node's parameters, for ConfigError messages."""
     return f"node '{node.get_fully_qualified_name()}' parameters"
 
 
+#: while :func:`node_help` builds a node: (name, default, description) of every declaration
+_DECLARED: list[tuple[str, Any, str]] | None = None
+
+
 def declare(node: Node, name: str, default: Any, description: str, *, read_only: bool = True) -> Any:
     """Declare a parameter with a description (dynamic typing: the value is validated by us)."""
+    if _DECLARED is not None:
+        _DECLARED.append((name, default, description))
     desc = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
     return node.declare_parameter(name, default, desc).value
 
@@ -237,6 +262,7 @@ class LockstepParticipant(Node):
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, parameter_overrides=with_sim_time(kwargs), **kwargs)
+        pin_use_sim_time(self)
         declare(self, "dt", 2.0e-5, "integration step of the model [s], allowed (0, 1e-3]")
         declare(self, "comm_step", 1.0e-3, "communication step: one /clock tick [s], a multiple of dt")
         declare(self, "passthrough", False, "benchmark only: skip the model, publish the initial state every tick")
@@ -244,8 +270,11 @@ class LockstepParticipant(Node):
                 "(false: rclpy's TimeSource adds its own, a second delivery per tick)")
         declare(self, "lockstep_qos", "best_effort", "reliability of the /clock and input subscriptions: "
                 "best_effort (a lost message is sent again on sim_clock's repeated /clock) or reliable")
-        declare(self, "drop_ticks", None, "tests only: tick indices whose outputs are not sent the first time "
-                "(simulated message loss; sim_clock's repeated /clock recovers them)")
+        # Tests only (simulated message loss: tick indices whose outputs are not sent the
+        # first time; sim_clock's repeated /clock recovers them). Declared only when given,
+        # so users never see it and a parameter dump never holds an unset (null) value.
+        if "drop_ticks" in self._parameter_overrides:
+            declare(self, "drop_ticks", [0], "tests only: tick indices whose outputs are not sent the first time")
         self._feed_clock = share_clock(self) if self.get_parameter("share_clock").value else None
         self.passthrough = bool(self.get_parameter("passthrough").value)
         self.dt = number(self, "dt", gt=0.0, le=1e-3, unit="s")
@@ -257,7 +286,9 @@ class LockstepParticipant(Node):
         self.substeps = int(round(ratio))
         self.comm_ns = int(round(self.comm_step * NS))
         self.reader_qos = reader_qos(self)
-        drop = self.get_parameter("drop_ticks").value
+        drop = self.get_parameter("drop_ticks").value if self.has_parameter("drop_ticks") else None
+        if drop in ("null", "~"):  # a dump of an older version (rcl reads YAML null as a string)
+            drop = None
         if drop is not None and (not isinstance(drop, (list, tuple)) or
                                  not all(isinstance(k, int) and not isinstance(k, bool) for k in drop)):
             raise ConfigError(node_source(self), "drop_ticks", f"expected a list of tick indices, got {drop!r}")
@@ -427,6 +458,7 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
     recorder) is closed first and its ``exit_code`` read after that. Returns the process exit
     code: 0 (also for a requested shutdown: Ctrl-C, SIGTERM), 2 for bad parameters (message on
     stderr names node and parameter), 3 for another mc-sim error, or the node's own code.
+    ``-h`` or ``--help`` (before ``--ros-args``) prints :func:`node_help` and returns 0.
 
     ``defer_signals``: SIGINT and SIGTERM only end the spin (within 0.1 s) instead of raising
     KeyboardInterrupt wherever the node happens to be and shutting the context down, so a
@@ -438,13 +470,18 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    argv = sys.argv if args is None else args
+    cli = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in cli or "--help" in cli:
+        print(node_help(make, argv[0] if argv else ""))
+        return 0
     stop: list[int] = []
     if defer_signals:
-        rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, _frame: stop.append(signum))
     else:
-        rclpy.init(args=sys.argv if args is None else args)
+        rclpy.init(args=argv)
     node = None
     code = 0
     try:
@@ -460,7 +497,9 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
         code = int(getattr(node, "exit_code", 0))
         flush_publishers(node)  # the end of a run: the last messages reach the recorder
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # a requested shutdown (Ctrl-C, SIGTERM: rclpy's handler shuts the context down)
+        # A requested shutdown: SIGINT (KeyboardInterrupt, or rclpy's handler shutting the
+        # context down when the starting shell ignored SIGINT) or SIGTERM. Not a failure.
+        code = 0
     except ConfigError as exc:
         print(f"mc-sim: configuration error: {exc}", file=sys.stderr)
         code = 2
@@ -476,3 +515,74 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _help_value(value: Any) -> str:
+    if value is None:
+        return "required"
+    if isinstance(value, bool):
+        return f"default {str(value).lower()}"
+    return f"default {value!r}"
+
+
+def node_help(make: Callable[..., Node], prog: str = "") -> str:
+    """Usage and parameters (name, default, description) of a node console script.
+
+    Generated from the node's own declarations: the node is built (in a private context,
+    nothing published) with each parameter set of
+    :func:`mc_sim_bringup.graph.help_samples` (one per model: the mc5 and the lathe
+    scenario), recording every :func:`declare`; a model's extra parameters get a section of
+    their own. Defaults are the declared ones ("required": no default).
+    """
+    import importlib
+    import os
+    import textwrap
+
+    global _DECLARED
+    try:
+        samples = importlib.import_module("mc_sim_bringup.graph").help_samples(make)
+    except ImportError:  # pragma: no cover - mc_sim_bringup is installed with every node
+        samples = [("", {}, None)]
+    sections: list[tuple[str, list[tuple[str, Any, str]]]] = []
+    seen: dict[str, Any] = {}
+    name = ""
+    for label, params, cleanup in samples:
+        ctx = rclpy.Context()
+        rclpy.init(args=[], context=ctx, domain_id=232)  # a domain of its own: nothing is seen
+        _DECLARED = []
+        node = None
+        try:
+            node = make(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        except (McSimError, KeyError, ValueError, TypeError):
+            pass  # every declaration before the failure is recorded
+        finally:
+            declared, _DECLARED = _DECLARED, None
+            if node is not None:
+                name = node.get_name()
+                node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+            if cleanup is not None:
+                cleanup()
+        new = [d for d in declared if d[0] not in seen or seen[d[0]] != d[1]]
+        for d in declared:
+            seen.setdefault(d[0], d[1])
+        if new:
+            sections.append((label, new))
+    module = sys.modules.get(getattr(make, "__module__", ""), None)
+    doc = (getattr(module, "__doc__", None) or "").strip()
+    prog = os.path.basename(prog) or name or "node"
+    lines = [f"usage: {prog} [-h] [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] [-r __ns:=/NAMESPACE]]",
+             ""]
+    if doc:
+        lines += [doc, ""]
+    lines += ["Parameters (ROS parameters: --ros-args -p name:=value, or a params file; "
+              "use_sim_time is fixed, time comes from sim_clock):"]
+    for label, decls in sections:
+        if label:
+            lines += ["", f"  {label}:"]
+        for pname, default, desc in decls:
+            lines.append(f"  {pname} ({_help_value(default)})")
+            lines += textwrap.wrap(desc, width=96, initial_indent="      ", subsequent_indent="      ")
+    lines += ["", "Exit codes: 0 done or stopped (SIGINT, SIGTERM), 2 bad parameters, 3 other mc-sim errors, "
+              "4 participant timeout (sim_clock), 5 incomplete bag (bag_recorder), 1 otherwise."]
+    return "\n".join(lines)
