@@ -95,16 +95,17 @@ def test_builtin_scenarios_found_from_a_colcon_like_install(tmp_path):
     ``mc-sim``'s built-in scenario names resolve to that install's ``share/`` (found from the
     package's own location, not ``sys.prefix``)."""
     ROOT = Path(__file__).resolve().parents[1]
-    system = Path("/usr/bin/python3.11")
-    if not system.exists():  # pragma: no cover - the brief's machine has it
-        pytest.skip("no system python3.11 to play colcon's interpreter")
+    # the interpreter this venv was made from plays colcon's system Python (its sys.prefix
+    # is not the venv, so a lookup through sys.prefix finds no share/mc_sim_bringup)
+    system = Path(sys.base_prefix) / "bin" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    assert system.exists(), system
     paths = []  # --ignore-installed: never uninstall this venv's copy
     for pkg in ("mc_sim_core", "mc_sim_bringup"):
         prefix = tmp_path / "install" / pkg
         subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
                         "--ignore-installed", "--prefix", str(prefix), str(ROOT / "src" / pkg)],
                        check=True, capture_output=True)
-        paths.append(str(prefix / "lib" / "python3.11" / "site-packages"))
+        paths.append(str(prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"))
     code = ("from mc_sim_bringup.cli import resolve_scenario; "
             "print(resolve_scenario('example2')); print(resolve_scenario('lathe_b8'))")
     out = subprocess.run([str(system), "-c", code], cwd=tmp_path, capture_output=True, text=True,

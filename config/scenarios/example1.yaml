@@ -1,5 +1,5 @@
 # Paper A (Konrad & Isermann 1994), Example 1: variable spindle and feed speed, entry
-# transient. Spec ../shared/spec/model_spec.md A.7. Tags: [P] printed, [R] reconstructed,
+# transient. Model: docs/models.md, part A. Tags: [P] printed, [R] reconstructed,
 # [I] inferred, [PROP] proposed.
 name: example1
 description: MAHO MC5 end milling of St 50 with z = 3; spindle 1200 -> 960 rpm, feed 12 -> 9.6 mm/s

@@ -1,5 +1,5 @@
 # Paper A (Konrad & Isermann 1994), Example 2: radial run-out and breakage of tooth 5.
-# Spec ../shared/spec/model_spec.md A.7.
+# Model: docs/models.md, part A.
 name: example2
 description: MAHO MC5 end milling of St 50 with z = 6, radial run-out, tooth 5 breaks at 1.0 s
 machine: mc5

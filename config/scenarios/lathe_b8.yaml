@@ -1,5 +1,5 @@
 # Paper B (Ebrahimi, Moughith & Victory), CNC lathe spindle drive with the eq. (28)
-# turning-force regression. Spec ../shared/spec/model_spec.md B.8; the timeline is [PROP]
+# turning-force regression. Model: docs/models.md, part B; the timeline is [PROP]
 # (the paper gives only the inputs: velocity command, feed, depth of cut).
 name: lathe_b8
 description: CNC lathe, 1000 rpm spindle; d = 1 mm, f = 0.2 mm/rev at 1 s, d = 2 mm at 2 s, out at 3 s

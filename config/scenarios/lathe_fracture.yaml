@@ -1,5 +1,5 @@
 # Paper B (Ebrahimi, Moughith & Victory), CNC lathe spindle drive with the eq. (28)
-# turning-force regression. Spec ../shared/spec/model_spec.md B.8; the timeline is [PROP]
+# turning-force regression. Model: docs/models.md, part B; the timeline is [PROP]
 # (the paper gives only the inputs: velocity command, feed, depth of cut).
 name: lathe_fracture
 description: lathe_b8 with an insert fracture at 2.5 s (force x 1.3), the diagnosis test case
