@@ -92,3 +92,53 @@ def test_help_prints_usage_and_parameters():
         if name == "spindle_drive":  # required parameters, and the lathe model's own section
             assert "  main_drive.R_A (required)\n      armature resistance [Ω]" in out
             assert "model=pwm_dc" in out and "spindle_drive.K_T (required)" in out
+
+
+_SHUTDOWN_MID_CALLBACK = """
+import os, signal, sys, time
+import rclpy
+from rclpy.node import Node
+from rclpy.task import Future
+from mc_sim_core.ros import spin_node
+
+class Racer(Node):
+    def __init__(self):
+        super().__init__("racer")
+        self.create_timer(0.01, self._tick)
+        self.done, self.exit_code = Future(), 0
+
+    def close(self):  # a supervisor's SIGINT arrives while the node is exiting by itself
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.2)
+
+    def _tick(self):
+        if sys.argv[1] == "late-signal":
+            self.done.set_result(True)  # the end of the run, as sim_clock's ~/finished
+        elif sys.argv[1] == "shutdown":
+            rclpy.shutdown()  # what rclpy's SIGTERM handler does from its own thread, mid-callback
+            self.count_publishers("/clock")  # -> RCLError: rcl node's context is invalid
+        else:
+            raise RuntimeError("a real failure inside a callback")
+
+code = spin_node(Racer, ["racer"])
+os.kill(os.getpid(), signal.SIGINT)  # and once more while the interpreter finalizes
+time.sleep(0.2)
+sys.exit(code)
+"""
+
+
+@pytest.mark.parametrize("mode,expect_ok", [("shutdown", True), ("late-signal", True), ("fail", False)])
+def test_signals_racing_the_exit_are_a_requested_shutdown(mode, expect_ok):
+    """A signal that shuts the context down while a callback is inside an rcl call (sim_clock's
+    start-up timer counting publishers) exits 0, not with the RCLError traceback; so does a
+    SIGINT that reaches a node already closing at the end of the run (not -2, the default
+    action); a genuine exception in a callback on a live context still fails the process."""
+    env = {**os.environ, "ROS_DOMAIN_ID": str(fresh_domain()), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    p = subprocess.run([sys.executable, "-c", _SHUTDOWN_MID_CALLBACK, mode], capture_output=True, env=env,
+                       timeout=120)
+    err = p.stderr.decode(errors="replace")
+    if expect_ok:
+        assert p.returncode == 0, err[-800:]
+        assert "Traceback" not in err, err[-800:]
+    else:
+        assert p.returncode != 0 and "a real failure inside a callback" in err, err[-800:]

@@ -15,6 +15,7 @@ from typing import Any, Callable, Mapping
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy_impl
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -26,6 +27,8 @@ from mc_sim_core.cdr import parse_doubles, parse_joint_state
 from mc_sim_core.errors import ConfigError, ForeignInputError, McSimError
 from mc_sim_core.params import from_mapping, range_text
 from mc_sim_core.topics import TOPICS, Topic, TopicEncoder
+
+_RCLError = _rclpy_impl.RCLError  # rclpy raises it for rcl failures, e.g. on a shut-down context
 
 #: QoS of every published topic and /clock (and of the recorder's and diagnosis node's
 #: subscriptions): reliable and transient-local, so a reliable subscriber that matches
@@ -450,6 +453,20 @@ def reader_qos(node: Node) -> QoSProfile:
     return READER_QOS[value]
 
 
+def _exiting() -> None:
+    """From here on the process only closes and exits: a late SIGINT or SIGTERM (a second
+    Ctrl-C, a supervisor stopping a node that is already exiting by itself at the end of the
+    run) must not turn the exit code into a death by signal (-2, no message). Python puts its
+    own handlers back to SIG_DFL while it finalizes; SIG_IGN it keeps."""
+    import signal
+
+    from rclpy.signals import uninstall_signal_handlers
+
+    uninstall_signal_handlers()  # rclpy's chain first, so no handler of it is left to restore later
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+
 def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_signals: bool = False) -> int:
     """The Jazzy ``main()`` idiom: init, spin an EventsExecutor, clean shutdown.
 
@@ -463,7 +480,8 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
     ``defer_signals``: SIGINT and SIGTERM only end the spin (within 0.1 s) instead of raising
     KeyboardInterrupt wherever the node happens to be and shutting the context down, so a
     callback is never cut off halfway (the recorder would lose what it had just taken) and
-    ``close()`` still has a working context to take what is queued.
+    ``close()`` still has a working context to take what is queued. Once the spin has ended,
+    both are ignored: the process is closing anyway and its exit code must stay its own.
     """
     import signal
 
@@ -500,6 +518,13 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
         # A requested shutdown: SIGINT (KeyboardInterrupt, or rclpy's handler shutting the
         # context down when the starting shell ignored SIGINT) or SIGTERM. Not a failure.
         code = 0
+    except _RCLError:
+        # rclpy's signal handler shut the context down while a callback was inside an rcl
+        # call (e.g. sim_clock's start-up timer counting publishers): "context is invalid".
+        # Part of the requested shutdown; any other rcl error is a failure.
+        if node is None or node.context.ok():
+            raise
+        code = 0
     except ConfigError as exc:
         print(f"mc-sim: configuration error: {exc}", file=sys.stderr)
         code = 2
@@ -507,6 +532,7 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
         print(f"mc-sim: {exc}", file=sys.stderr)
         code = 3
     finally:
+        _exiting()
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
