@@ -1,6 +1,7 @@
 """Ground truth (per-tooth chip thickness and force, fault events) in every bag, and live
 fault injection through the cutting_process node's ``inject_fault`` parameter (a real
-parameter service call, nothing mocked)."""
+parameter service call, nothing mocked). The scalar live-fault parameters set as ``ros2 param
+set`` sets them are tested in ``test_ros2_tools.py``."""
 
 from __future__ import annotations
 
@@ -157,92 +158,3 @@ def test_tooth_passes_counted_from_the_recorded_ground_truth(example2_graph):
     assert set(rows[rows[:, 0] > 1.01, 1].astype(int)) == {1, 2, 3, 4, 6}  # tooth 5 broke at 1.0 s
     # h max of the successor of the broken tooth (0.45 mm, spec A.9), seen at 1 kHz as well
     assert rows[:, 3].max() == pytest.approx(ref[:, 3].max(), rel=0.02)
-
-
-def command_line_value(text: str):
-    """``text`` as ``ros2 param set`` sends it: parsed as YAML, a bool, integer, double or
-    string ParameterValue (ros2param.api.get_parameter_value, scalars)."""
-    import yaml
-    from rcl_interfaces.msg import ParameterType, ParameterValue
-
-    v, value = yaml.safe_load(text), ParameterValue()
-    if isinstance(v, bool):
-        value.type, value.bool_value = ParameterType.PARAMETER_BOOL, v
-    elif isinstance(v, int):
-        value.type, value.integer_value = ParameterType.PARAMETER_INTEGER, v
-    elif isinstance(v, float):
-        value.type, value.double_value = ParameterType.PARAMETER_DOUBLE, v
-    elif isinstance(v, str):
-        value.type, value.string_value = ParameterType.PARAMETER_STRING, v
-    else:
-        raise TypeError(f"{text!r} is not a scalar on the command line")
-    return value
-
-
-class _CommandLine(Node):
-    """Once sim time passes ``at``, calls ``<target>/set_parameters`` (rcl_interfaces
-    SetParameters) once per ``(name, text)``, one parameter per request, as ``ros2 param
-    set <target> <name> <text>`` does."""
-
-    def __init__(self, context, target: str, at: float, commands: list[tuple[str, str]]) -> None:
-        from rcl_interfaces.srv import SetParameters
-
-        super().__init__("ros2cli_param_set", context=context)
-        self.client = self.create_client(SetParameters, f"{target}/set_parameters")
-        self.at, self.commands = at, list(commands)
-        self.results: list = []
-        self.create_subscription(Clock, "/clock", self._on_clock, 10)
-
-    def _on_clock(self, msg: Clock) -> None:
-        from rcl_interfaces.msg import Parameter as ParameterMsg
-        from rcl_interfaces.srv import SetParameters
-
-        if msg.clock.sec + msg.clock.nanosec * 1e-9 < self.at or not self.commands:
-            return
-        name, text = self.commands.pop(0)
-        req = SetParameters.Request(parameters=[ParameterMsg(name=name, value=command_line_value(text))])
-        self.results.append(None)
-        i = len(self.results) - 1
-        self.client.call_async(req).add_done_callback(lambda f: self.results.__setitem__(i, f.result().results[0]))
-
-
-@pytest.mark.parametrize("machine,target,commands,check", [
-    ("example1", "/mc5/cutting_process", [("break_tooth", "9"), ("break_tooth", "2")], "tooth"),
-    ("lathe_b8", "/lathe/cutting_process", [("insert_force_factor", "9.0"), ("insert_force_factor", "0.0")],
-     "insert"),
-])
-def test_live_fault_from_the_command_line(tmp_path, machine, target, commands, check):
-    """The live-fault parameters are scalars a user types as ``ros2 param set <node>
-    break_tooth 2`` (or ``insert_force_factor 0.0`` on the lathe): sent through the
-    SetParameters service exactly as ros2cli sends them, an out-of-range value is refused
-    with its range and the next one breaks the tool at the next communication step."""
-    scn = short(machine, 0.9 if machine == "example1" else 1.3)
-    at = 0.6 if machine == "example1" else 1.1
-    bag = tmp_path / "bag"
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=fresh_domain())
-    try:
-        cli = _CommandLine(ctx, target, at, commands)
-        with InProcessGraph(scn, bag=bag, context=ctx, extra_nodes=(cli,)) as g:
-            res = g.run(wall_limit=300)
-            while None in cli.results:  # pragma: no cover - normally answered during the run
-                g.executor.spin_once(timeout_sec=0.05)
-        cli.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
-    assert res.exit_code == 0
-    bad, good = cli.results
-    assert not bad.successful and good.successful, (bad.reason, good.reason)
-    assert ("0, Max: 3" if check == "tooth" else "0.0, Max: 5.0") in bad.reason, bad.reason
-    data = read_bag(bag)
-    (ev,) = [e for e in data.fault_events() if e["name"] != "cutter/runout"]
-    assert ev["origin"] == "live" and at <= ev["t"] < at + 0.1
-    if check == "tooth":
-        assert ev["tooth"] == 2
-        h = data.truth_h
-        k = int(round(ev["t"] / scn.comm_step))
-        assert h[:k, 1].max() > 0 and np.all(h[k + 1:, 1] == 0.0)
-    else:
-        assert ev["force_factor"] == 0.0
-        t, T_C = data.t("process.T_C"), data["process.T_C"]
-        assert T_C[(t > 1.0) & (t < at)].min() > 10 and np.all(T_C[t >= ev["t"]] == 0.0)

@@ -1,6 +1,7 @@
 """The ROS 2 node graph (real rclpy nodes, nothing mocked): equality with the lockstep
-engine, determinism, namespacing, isolation, participant failure, parameter errors,
-invalid run-time set points, and nodes started alone by their console scripts."""
+engine, determinism, namespacing, isolation, participant failure, parameter errors, and
+nodes started alone by their console scripts. The graph as the ros2 tools drive it (foreign
+publishers, observers, parameter and service calls) is in ``test_ros2_tools.py``."""
 
 from __future__ import annotations
 
@@ -243,132 +244,6 @@ def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
     assert res.exit_code == 4
     assert "recorder (/mc5/bag_recorder/progress)" in res.error and "no progress within 0.5 s" in res.error
 
-
-def test_invalid_runtime_setpoints_are_rejected(tmp_path):
-    """A foreign set point (NaN, or beyond n_max) sent while the graph runs is refused by the
-    drives and never integrated: the drives' signals equal the undisturbed lockstep result,
-    and the recording fails (two messages on nc/setpoints for one tick)."""
-    import rclpy
-    from sensor_msgs.msg import JointState
-
-    scn = short("example1", 0.2)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=fresh_domain())
-    try:
-        intruder = rclpy.create_node("intruder", namespace="mc5", context=ctx)
-        from mc_sim_core.ros import LOCKSTEP_QOS
-
-        from rosgraph_msgs.msg import Clock
-
-        from mc_sim_core.ros import CLOCK_QOS
-
-        pub = intruder.create_publisher(JointState, "nc/setpoints", LOCKSTEP_QOS)
-        sent = []
-
-        def inject(clock: Clock) -> None:
-            """On every tick, a bogus set point stamped like the NC's (NaN or beyond n_max)."""
-            msg = JointState()
-            msg.header.stamp = clock.clock
-            msg.name = ["spindle_motor", "x"]
-            msg.position = [float("nan"), float("nan")]  # refused by feed_axes too (a valid one stops the run)
-            msg.velocity = [float("nan") if len(sent) % 2 else 1e6, 0.0]
-            msg.effort = [0.0, 0.0]
-            pub.publish(msg)
-            sent.append(msg)
-
-        intruder.create_subscription(Clock, "/clock", inject, CLOCK_QOS)
-        with InProcessGraph(scn, bag=tmp_path / "bag", context=ctx, extra_nodes=(intruder,)) as g:
-            res = g.run(wall_limit=120)
-            rejected = g.nodes["spindle_drive"].rejected["nc/setpoints"]
-            feed_rejected = g.nodes["feed_axes"].rejected["nc/setpoints"]
-        # the drives refused every foreign set point; the bag would hold whichever message
-        # came first for a tick, so the recording fails, naming the topic
-        assert res.exit_code == 5 and "/mc5/nc/setpoints: a second, different message" in res.error
-        assert len(sent) >= 100 and rejected >= len(sent) // 2 and feed_rejected >= len(sent) // 2
-        ref = LockstepEngine(scn).run(bag=False)
-        got = np.array([m.vector.x for _, m in read(tmp_path / "bag")["/mc5/spindle/current"]])
-        np.testing.assert_array_equal(got, ref.signals["spindle.I_A_meas"])
-    finally:
-        rclpy.try_shutdown(context=ctx)
-
-
-def test_live_observer_qos_gets_the_current_tick_not_history():
-    """The topics keep 10 s of history for late reliable readers (the recorder, the
-    diagnosis node), so an observer with the publishers' durability (what ``ros2 topic
-    echo`` picks by default) first gets messages of that history: once the run has
-    stopped, only old ones. With ``--qos-durability volatile`` (documented in the
-    README) it gets only what is published after it subscribed: nothing, here."""
-    import rclpy
-    from geometry_msgs.msg import Vector3Stamped
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-    scn = short("example1", 0.2)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=fresh_domain())
-    try:
-        obs = rclpy.create_node("observer", namespace="mc5", context=ctx)
-        seen: dict[str, list] = {"latched": [], "live": []}
-        with InProcessGraph(scn, context=ctx, extra_nodes=(obs,)) as g:
-            assert g.run(wall_limit=120).exit_code == 0
-            # the run has ended; the publishers are still there
-            for key, durability in (("latched", DurabilityPolicy.TRANSIENT_LOCAL),
-                                    ("live", DurabilityPolicy.VOLATILE)):
-                qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
-                obs.create_subscription(Vector3Stamped, "spindle/current", lambda m, k=key: seen[k].append(
-                    m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), qos)
-            end = time.monotonic() + 30
-            while not seen["latched"] and time.monotonic() < end:
-                g.executor.spin_once(timeout_sec=0.05)
-            for _ in range(20):  # a little longer: the live one must stay empty
-                g.executor.spin_once(timeout_sec=0.05)
-        last = round(scn.duration * 1e9)
-        assert seen["latched"] and max(seen["latched"]) <= last  # history of a run that has ended
-        assert seen["live"] == []
-    finally:
-        rclpy.try_shutdown(context=ctx)
-
-
-def test_a_foreign_publisher_on_a_lockstep_topic_stops_the_run(tmp_path):
-    """``ros2 topic pub --once nc/setpoints`` with the next tick's stamp and a valid set
-    point (what a user may try): the drives see two different messages for one tick and
-    the run stops with an error naming the topic's publishers, instead of going on with an
-    input the bag may not hold."""
-    import rclpy
-    from rosgraph_msgs.msg import Clock
-    from sensor_msgs.msg import JointState
-
-    from mc_sim_core.errors import ForeignInputError
-    from mc_sim_core.ros import CLOCK_QOS, LOCKSTEP_QOS
-
-    scn = short("example1", 0.3)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=fresh_domain())
-    try:
-        intruder = rclpy.create_node("intruder", namespace="mc5", context=ctx)
-        pub = intruder.create_publisher(JointState, "nc/setpoints", LOCKSTEP_QOS)
-        sent = []
-
-        def once(clock: Clock) -> None:
-            t = clock.clock.sec * 10**9 + clock.clock.nanosec
-            if sent or t < 100_000_000:
-                return
-            msg = JointState()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t + 1_000_000, 10**9)
-            msg.name = ["spindle_motor", "x"]
-            msg.position, msg.velocity, msg.effort = [float("nan"), 0.0], [100.0, 0.0], [0.0, 0.0]
-            pub.publish(msg)
-            sent.append(t)
-
-        intruder.create_subscription(Clock, "/clock", once, CLOCK_QOS)
-        with InProcessGraph(scn, bag=tmp_path / "bag", context=ctx, extra_nodes=(intruder,)) as g:
-            with pytest.raises(ForeignInputError) as exc:
-                g.run(wall_limit=120)
-        assert sent
-        msg = str(exc.value)
-        assert "/mc5/nc/setpoints" in msg and "t = 0.101000 s" in msg
-        assert "/mc5/intruder" in msg and "/mc5/nc_program" in msg
-    finally:
-        rclpy.try_shutdown(context=ctx)
 
 
 @pytest.mark.parametrize("node,params,key,text", [
