@@ -191,27 +191,28 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    from mc_sim_core.params import schema_rows
-    from mc_sim_drives.dc_spindle_drive import DcSpindleDriveParams
-    from mc_sim_drives.pmsm_feed_drive import PmsmFeedDriveParams
-    from mc_sim_process.kienzle import KienzleMaterial
+    from mc_sim_bringup import docs_tables
 
-    from mc_sim_core.topics import topic_table_markdown
-
-    if args.what in ("topics", "lathe-topics"):
-        lathe = args.what == "lathe-topics"
-        print(topic_table_markdown("lathe" if lathe else "mc5", "lathe" if lathe else "mc5"))
-        return 0
-    print("| key | unit | range | default | meaning |\n|---|---|---|---|---|")
-    sets = ((DcSpindleDriveParams, "main_drive."), (PmsmFeedDriveParams, "feed_x."), (KienzleMaterial, "<material>."))
-    if args.what == "lathe-params":
-        from mc_sim_drives.pwm_dc_spindle_drive import PwmDcSpindleDriveParams
-        from mc_sim_process.turning import TurningForceParams
-
-        sets = ((PwmDcSpindleDriveParams, "spindle_drive."), (TurningForceParams, "<force_model>."))
-    for cls, prefix in sets:
-        for row in schema_rows(cls, prefix):
-            print("| " + " | ".join(f"`{row[0]}`" if i == 0 else row[i] for i in range(5)) + " |")
+    if args.check_docs or args.update_docs:
+        files = args.check_docs or args.update_docs
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            raise ConfigError(", ".join(missing), "(file)", "no such Markdown file")
+        if args.update_docs:
+            for f in files:
+                text = f.read_text(encoding="utf-8")
+                new = docs_tables.update_blocks(text)
+                if new != text:
+                    f.write_text(new, encoding="utf-8")
+                    print(f"updated {f}")
+            return 0
+        stale = [(f, cmd) for f in files for cmd in docs_tables.stale_blocks(f)]
+        for f, cmd in stale:
+            print(f"{f}: stale generated block `{cmd}` (mc-sim params --update-docs {f})", file=sys.stderr)
+        return 1 if stale else 0
+    if args.names and args.what != "nodes":
+        raise ConfigError("mc-sim params", "names", "only `mc-sim params nodes` takes node names")
+    print(docs_tables.render(args.what, args.names))
     return 0
 
 
@@ -251,8 +252,15 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("bag", type=Path, help="the incomplete bag directory (or its .mcap file)")
     rc.add_argument("--out", type=Path, help="output bag directory (default: <bag>-recovered)")
     rc.set_defaults(fn=cmd_recover)
-    p = sub.add_parser("params", help="print the parameter or topic table (Markdown)")
-    p.add_argument("what", choices=("params", "topics", "lathe-params", "lathe-topics"), nargs="?", default="params")
+    p = sub.add_parser("params", help="print a parameter or topic table (Markdown), or check the docs' tables")
+    p.add_argument("what", choices=("params", "topics", "lathe-params", "lathe-topics", "nodes"), nargs="?",
+                   default="params", help="model parameters (params, lathe-params), topics, or the ROS "
+                   "parameters of nodes (nodes [NAME ...])")
+    p.add_argument("names", nargs="*", help="nodes: only these nodes (default: all)")
+    p.add_argument("--check-docs", type=Path, nargs="+", metavar="MD",
+                   help="exit 1 naming every generated block of these files that differs from the code")
+    p.add_argument("--update-docs", type=Path, nargs="+", metavar="MD",
+                   help="rewrite the generated blocks of these files from the code")
     p.set_defaults(fn=cmd_params)
     from mc_sim_diag.plots import add_parser as add_plot_parser
 
@@ -287,6 +295,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("mc-sim: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader of our output went away (`mc-sim params | head`): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
     except OSError as exc:  # a file or directory the command could not create, read or write
         where = exc.filename if exc.filename is not None else "(file)"
         print(f"mc-sim {args.cmd}: {where}: {exc.strerror or exc}", file=sys.stderr)

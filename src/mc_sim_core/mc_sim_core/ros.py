@@ -543,7 +543,7 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
     return code
 
 
-def _help_value(value: Any) -> str:
+def help_value(value: Any) -> str:
     if value is None:
         return "required"
     if isinstance(value, bool):
@@ -551,18 +551,17 @@ def _help_value(value: Any) -> str:
     return f"default {value!r}"
 
 
-def node_help(make: Callable[..., Node], prog: str = "") -> str:
-    """Usage and parameters (name, default, description) of a node console script.
+def node_parameters(make: Callable[..., Node]) -> tuple[str, list[tuple[str, list[tuple[str, Any, str]]]]]:
+    """The node's name and its declared parameters, ``[(section label, [(name, default,
+    description), ...]), ...]`` (for ``--help`` and the generated parameter tables).
 
     Generated from the node's own declarations: the node is built (in a private context,
     nothing published) with each parameter set of
     :func:`mc_sim_bringup.graph.help_samples` (one per model: the mc5 and the lathe
     scenario), recording every :func:`declare`; a model's extra parameters get a section of
-    their own. Defaults are the declared ones ("required": no default).
+    their own (label ``""`` for the first). Defaults are the declared ones (``None``: required).
     """
     import importlib
-    import os
-    import textwrap
 
     global _DECLARED
     try:
@@ -594,6 +593,16 @@ def node_help(make: Callable[..., Node], prog: str = "") -> str:
             seen.setdefault(d[0], d[1])
         if new:
             sections.append((label, new))
+    return name, sections
+
+
+def node_help(make: Callable[..., Node], prog: str = "") -> str:
+    """Usage and parameters (name, default, description) of a node console script, from
+    :func:`node_parameters`."""
+    import os
+    import textwrap
+
+    name, sections = node_parameters(make)
     module = sys.modules.get(getattr(make, "__module__", ""), None)
     doc = (getattr(module, "__doc__", None) or "").strip()
     prog = os.path.basename(prog) or name or "node"
@@ -607,7 +616,7 @@ def node_help(make: Callable[..., Node], prog: str = "") -> str:
         if label:
             lines += ["", f"  {label}:"]
         for pname, default, desc in decls:
-            lines.append(f"  {pname} ({_help_value(default)})")
+            lines.append(f"  {pname} ({help_value(default)})")
             lines += textwrap.wrap(desc, width=96, initial_indent="      ", subsequent_indent="      ")
     lines += ["", "Exit codes: 0 done or stopped (SIGINT, SIGTERM), 2 bad parameters, 3 other mc-sim errors, "
               "4 participant timeout (sim_clock), 5 incomplete bag (bag_recorder), 1 otherwise."]
