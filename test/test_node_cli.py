@@ -99,11 +99,15 @@ import os, signal, sys, time
 import rclpy
 from rclpy.node import Node
 from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
 from mc_sim_core.ros import spin_node
 
 class Racer(Node):
     def __init__(self):
         super().__init__("racer")
+        if sys.argv[1] == "shutdown-in-constructor":
+            rclpy.shutdown()  # SIGINT while the node still loads (kernels), before it spins
+            self.create_subscription(Clock, "/clock", print, 10)  # -> RCLError: context is invalid
         self.create_timer(0.01, self._tick)
         self.done, self.exit_code = Future(), 0
 
@@ -127,10 +131,12 @@ sys.exit(code)
 """
 
 
-@pytest.mark.parametrize("mode,expect_ok", [("shutdown", True), ("late-signal", True), ("fail", False)])
+@pytest.mark.parametrize("mode,expect_ok", [("shutdown", True), ("shutdown-in-constructor", True),
+                                            ("late-signal", True), ("fail", False)])
 def test_signals_racing_the_exit_are_a_requested_shutdown(mode, expect_ok):
-    """A signal that shuts the context down while a callback is inside an rcl call (sim_clock's
-    start-up timer counting publishers) exits 0, not with the RCLError traceback; so does a
+    """A signal that shuts the context down while a callback or the constructor is inside an
+    rcl call (sim_clock's start-up timer counting publishers; a node still creating its
+    subscriptions) exits 0, not with the RCLError traceback; so does a
     SIGINT that reaches a node already closing at the end of the run (not -2, the default
     action); a genuine exception in a callback on a live context still fails the process."""
     env = {**os.environ, "ROS_DOMAIN_ID": str(fresh_domain()), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}

@@ -519,10 +519,11 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
         # context down when the starting shell ignored SIGINT) or SIGTERM. Not a failure.
         code = 0
     except _RCLError:
-        # rclpy's signal handler shut the context down while a callback was inside an rcl
-        # call (e.g. sim_clock's start-up timer counting publishers): "context is invalid".
-        # Part of the requested shutdown; any other rcl error is a failure.
-        if node is None or node.context.ok():
+        # rclpy's signal handler shut the context down while the constructor or a callback
+        # was inside an rcl call (creating a subscription while a node loads its kernels,
+        # sim_clock's start-up timer counting publishers): "context is invalid". Part of the
+        # requested shutdown; any other rcl error is a failure.
+        if rclpy.ok():
             raise
         code = 0
     except ConfigError as exc:
