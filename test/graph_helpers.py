@@ -17,12 +17,16 @@ from mc_sim_bringup.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 TS = get_typestore(Stores.ROS2_JAZZY)
 _DOMAIN = [int(os.environ.get("ROS_DOMAIN_ID", "7"))]
+#: the domain ids the graphs of a session cycle through; MC_SIM_TEST_DOMAINS=LO-HI gives
+#: another range, so that two test sessions on one machine never share a domain
+_RANGE = tuple(int(v) for v in os.environ.get("MC_SIM_TEST_DOMAINS", "101-200").split("-"))
 
 
 def fresh_domain() -> int:
     """A domain id per graph, so graphs of one test session never see each other's history."""
-    _DOMAIN[0] = _DOMAIN[0] % 100 + 1
-    return _DOMAIN[0] + 100  # 101..200 (the ROS default range goes to 232 on Linux)
+    lo, hi = _RANGE  # 101..200 by default (the ROS default range goes to 232 on Linux)
+    _DOMAIN[0] = _DOMAIN[0] % (hi - lo + 1) + 1
+    return lo - 1 + _DOMAIN[0]
 
 
 def short(name: str, duration: float, **kw):
