@@ -42,7 +42,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, exit_at_end, message_class, node_source, \
+from mc_sim_core.ros import LOCKSTEP_QOS, NS, declare, known_topics, exit_at_end, message_class, node_source, \
     number, pin_use_sim_time, raw_stamp_ns, share_clock, spin_node, with_sim_time
 from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS
 
@@ -117,11 +117,11 @@ class BagRecorderNode(Node):
                 topics.append((name, EXTRA[name]))
                 continue
             rel = name.split("/", 2)[-1] if name.startswith("/") else name
-            tp = TOPIC_BY_NAME.get(rel)
-            msgtype = tp.msgtype if tp is not None else KNOWN.get(rel)
+            table = known_topics()
+            msgtype = table.get(rel, KNOWN.get(rel))
             if msgtype is None:
                 raise ConfigError(src, "topics", f"{name!r} is not a topic of the topic table; known: "
-                                  f"{', '.join(sorted([*TOPIC_BY_NAME, *KNOWN, *EXTRA]))}")
+                                  f"{', '.join(sorted({*table, *KNOWN, *EXTRA}))}")
             topics.append((self.resolve_topic_name(name), msgtype))
         self.flush_ns = int(number(self, "flush_period", ge=0.0, le=10.0, unit="s") * NS)
         poll = number(self, "poll_period", gt=0.0, le=1.0, unit="s")

@@ -83,22 +83,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         scn = replace(scn, output=replace(scn.output, bag=_free_path(scn.output.bag)))
     bag = None if args.no_bag else scn.output.bag
-    if scn.kind == "lathe" and args.engine in ("direct", "lockstep"):
-        from mc_sim_bringup.lathe import LatheEngine
+    if args.engine in ("direct", "lockstep"):
+        from mc_sim_core.machines import machine_kind
 
-        tight = args.engine == "direct"
-        res = LatheEngine(scn, tight=tight).run(bag=bag is not None, overwrite=args.overwrite)
-        label = "lathe engine, " + ("tight coupling (every step)" if tight else "node-graph coupling, no ROS")
-    elif args.engine == "direct":
-        from mc_sim_bringup.engine import DirectEngine
-
-        res = DirectEngine(scn).run(bag=bag is not None, overwrite=args.overwrite)
-        label = "direct engine (tight coupling)"
-    elif args.engine == "lockstep":
-        from mc_sim_bringup.lockstep import LockstepEngine
-
-        res = LockstepEngine(scn).run(bag=bag is not None, overwrite=args.overwrite)
-        label = "lockstep engine (node-graph coupling, no ROS)"
+        engine, label = machine_kind(scn.kind).hook("engine")(scn, args.engine)
+        res = engine.run(bag=bag is not None, overwrite=args.overwrite)
     else:
         if bag is None:
             raise ConfigError(str(path), "output.bag", f"--engine {args.engine} summarizes from the recorded bag; "
@@ -181,11 +170,13 @@ def cmd_summary(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    from mc_sim_core.machines import machine_kind
+
     from mc_sim_bringup.scenario import load_scenario
 
     scn = load_scenario(resolve_scenario(args.scenario))
     print(f"{scn.source}: ok ({scn.name}: {scn.duration:g} s at dt = {scn.dt:g} s, machine {scn.machine.name}, "
-          + (f"z = {len(scn.process.radii)}" if scn.kind == "mc5" else f"turning, {scn.process.force_model}")
+          + machine_kind(scn.kind).hook("describe")(scn)
           + f", {len(scn.timeline.faults)} fault(s))")
     return 0
 

@@ -90,8 +90,10 @@ def render(what: str, names: list[str] | None = None) -> str:
     from mc_sim_core.topics import topic_table_markdown
 
     if what in ("topics", "lathe-topics"):
-        kind = "lathe" if what == "lathe-topics" else "mc5"
-        return topic_table_markdown(kind, kind)
+        from mc_sim_core.machines import machine_kind
+
+        kind = machine_kind(what.split("-")[0] if "-" in what else "mc5")
+        return topic_table_markdown(kind.namespace, kind.name)
     if what in ("params", "lathe-params"):
         return model_parameter_table(lathe=what == "lathe-params")
     if what == "nodes":

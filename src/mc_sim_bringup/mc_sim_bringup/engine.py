@@ -20,12 +20,14 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from mc_sim_core import __version__ as core_version
 from mc_sim_core.errors import SimulationError
 from mc_sim_core.jit import kernel
+from mc_sim_core.machines import machine_kind
 from mc_sim_core.params import as_jit
 from mc_sim_drives import dc_spindle_drive as sd
 from mc_sim_drives import pmsm_feed_drive as fd
@@ -331,12 +333,28 @@ def bag_metadata(scn: Scenario) -> dict[str, str]:
         "mc_sim.scenario": json.dumps(scn.raw, sort_keys=True),
         "mc_sim.machine": json.dumps(load_yaml(scn.machine.source), sort_keys=True),
         "mc_sim.kind": scn.kind,
-        "mc_sim.material": (json.dumps({"name": scn.material_name, **scn.process.material.__dict__})
-                            if scn.kind == "mc5" else json.dumps({"force_model": scn.process.force_model,
-                                                                   **scn.process.force.__dict__,
-                                                                   "r_WP": scn.process.r_WP})),
+        "mc_sim.material": machine_kind(scn.kind).hook("process_metadata")(scn),
         "mc_sim.sensors": json.dumps({"seed": scn.sensor_seed,
                                       **{ch: p.__dict__ for ch, p in scn.sensors.items()}}, sort_keys=True),
         "mc_sim.dt": repr(scn.dt),
         "mc_sim.period": repr(scn.output.period),
     }
+
+
+def milling_metadata(scn: Scenario) -> str:
+    """``mc_sim.material`` of a milling bag: the material's name and Kienzle constants."""
+    return json.dumps({"name": scn.material_name, **scn.process.material.__dict__})
+
+
+def turning_metadata(scn: Scenario) -> str:
+    """``mc_sim.material`` of a turning bag: the force model and the workpiece radius."""
+    return json.dumps({"force_model": scn.process.force_model, **scn.process.force.__dict__, "r_WP": scn.process.r_WP})
+
+
+def mc5_engine(scn: Scenario, name: str) -> tuple[Any, str]:
+    """The MC5's engine ``direct`` (tight coupling) or ``lockstep`` (the graph's, no ROS), and its label."""
+    if name == "direct":
+        return DirectEngine(scn), "direct engine (tight coupling)"
+    from mc_sim_bringup.lockstep import LockstepEngine
+
+    return LockstepEngine(scn), "lockstep engine (node-graph coupling, no ROS)"

@@ -16,6 +16,8 @@ from typing import Any
 
 import yaml
 
+from mc_sim_core.machines import machine_kind
+
 from mc_sim_bringup.engine import bag_metadata
 from mc_sim_bringup.scenario import Scenario
 
@@ -56,9 +58,15 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
     """
     common = {"dt": scn.dt, "comm_step": scn.comm_step, "use_sim_time": True, "passthrough": passthrough,
               "share_clock": share_clock, "lockstep_qos": lockstep_qos}
-    if scn.kind == "lathe":
-        return _lathe_parameters(scn, common, bag=bag, timeout=timeout, real_time_factor=real_time_factor,
-                                 autostart=autostart, diagnosis=diagnosis)
+    return machine_kind(scn.kind).hook("graph_parameters")(scn, common, bag=bag, timeout=timeout,
+                                                           real_time_factor=real_time_factor, autostart=autostart,
+                                                           diagnosis=diagnosis)
+
+
+def mc5_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, timeout: float,
+                   real_time_factor: float, autostart: bool, diagnosis: bool) -> dict[str, dict[str, Any]]:
+    """The MC5's graph: nc_program, spindle_drive, feed_axes (x), cutting_process (milling)."""
+    lockstep_qos = common["lockstep_qos"]
     proc = scn.process
     process = {"model": "milling", "faults": json.dumps([{"type": "tooth_breakage", "t": f.t, "tooth": f.tooth}
                                                          for f in scn.timeline.faults])}
@@ -89,11 +97,14 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
     if bag is not None:
         from mc_sim_bringup.bag_recorder_node import DEFAULT_TOPICS
 
-        _recorder(scn, out, bag, DEFAULT_TOPICS + (["/diagnostics"] if diagnosis else []))
+        add_recorder(scn, out, bag, DEFAULT_TOPICS + (["/diagnostics"] if diagnosis else []), common["share_clock"])
     return out
 
 
-def _recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topics: list[str]) -> None:
+def add_recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topics: list[str],
+                 share_clock: bool = True) -> None:
+    """Add the bag recorder of ``topics`` to the graph parameters ``out`` (sim_clock waits
+    for it and keeps within its lag); the bag's metadata describes ``scn``."""
     out["sim_clock"]["wait_for"] = ["bag_recorder/ready"]
     out["sim_clock"]["recorder"] = "bag_recorder/progress"
     meta = bag_metadata(scn)
@@ -101,7 +112,7 @@ def _recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topics: 
     meta["mc_sim.comm_step"] = repr(scn.comm_step)
     out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
                            "metadata": json.dumps(meta), "topics": topics, "comm_step": scn.comm_step,
-                           "share_clock": out["spindle_drive"]["share_clock"]}
+                           "share_clock": share_clock}
 
 
 #: the lathe's participants and the topic each publishes last in a tick
@@ -109,8 +120,8 @@ LATHE_WATCHED = {"nc_program": "nc/setpoints", "spindle_drive": "spindle/joint_s
                  "cutting_process": "process/load"}
 
 
-def _lathe_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, timeout: float,
-                      real_time_factor: float, autostart: bool, diagnosis: bool) -> dict[str, dict[str, Any]]:
+def lathe_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, timeout: float,
+                     real_time_factor: float, autostart: bool, diagnosis: bool) -> dict[str, dict[str, Any]]:
     """The lathe's graph: the same node types with the lathe's models, no feed_axes node."""
     from mc_sim_core.topics import EVENTS_TOPIC, machine_topics
     from mc_sim_drives.measurement import NOISE_FREE
@@ -142,8 +153,8 @@ def _lathe_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None
                                  "detector.k_J": (sp.J_SM / sp.Gamma + sp.Gamma * sp.J_S) / sp.K_T,
                                  "detector.k_v": (sp.Gamma * sp.B_S + sp.B_SM / sp.Gamma) / sp.K_T}
     if bag is not None:
-        topics = [tp.name for tp in machine_topics("lathe")] + [EVENTS_TOPIC, "/clock"]
-        _recorder(scn, out, bag, topics + (["/diagnostics"] if diagnosis else []))
+        topics = [tp.name for tp in machine_topics(scn.kind)] + [EVENTS_TOPIC, "/clock"]
+        add_recorder(scn, out, bag, topics + (["/diagnostics"] if diagnosis else []), common["share_clock"])
     return out
 
 
@@ -227,9 +238,10 @@ class InProcessGraph:
                 raise KeyError(f"overrides: no node '{name}' in this graph ({', '.join(params)})")
             params[name] = {**params[name], **extra}
         self.nodes: dict[str, Any] = {}
+        kind_nodes = machine_kind(scenario.kind).nodes
         try:
             for name, p in params.items():
-                module, cls = NODES[name][2].split(":")
+                module, cls = (NODES[name][2] if name in NODES else kind_nodes[name]).split(":")
                 node_cls = getattr(importlib.import_module(module), cls)
                 self.nodes[name] = node_cls(context=context, namespace=scenario.namespace,
                                             parameter_overrides=_to_ros(p))

@@ -35,7 +35,7 @@ from mc_sim_process.turning import InsertFracture, TurningProcess
 from mc_sim_core.topics import machine_topics
 
 from mc_sim_bringup.engine import Measurements, RunResult, as_measured, bag_metadata
-from mc_sim_bringup.scenario import Scenario
+from mc_sim_bringup.scenario import Scenario, TurningSetup
 
 #: recorded signals of the turning process and the NC, besides ``spindle.<state>``
 PROCESS_SIGNALS = ("process.F_t", "process.T_C", "process.load_F_t", "process.load_T_C")
@@ -104,7 +104,7 @@ class LatheEngine:
     """
 
     def __init__(self, scenario: Scenario, *, tight: bool = False) -> None:
-        if scenario.kind != "lathe":
+        if not isinstance(scenario.process, TurningSetup):
             raise ConfigError(scenario.source, "machine", f"LatheEngine needs a lathe scenario, got {scenario.kind}")
         self.scenario = scn = scenario
         self.tight = tight
@@ -142,7 +142,7 @@ class LatheEngine:
             meta["mc_sim.engine"] = "lockstep"
             meta["mc_sim.comm_step"] = repr(tc)
             sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite,
-                           topics=machine_topics("lathe"), events=True)
+                           topics=machine_topics(scn.kind), events=True)
         meas = Measurements(scn, 1.0 / scn.output.period, MEASURED)
         drive, proc = self.drive, self.process
         sp = drive.state
@@ -224,7 +224,7 @@ def _run_tight_impl(eng: "LatheEngine", bag: bool, overwrite: bool, chunk_s: flo
         meta = bag_metadata(scn)
         meta["mc_sim.engine"] = "lathe_tight"
         sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite,
-                       topics=machine_topics("lathe"), events=True)
+                       topics=machine_topics(scn.kind), events=True)
         if tb["k_f"] <= K:
             t_f = int(tb["k_f"]) * round(dt * 1e9)
             events = [((int(tb["k_f"]) // decim) * decim * round(dt * 1e9), [fracture_status(t_f / 1e9, tb["factor"])])]
@@ -296,3 +296,10 @@ def _signals(rs: np.ndarray, rp: np.ndarray, rn: np.ndarray) -> dict[str, np.nda
     sig.update({name: rp[:, i] for i, name in enumerate(PROCESS_SIGNALS)})
     sig.update({name: rn[:, i] for i, name in enumerate(NC_SIGNALS)})
     return sig
+
+
+def lathe_engine(scn: Scenario, name: str) -> tuple[LatheEngine, str]:
+    """The lathe's engine ``direct`` (tight coupling) or ``lockstep`` (the graph's, no ROS), and its label."""
+    tight = name == "direct"
+    return LatheEngine(scn, tight=tight), "lathe engine, " + ("tight coupling (every step)" if tight
+                                                              else "node-graph coupling, no ROS")

@@ -17,9 +17,9 @@ from typing import Any
 import yaml
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, node_source, \
-    number, spin_node
-from mc_sim_core.topics import NC_CUT_TOPIC, NC_LATHE_TOPIC
+from mc_sim_core.machines import DEFAULT_KIND, MACHINES, machine_kind
+from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, node_source, number, spin_node
+from mc_sim_core.topics import machine_topics
 
 from mc_sim_bringup.scenario import parse_cut, parse_setpoints
 from mc_sim_bringup.timeline import Timeline
@@ -39,22 +39,20 @@ class NcProgramNode(LockstepParticipant):
             data = yaml.safe_load(self.get_parameter("setpoints").value or "{}")
         except yaml.YAMLError as exc:
             raise ConfigError(src, "setpoints", f"not valid YAML: {exc}") from None
-        declare(self, "kind", "mc5", "machine kind: mc5 (spindle + x set points) or lathe (spindle + nc/cut)")
-        self.kind = self.get_parameter("kind").value
-        if self.kind not in ("mc5", "lathe"):
-            raise ConfigError(src, "kind", f"unknown machine kind {self.kind!r}; allowed: mc5, lathe")
+        declare(self, "kind", DEFAULT_KIND, "machine kind (registered: " + ", ".join(MACHINES) + "): its topic "
+                "table gives nc/setpoints' joints (mc5: spindle + x; lathe: spindle) and whether nc/cut is published")
+        self.kind = machine_kind(self.get_parameter("kind").value, src, "kind").name
         spindle, feed = parse_setpoints(data, src, "setpoints")
         self.timeline = Timeline(spindle, feed, (), parse_cut(data, src, "setpoints"))
         self.tables = self.timeline.tables(self.dt, ratio)
-        if self.kind == "lathe":
-            self.pub_cut = TopicPublisher(self, NC_CUT_TOPIC)
-            self.pub = TopicPublisher(self, NC_LATHE_TOPIC)
-        else:
-            self.pub = TopicPublisher(self, TOPIC_BY_NAME["nc/setpoints"])
+        topics = {tp.name: tp for tp in machine_topics(self.kind)}
+        # nc/cut (depth of cut and feed per revolution) before nc/setpoints, the watched topic
+        self.pub_cut = TopicPublisher(self, topics["nc/cut"]) if "nc/cut" in topics else None
+        self.pub = TopicPublisher(self, topics["nc/setpoints"])
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
         w, x, v = self.timeline.setpoint_at_step(self.tables, (t_ns // self.comm_ns) * self.substeps, self.dt)
-        if self.kind == "lathe":
+        if self.pub_cut is not None:
             d, f = self.timeline.cut_at((t_ns // self.comm_ns) * self.substeps * self.dt)
             self.pub_cut.publish(t_ns, {"nc.d": d, "nc.f": f})
         self.pub.publish(t_ns, {"nc.omega_M_set": w, "nc.x_set": x, "nc.v_set": v})

@@ -26,6 +26,7 @@ from mc_sim_process.milling import MillingParams
 from mc_sim_process.faults import parse_faults
 
 from mc_sim_bringup.timeline import CutStep, FeedSegment, SpindleStep, Timeline, step_index
+from mc_sim_core.machines import DEFAULT_KIND, MACHINES, machine_kind
 from mc_sim_core.yamlio import check_keys, load_yaml, number_in, require_mapping
 
 STORAGES = ("mcap", "sqlite3")
@@ -52,14 +53,12 @@ class Machine:
     @property
     def spindle_model(self) -> str:
         """Spindle drive model name (the spindle_drive node's ``model`` parameter)."""
-        return "dc_flux_weakening" if self.kind == "mc5" else "pwm_dc"
+        return machine_kind(self.kind).spindle_model
 
     @property
     def motor_per_spindle(self) -> float:
         """Motor speed / spindle speed: i_B i_G (MC5) or 1 / Gamma (lathe)."""
-        if self.kind == "mc5":
-            return self.spindle.i_B * self.spindle.i_G
-        return 1.0 / self.spindle.Gamma
+        return float(machine_kind(self.kind).hook("motor_per_spindle")(self.spindle))
 
 
 @dataclass(frozen=True)
@@ -144,23 +143,33 @@ SPINDLE_MODELS = ("pwm_dc",)  # models of the generic ``spindle_drive`` key (the
 
 def load_machine(path: Path) -> Machine:
     """Read and validate a machine file: ``main_drive`` and ``feed_x`` (MC5), or
-    ``spindle_drive`` with ``model: pwm_dc`` and optional ``turning`` (lathe)."""
+    ``spindle_drive`` with ``model: pwm_dc`` and optional ``turning`` (lathe); the kind is
+    the registered one whose ``file_key`` the file has (default: the MC5)."""
     src = str(path)
     data = require_mapping(load_yaml(path), src, "")
-    if "spindle_drive" in data:
-        from mc_sim_drives.pwm_dc_spindle_drive import PwmDcSpindleDriveParams
+    kind = next((k for k in MACHINES.values() if k.file_key in data), MACHINES[DEFAULT_KIND])
+    return kind.hook("load_machine")(data, src, path)
 
-        check_keys(data, src, "", {"spindle_drive"}, {"machine", "description", "turning"})
-        sp = dict(require_mapping(data["spindle_drive"], src, "spindle_drive"))
-        model = sp.pop("model", None)
-        if model not in SPINDLE_MODELS:
-            raise ConfigError(src, "spindle_drive.model", f"unknown spindle drive model {model!r}; allowed: "
-                              f"{', '.join(SPINDLE_MODELS)} (the MC5 DC drive is given as main_drive + feed_x)")
-        turning = dict(require_mapping(data.get("turning", {}) or {}, src, "turning"))
-        check_keys(turning, src, "turning", set(), {"force_model", "r_WP", "out_of_range"})
-        return Machine(name=str(data.get("machine", path.stem)), source=src,
-                       spindle=from_mapping(PwmDcSpindleDriveParams, sp, src, "spindle_drive"), feed_x=None,
-                       kind="lathe", turning=turning)
+
+def load_lathe_machine(data: dict, src: str, path: Path) -> Machine:
+    """The lathe's machine file: ``spindle_drive`` (``model: pwm_dc``), optional ``turning``."""
+    from mc_sim_drives.pwm_dc_spindle_drive import PwmDcSpindleDriveParams
+
+    check_keys(data, src, "", {"spindle_drive"}, {"machine", "description", "turning"})
+    sp = dict(require_mapping(data["spindle_drive"], src, "spindle_drive"))
+    model = sp.pop("model", None)
+    if model not in SPINDLE_MODELS:
+        raise ConfigError(src, "spindle_drive.model", f"unknown spindle drive model {model!r}; allowed: "
+                          f"{', '.join(SPINDLE_MODELS)} (the MC5 DC drive is given as main_drive + feed_x)")
+    turning = dict(require_mapping(data.get("turning", {}) or {}, src, "turning"))
+    check_keys(turning, src, "turning", set(), {"force_model", "r_WP", "out_of_range"})
+    return Machine(name=str(data.get("machine", path.stem)), source=src,
+                   spindle=from_mapping(PwmDcSpindleDriveParams, sp, src, "spindle_drive"), feed_x=None,
+                   kind="lathe", turning=turning)
+
+
+def load_mc5_machine(data: dict, src: str, path: Path) -> Machine:
+    """The MC5's machine file: ``main_drive`` and ``feed_x``."""
     check_keys(data, src, "", {"main_drive", "feed_x"}, {"machine", "description"})
     return Machine(
         name=str(data.get("machine", path.stem)),
@@ -264,11 +273,7 @@ def check_process_step(scn_dt: float, timeline: Timeline, process: MillingParams
 def reachable_spindle_rpm(machine: Machine) -> tuple[float, str]:
     """Highest spindle speed in rpm the machine's spindle drive reaches without load, from
     its parameters (``max_speed_no_load`` of the drive model), and what limits it."""
-    if machine.kind == "lathe":
-        from mc_sim_drives.pwm_dc_spindle_drive import max_speed_no_load
-    else:
-        from mc_sim_drives.dc_spindle_drive import max_speed_no_load
-    w_motor, why = max_speed_no_load(machine.spindle)
+    w_motor, why = machine_kind(machine.kind).hook("max_motor_speed")(machine.spindle)
     return w_motor / machine.motor_per_spindle * 60.0 / (2 * math.pi), why
 
 
@@ -349,14 +354,19 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
         raise ConfigError(src, "machine", f"expected a machine name or path, got {machine_ref!r}")
     machine = load_machine(_resolve(machine_ref, path.parent, "machines"))
     proc = dict(require_mapping(data["process"], src, "process"))
-    model = proc.pop("model", "milling" if machine.kind == "mc5" else "turning")
-    allowed = {"mc5": "milling", "lathe": "turning"}[machine.kind]
-    if model != allowed:
+    kind = machine_kind(machine.kind, machine.source, "machine")
+    model = proc.pop("model", kind.process_model)
+    if model != kind.process_model:
         raise ConfigError(src, "process.model", f"unknown process model {model!r} for machine {machine.name!r} "
-                          f"({machine.kind}); allowed: {allowed}")
-    namespace = namespace or {"mc5": "mc5", "lathe": "lathe"}[machine.kind]
-    if machine.kind == "lathe":
-        return _load_turning(path, data, machine, proc, name, namespace, duration, dt, bag, storage)
+                          f"({machine.kind}); allowed: {kind.process_model}")
+    namespace = namespace or kind.namespace
+    return kind.hook("load_scenario")(path, data, machine, proc, name, namespace, duration, dt, bag, storage)
+
+
+def load_milling_scenario(path: Path, data: dict, machine: Machine, proc: dict, name: str, namespace: str,
+                          duration: float, dt: float, bag: Any, storage: str | None) -> Scenario:
+    """The milling part of :func:`load_scenario` (machine kind ``mc5``, spec A)."""
+    src = str(path)
     check_spindle_step(machine.spindle, dt, src, "dt")
     check_feed_step(machine.feed_x, dt, src, "dt")
     if "material" not in proc:
@@ -371,12 +381,14 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     check_process_step(dt, timeline, process, max_chord, src)
     check_reachable_speed(machine, timeline, src)
 
-    return _finish(path, data, name, namespace, duration, dt, machine, process, mat_name, timeline, bag, storage)
+    return finish_scenario(path, data, name, namespace, duration, dt, machine, process, mat_name, timeline, bag,
+                           storage)
 
 
-def _finish(path: Path, data: dict, name: str, namespace: str, duration: float, dt: float, machine: Machine,
+def finish_scenario(path: Path, data: dict, name: str, namespace: str, duration: float, dt: float, machine: Machine,
             process: Any, mat_name: str, timeline: Timeline, bag: Any, storage: str | None) -> Scenario:
-    """The keys common to every machine kind: comm_step, output, sensors, fault times."""
+    """The keys common to every machine kind: comm_step, output, sensors, fault times; the
+    end of every kind's ``load_scenario`` hook."""
     src = str(path)
     comm_step = number_in(data, "comm_step", src, "", gt=0.0, le=0.1, unit="s", default=1.0e-3)
     ratio = comm_step / dt
@@ -411,8 +423,8 @@ def _finish(path: Path, data: dict, name: str, namespace: str, duration: float, 
                     sensors=sensors, sensor_seed=sensor_seed)
 
 
-def _load_turning(path: Path, data: dict, machine: Machine, proc: dict, name: str, namespace: str, duration: float,
-                  dt: float, bag: Any, storage: str | None) -> Scenario:
+def load_turning_scenario(path: Path, data: dict, machine: Machine, proc: dict, name: str, namespace: str,
+                          duration: float, dt: float, bag: Any, storage: str | None) -> Scenario:
     """The turning part of :func:`load_scenario` (machine kind ``lathe``, spec B)."""
     from mc_sim_drives.pwm_dc_spindle_drive import check_step as check_lathe_step
     from mc_sim_process.turning import load_preset, TurningForceParams
@@ -450,5 +462,15 @@ def _load_turning(path: Path, data: dict, machine: Machine, proc: dict, name: st
     faults = parse_faults(data.get("faults", []), src, duration, 1, kinds=("insert_fracture",))
     timeline = Timeline(spindle, (), faults, parse_cut(data.get("setpoints", {}), src))
     check_reachable_speed(machine, timeline, src)
-    return _finish(path, data, name, namespace, duration, dt, machine, TurningSetup(force, r_WP, preset), "",
+    return finish_scenario(path, data, name, namespace, duration, dt, machine, TurningSetup(force, r_WP, preset), "",
                    timeline, bag, storage)
+
+
+def describe_milling(scn: Scenario) -> str:
+    """``mc-sim check``'s phrase for a milling scenario: the number of teeth."""
+    return f"z = {len(scn.process.radii)}"
+
+
+def describe_turning(scn: Scenario) -> str:
+    """``mc-sim check``'s phrase for a turning scenario: the force model."""
+    return f"turning, {scn.process.force_model}"

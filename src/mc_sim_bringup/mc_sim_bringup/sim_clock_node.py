@@ -35,7 +35,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import CLOCK_QOS, LOCKSTEP_QOS, NS, TOPIC_BY_NAME, declare, message_class, node_source, number, \
+from mc_sim_core.ros import CLOCK_QOS, LOCKSTEP_QOS, NS, declare, known_topics, message_class, node_source, number, \
     pin_use_sim_time, raw_stamp_ns, reader_qos, spin_node
 
 EXIT_TIMEOUT = 4
@@ -83,12 +83,13 @@ class SimClockNode(Node):
         if not isinstance(parts, (list, tuple)) or not parts or not all(isinstance(p, str) and p for p in parts):
             raise ConfigError(src, "participants", f"expected a non-empty list of topic names, got {parts!r}")
         types = []
+        table = known_topics()
         for p in parts:
-            tp = TOPIC_BY_NAME.get(p.strip("/").split("/", 1)[-1] if p.startswith("/") else p)
-            if tp is None:
+            msgtype = table.get(p.strip("/").split("/", 1)[-1] if p.startswith("/") else p)
+            if msgtype is None:
                 raise ConfigError(src, "participants", f"{p!r} is not a topic of the topic table "
-                                  f"({', '.join(sorted(TOPIC_BY_NAME))})")
-            types.append(message_class(tp.msgtype))
+                                  f"({', '.join(sorted(table))})")
+            types.append(message_class(msgtype))
         self.participants = [self.resolve_topic_name(p) for p in parts]
         self.wait_for = [self.resolve_topic_name(t) for t in self.get_parameter("wait_for").value if t]
         self.recorder = self.resolve_topic_name(recorder) if recorder else None

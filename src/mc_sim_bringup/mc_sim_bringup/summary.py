@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mc_sim_core.machines import machine_kind
 from mc_sim_diag.signals import Window, phases, tail
 
 from mc_sim_bringup.engine import RunResult
@@ -161,12 +162,19 @@ def format_summary(res: RunResult, engine: str = "direct engine") -> str:
     scn = res.scenario
     head = (f"mc-sim: scenario '{scn.name}' ({scn.source}), {engine}, dt = {scn.dt * 1e6:g} us, "
             f"comm step = {scn.comm_step * 1e3:g} ms, {scn.duration:g} s {_timing(res)}")
-    if scn.kind == "lathe":
-        rows = lathe_rows(res)
-        lines = [head, "", *rows, *_gap_lines(res, rows), ""]
-        lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages)" if res.bag is not None
-                     else "bag: none (--no-bag)")
-        return "\n".join(lines)
+    rows = machine_kind(scn.kind).hook("summary_rows")(res)
+    lines = [head, "", *rows, *_gap_lines(res, rows), ""]
+    if res.bag is not None:
+        how = f"written in {res.bag_s:.2f} s" if res.bag_s > 0 else "recorded during the run"
+        lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages, {how})")
+    else:
+        lines.append("bag: none (--no-bag)")
+    return "\n".join(lines)
+
+
+def mc5_rows(res: RunResult) -> list[str]:
+    """MC5: per phase the set points, feed per tooth set and simulated, tooth passes,
+    torque (true), armature, field and feed currents."""
     rows = [
         "phase (stats over last third) | n_set rpm | v_set mm/s | fz set mm | fz sim mm (true) | "
         "tooth passes (true) | M mean N·m (true) | M peak N·m (true) | I_A mean A (meas) | I_A peak A (meas) | "
@@ -181,13 +189,7 @@ def format_summary(res: RunResult, engine: str = "direct engine") -> str:
             f"{_num(p.I_A_peak, 17, 2)} | {_num(p.I_E_mean, 12, 3)} | {_num(p.I_MF_mean, 17, 3)} | "
             f"{_num(p.I_MF_peak, 17, 3)}" + ("" if p.complete else " *")
         )
-    lines = [head, "", *rows, *_gap_lines(res, rows), ""]
-    if res.bag is not None:
-        how = f"written in {res.bag_s:.2f} s" if res.bag_s > 0 else "recorded during the run"
-        lines.append(f"bag: {res.bag} ({scn.output.storage}, {res.messages} messages, {how})")
-    else:
-        lines.append("bag: none (--no-bag)")
-    return "\n".join(lines)
+    return rows
 
 
 def result_from_bag(scn, bag, wall_s: float = 0.0) -> RunResult:
@@ -203,12 +205,10 @@ def result_from_bag(scn, bag, wall_s: float = 0.0) -> RunResult:
 
     import yaml
 
-    from mc_sim_core.topics import MACHINE_TOPICS
+    from mc_sim_core.topics import machine_topics
     from mc_sim_diag.bagio import BagError, read_bag
 
     from mc_sim_bringup.cli import passes_from_truth
-    from mc_sim_bringup.lathe import MEASURED as LATHE_MEASURED
-    from mc_sim_drives.measurement import CHANNELS
 
     bag = Path(bag)
     data = read_bag(bag)
@@ -216,16 +216,17 @@ def result_from_bag(scn, bag, wall_s: float = 0.0) -> RunResult:
         raise BagError(bag, "no message on any per-tick topic of the topic table: nothing to summarize")
     period = data.tick_period()
     n = int(round(scn.duration / period)) + 1  # the run's ticks, whatever the bag says
-    measured = set(LATHE_MEASURED if scn.kind == "lathe" else CHANNELS)
+    kind = machine_kind(scn.kind)
+    measured = set(kind.hook("measured"))
     signals: dict[str, np.ndarray] = {}
-    for tp in MACHINE_TOPICS[scn.kind]:
+    for tp in machine_topics(scn.kind):
         for f in tp.fields:
             if f.signal:
                 name = f"{f.signal}_meas" if f.signal in measured else f.signal
                 signals[name] = data.on_grid(f.signal, n)
     t = np.arange(n) * period
     h, passes = np.zeros((n, 0)), np.zeros((0, 5))
-    if scn.kind == "mc5" and any(tp.endswith("/process/teeth") and items for tp, items in data.raw.items()):
+    if kind.truth_teeth and any(tp.endswith("/process/teeth") and items for tp, items in data.raw.items()):
         h, _ = data.truth_on_grid(n)
         passes = passes_from_truth(data.truth_t, data.truth_h, data.truth_F_c)
     try:

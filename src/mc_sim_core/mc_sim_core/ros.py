@@ -60,6 +60,15 @@ _CLOCK = struct.Struct("<iI")  # rosgraph_msgs/Clock after the 4-byte CDR header
 TOPIC_BY_NAME: dict[str, Topic] = {tp.name: tp for tp in TOPICS}
 
 
+def known_topics() -> dict[str, str]:
+    """Relative name -> message type of every per-tick topic of every registered machine
+    (:mod:`mc_sim_core.machines`; a name two machines share has one type in both)."""
+    from mc_sim_core.machines import MACHINES
+    from mc_sim_core.topics import machine_topics
+
+    return {tp.name: tp.msgtype for kind in MACHINES for tp in machine_topics(kind)}
+
+
 def with_sim_time(kwargs: dict[str, Any]) -> list[Parameter]:
     """Pop ``parameter_overrides`` from a node's kwargs, adding ``use_sim_time=True`` unless
     the caller set it: every mc-sim node but sim_clock runs on /clock."""

@@ -142,22 +142,21 @@ NC_LATHE_TOPIC = Topic("nc/setpoints", "sensor_msgs/msg/JointState", "", ("spind
     Field("velocity[0]", "nc.omega_M_set", "rad/s", "spindle motor speed set point (= spindle set point / Gamma)"),
 ))
 
-#: topic sets by machine kind: ``mc5`` (milling: DC spindle, x feed, milling), ``lathe``
-MACHINE_TOPICS: dict[str, tuple[Topic, ...]] = {
-    "mc5": TOPICS,
-    "lathe": (NC_LATHE_TOPIC, *PWM_DC_SPINDLE_TOPICS, NC_CUT_TOPIC, *TURNING_PROCESS_TOPICS),
-}
+#: the lathe's per-tick topics (paper B: PWM DC spindle, no feed drive, turning)
+LATHE_TOPICS: tuple[Topic, ...] = (NC_LATHE_TOPIC, *PWM_DC_SPINDLE_TOPICS, NC_CUT_TOPIC, *TURNING_PROCESS_TOPICS)
 
 
 def machine_topics(kind: str) -> tuple[Topic, ...]:
-    """The per-tick topics of a machine kind (``mc5`` or ``lathe``)."""
-    return MACHINE_TOPICS[kind]
+    """The per-tick topics of a registered machine kind (:mod:`mc_sim_core.machines`)."""
+    from mc_sim_core.machines import machine_kind
+
+    return tuple(machine_kind(kind).hook("topics"))
 
 
-def topic_table_markdown(namespace: str = "mc5", kind: str = "mc5") -> str:
-    """The topic table of a machine kind as Markdown (for the README)."""
+def topic_table_markdown(namespace: str, kind: str) -> str:
+    """The topic table of a machine kind as Markdown (for the docs)."""
     lines = ["| topic | type | field | signal | unit |", "|---|---|---|---|---|"]
-    for tp in MACHINE_TOPICS[kind]:
+    for tp in machine_topics(kind):
         short = tp.msgtype.replace("/msg/", "/")
         for i, f in enumerate(tp.fields):
             name = f"`/{namespace}/{tp.name}`" if i == 0 else ""

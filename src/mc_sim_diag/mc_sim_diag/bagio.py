@@ -34,7 +34,8 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from mc_sim_core.errors import McSimError
-from mc_sim_core.topics import MACHINE_TOPICS, TOPICS, Topic
+from mc_sim_core.machines import DEFAULT_KIND, MACHINES
+from mc_sim_core.topics import TOPICS, Topic, machine_topics
 
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 #: DiagnosticStatus levels (diagnostic_msgs): OK, WARN, ERROR, STALE.
@@ -397,7 +398,8 @@ class BagData:
 
 def _table(metadata: dict[str, str]) -> tuple[Topic, ...]:
     """The topic table of the bag's machine kind (``mc_sim.kind``; default the MC5)."""
-    return MACHINE_TOPICS.get(metadata.get("mc_sim.kind", "mc5"), TOPICS)
+    kind = metadata.get("mc_sim.kind", DEFAULT_KIND)
+    return machine_topics(kind) if kind in MACHINES else TOPICS
 
 
 def _expected_topic(data: BagData, signal: str) -> str:

@@ -564,17 +564,21 @@ def render(bag_path: str | Path, out_dir: str | Path, *, window: Window | None =
             gaps.extend(data.gaps())
         except BagError as exc:
             gaps.append(exc.message)
-    lathe = data.metadata.get("mc_sim.kind") == "lathe"
-    if lathe:
-        data.require("spindle.omega_S", "spindle.I_S", "process.T_C", "process.F_t", "nc.d", "nc.f")
-    else:
-        data.require("spindle.omega_SH", "feed_x.v_T", "process.M", "process.Fx", "spindle.I_A", "feed_x.I_MF")
+    from mc_sim_core.machines import DEFAULT_KIND, machine_kind
+
+    from mc_sim_core.errors import ConfigError
+
+    try:
+        kind = machine_kind(data.metadata.get("mc_sim.kind", DEFAULT_KIND), "metadata", "mc_sim.kind")
+    except ConfigError as exc:
+        raise BagError(bag_path, f"no figures for this bag: {exc}") from None
+    data.require(*kind.figure_signals)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     name = _name(data)
     written = []
     with matplotlib.rc_context(_STYLE):
-        figs = (build_lathe_figures if lathe else build_figures)(data, window=window, zoom=zoom)
+        figs = kind.hook("figures")(data, window=window, zoom=zoom)
         for key, fig in figs.items():
             path = out / f"{name}_{key}.png"
             xlim = fig.axes[-1].get_xlim()

@@ -225,6 +225,11 @@ def exciting_current_for_flux(params: DcSpindleDriveParams, Psi: float) -> float
     return params.I_EN * r / (1.0 + params.a_sat - params.a_sat * r)
 
 
+def motor_per_spindle(params: DcSpindleDriveParams) -> float:
+    """Motor speed / spindle speed: the belt and gearbox ratios i_B i_G."""
+    return params.i_B * params.i_G
+
+
 def max_speed_no_load(params: DcSpindleDriveParams) -> tuple[float, str]:
     """Highest steady motor speed in rad/s without cutting load, and how it follows.
 

@@ -268,6 +268,11 @@ def steady_state_current(params: PwmDcSpindleDriveParams, omega_S: float, T_C: f
     return (p.Gamma * T_SD + p.B_SM * omega_1 + p.T_SMF * _sgn(omega_1)) / p.K_T
 
 
+def motor_per_spindle(params: PwmDcSpindleDriveParams) -> float:
+    """Motor speed / spindle speed: 1 / Gamma (Gamma = spindle / motor pulley ratio)."""
+    return 1.0 / params.Gamma
+
+
 def max_speed_no_load(params: PwmDcSpindleDriveParams) -> tuple[float, str]:
     """Highest steady motor speed ``omega_1`` in rad/s without cutting load, and how it follows.
 

@@ -46,7 +46,12 @@ from mc_sim_process.faults import ToothBreakage, breakage_schedule, breakage_sta
 from mc_sim_process.kienzle import KienzleMaterial
 from mc_sim_process.milling import MillingParams, MillingProcess, _MillingScalars, cutting_forces
 
-MODELS = ("milling", "turning")
+#: process model -> (set-up method, tick method) of the node
+MODEL_TABLE: dict[str, tuple[str, str]] = {
+    "milling": ("_init_milling", "_tick_milling"),
+    "turning": ("_init_turning", "_tick_turning"),
+}
+MODELS = tuple(MODEL_TABLE)
 OUT_NAMES = ("Fx", "Fy", "Fz", "M")
 
 
@@ -80,9 +85,12 @@ class CuttingProcessNode(LockstepParticipant):
         if model not in MODELS:
             raise ConfigError(src, "model", f"unknown process model {model!r}; allowed: {', '.join(MODELS)}")
         self.model_name = model
-        if model == "turning":
-            self._init_turning(src)
-            return
+        init, tick = MODEL_TABLE[model]
+        self._tick_model = getattr(self, tick)
+        getattr(self, init)(src)
+
+    # --- milling (paper A) ------------------------------------------------------------------
+    def _init_milling(self, src: str) -> None:
         declare_schema(self, _MillingScalars, "process")
         declare(self, "process.radii", None, "per-tooth radii r_1..r_z incl. radial run-out [m], each in (0, inf)")
         declare_schema(self, KienzleMaterial, "material")
@@ -247,9 +255,9 @@ class CuttingProcessNode(LockstepParticipant):
         return SetParametersResult(successful=True)
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
-        if self.model_name == "turning":
-            self._tick_turning(t_ns, inputs)
-            return
+        self._tick_model(t_ns, inputs)
+
+    def _tick_milling(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
         if inputs is not None:
             sp, fx = inputs["spindle/joint_states"], inputs["feed/x/joint_states"]
             self.kin = (sp.position[1], sp.velocity[1], fx.position[1], fx.velocity[1])

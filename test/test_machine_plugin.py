@@ -1,0 +1,59 @@
+"""A third machine kind registered inside the test (``toy_machine.py``: one rotary axis, two
+nodes) runs through the scenario loader, the lockstep engine, the in-process node graph
+and the recorder, and reads back from its bag, with no edit of mc-sim: a machine is a plugin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+import toy_machine
+from graph_helpers import fresh_domain
+from mc_sim_bringup.graph import InProcessGraph
+from mc_sim_bringup.scenario import load_scenario
+from mc_sim_core.errors import ConfigError
+from mc_sim_core.machines import machine_kind, register, unregister
+from mc_sim_diag.bagio import read_bag
+
+
+@pytest.fixture
+def toy(tmp_path):
+    """The toy kind registered, its machine file and a scenario (50 ms, dt 0.1 ms)."""
+    register(toy_machine.KIND)
+    (tmp_path / "toy.yaml").write_text(yaml.safe_dump({"machine": "toy", "toy_axis": {"tau": 0.01, "q_set": 1.5}}))
+    scn = tmp_path / "toy1.yaml"
+    scn.write_text(yaml.safe_dump({"name": "toy1", "machine": str(tmp_path / "toy.yaml"), "duration": 0.05,
+                                   "dt": 1.0e-4, "process": {"model": "none"}}))
+    try:
+        yield scn
+    finally:
+        unregister("toy")
+
+
+def test_a_third_machine_runs_through_engine_graph_and_recorder(toy, tmp_path):
+    scn = load_scenario(toy)
+    assert scn.kind == "toy" and scn.namespace == "toy" and scn.machine.spindle.q_set == 1.5
+    engine, label = machine_kind(scn.kind).hook("engine")(scn, "lockstep")
+    ref = engine.run(bag=False)
+    # the lag's analytic step response at the last tick, within the explicit-Euler error
+    t_end = scn.duration
+    assert ref.signals["toy.q"][-1] == pytest.approx(1.5 * (1 - np.exp(-t_end / 0.01)), rel=2e-3)
+    bag = tmp_path / "bag"
+    with InProcessGraph(scn, bag=bag, domain_id=fresh_domain()) as g:
+        assert set(g.nodes) == {"toy_axis", "sim_clock", "bag_recorder"}
+        res = g.run(wall_limit=120)
+    assert res.exit_code == 0, res.error
+    data = read_bag(bag)
+    assert data.metadata["mc_sim.kind"] == "toy"
+    t, q, w = data.t("toy.q"), data["toy.q"], data["toy.w"]
+    np.testing.assert_array_equal(np.round(t / scn.comm_step), np.arange(scn.n_ticks + 1))  # every tick once
+    np.testing.assert_array_equal(q, ref.signals["toy.q"])  # the graph equals the lockstep engine bit for bit
+    np.testing.assert_array_equal(w, ref.signals["toy.w"])
+
+
+def test_an_unregistered_kind_is_refused_with_the_file_named(toy, tmp_path):
+    unregister("toy")
+    with pytest.raises(ConfigError) as exc:  # without the entry the file is not a machine file
+        load_scenario(toy)
+    assert "toy.yaml" in str(exc.value)
