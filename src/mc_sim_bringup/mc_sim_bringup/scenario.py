@@ -385,8 +385,9 @@ def load_milling_scenario(path: Path, data: dict, machine: Machine, proc: dict, 
                            storage)
 
 
-def finish_scenario(path: Path, data: dict, name: str, namespace: str, duration: float, dt: float, machine: Machine,
-            process: Any, mat_name: str, timeline: Timeline, bag: Any, storage: str | None) -> Scenario:
+def finish_scenario(path: Path, data: dict, name: str, namespace: str, duration: float, dt: float,
+                    machine: Machine, process: Any, mat_name: str, timeline: Timeline, bag: Any,
+                    storage: str | None) -> Scenario:
     """The keys common to every machine kind: comm_step, output, sensors, fault times; the
     end of every kind's ``load_scenario`` hook."""
     src = str(path)
