@@ -79,8 +79,9 @@ def test_readme_is_short_and_nothing_points_outside_the_repository():
     outside the repository (the seeds and spec of the authors' workspace are not shipped)."""
     assert len((ROOT / "README.md").read_text(encoding="utf-8").splitlines()) <= 150
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
-    outside = [f for f in files if (ROOT / f).is_file() and f != "test/test_docs.py"
-               and "../shared" in (ROOT / f).read_text(encoding="utf-8", errors="replace")]
+    outside_path = "/".join(("..", "shared"))  # spelled apart so that this file does not name it
+    outside = [f for f in files if (ROOT / f).is_file()
+               and outside_path in (ROOT / f).read_text(encoding="utf-8", errors="replace")]
     assert outside == []
 
 
