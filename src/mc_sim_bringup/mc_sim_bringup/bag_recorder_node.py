@@ -109,6 +109,7 @@ class BagRecorderNode(Node):
             raise ConfigError(src, "metadata", "expected a JSON object of strings") from None
         wanted = [t for t in self.get_parameter("topics").value if t] or DEFAULT_TOPICS
         topics = []
+        table = known_topics()
         for name in wanted:
             if name == "/clock":
                 topics.append(CLOCK)
@@ -117,7 +118,6 @@ class BagRecorderNode(Node):
                 topics.append((name, EXTRA[name]))
                 continue
             rel = name.split("/", 2)[-1] if name.startswith("/") else name
-            table = known_topics()
             msgtype = table.get(rel, KNOWN.get(rel))
             if msgtype is None:
                 raise ConfigError(src, "topics", f"{name!r} is not a topic of the topic table; known: "
