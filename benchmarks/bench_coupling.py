@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mc_sim_bringup.engine import DirectEngine
-from mc_sim_bringup.lathe import LatheEngine
-from mc_sim_bringup.lockstep import LockstepEngine
+from mc_sim_bringup.engines.mc5_direct import DirectEngine
+from mc_sim_bringup.engines.lathe import LatheEngine
+from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
 from mc_sim_bringup.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,6 +1,6 @@
 """Benchmark: real-time factor of the direct engine on the built-in scenarios (MC5 and lathe).
 
-The lathe rows run :class:`~mc_sim_bringup.lathe.LatheEngine`: ``lathe_b8`` tight is the
+The lathe rows run :class:`~mc_sim_bringup.engines.lathe.LatheEngine`: ``lathe_b8`` tight is the
 coupling at every 20 us step (the lathe's "direct" engine, a Python loop), ``lathe_b8``
 lockstep the node graph's 1 ms coupling without ROS.
 
@@ -17,8 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from mc_sim_bringup.engine import DirectEngine
-from mc_sim_bringup.lathe import LatheEngine
+from mc_sim_bringup.engines.mc5_direct import DirectEngine
+from mc_sim_bringup.engines.lathe import LatheEngine
 from mc_sim_bringup.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

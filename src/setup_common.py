@@ -30,7 +30,7 @@ import os
 import sys
 import xml.etree.ElementTree as ET
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 FORWARDER_DIR = os.path.join("build", "lib_exec")
 
@@ -95,7 +95,7 @@ def ament_python_setup(package: str, executables: dict[str, str] | None = None, 
     data_files += kwargs.pop("data_files", [])
     return setup(
         name=package,
-        packages=[package],
+        packages=find_packages(include=[package, f"{package}.*"]),
         data_files=data_files,
         # Runtime dependencies live in package.xml (rosdep) and the pinned
         # requirements.txt (venv); keep this empty so `pip install --no-deps`

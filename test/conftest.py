@@ -85,7 +85,7 @@ def run_builtin(name: str, period: float | None = 2.0e-5, radii: tuple | None = 
     """
     from dataclasses import replace
 
-    from mc_sim_bringup.engine import DirectEngine
+    from mc_sim_bringup.engines.mc5_direct import DirectEngine
     from mc_sim_bringup.scenario import load_scenario
 
     key = f"{name}-{period}-{radii}"

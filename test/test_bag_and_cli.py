@@ -12,7 +12,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from mc_sim_bringup.engine import DirectEngine
+from mc_sim_bringup.engines.mc5_direct import DirectEngine
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_core.topics import TOPICS
 from mc_sim_core.errors import SimulationError

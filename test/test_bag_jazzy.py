@@ -17,7 +17,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
 
 from mc_sim_bringup.bag import LOCKSTEP_OFFERED, JazzyWriter, offered_qos
-from mc_sim_bringup.engine import DirectEngine
+from mc_sim_bringup.engines.mc5_direct import DirectEngine
 from mc_sim_bringup.scenario import load_scenario
 
 from graph_helpers import fresh_domain, short
@@ -76,7 +76,7 @@ def check_bag(bag: Path, storage: str = "mcap") -> dict[str, dict[str, str]]:
 @pytest.mark.parametrize("engine,storage", [("direct", "mcap"), ("direct", "sqlite3"), ("lockstep", "mcap")])
 def test_engine_bag_is_rosbag2_jazzy(make_scenario, tmp_path, engine, storage):
     """The direct and lockstep engines' bags (BagSink) offer the graph's QoS on every topic."""
-    from mc_sim_bringup.lockstep import LockstepEngine
+    from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
 
     scn = load_scenario(make_scenario("example1", {"duration": 0.05}), bag=tmp_path / "bag", storage=storage)
     (DirectEngine if engine == "direct" else LockstepEngine)(scn).run()

@@ -9,8 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mc_sim_bringup.engine import DirectEngine
-from mc_sim_bringup.lockstep import LockstepEngine
+from mc_sim_bringup.engines.mc5_direct import DirectEngine
+from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
 from mc_sim_bringup.scenario import load_scenario
 
 from conftest import CONFIG

@@ -15,10 +15,10 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
 
-from mc_sim_bringup.engine import DirectEngine
+from mc_sim_bringup.engines.mc5_direct import DirectEngine
 from mc_sim_bringup.graph import InProcessGraph
-from mc_sim_bringup.lockstep import LockstepEngine
-from mc_sim_bringup.timeline import Timeline
+from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
+from mc_sim_process.timeline import Timeline
 from mc_sim_diag.bagio import read_bag
 from mc_sim_process.faults import ToothBreakage
 from mc_sim_process.milling import cutting_forces

@@ -11,7 +11,7 @@ import pytest
 
 from graph_helpers import fresh_domain, read, run_graph, short
 from mc_sim_bringup.graph import InProcessGraph
-from mc_sim_bringup.lathe import LatheEngine
+from mc_sim_bringup.engines.lathe import LatheEngine
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_core.errors import ConfigError
 from mc_sim_diag.bagio import read_bag

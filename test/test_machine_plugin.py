@@ -4,6 +4,8 @@ and the recorder, and reads back from its bag, with no edit of mc-sim: a machine
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import yaml
@@ -50,6 +52,15 @@ def test_a_third_machine_runs_through_engine_graph_and_recorder(toy, tmp_path):
     np.testing.assert_array_equal(np.round(t / scn.comm_step), np.arange(scn.n_ticks + 1))  # every tick once
     np.testing.assert_array_equal(q, ref.signals["toy.q"])  # the graph equals the lockstep engine bit for bit
     np.testing.assert_array_equal(w, ref.signals["toy.w"])
+    # the plugin's engine records through mc-sim's one recording loop: its bag reads back the same
+    eng_bag = tmp_path / "engine_bag"
+    engine2, _ = machine_kind(scn.kind).hook("engine")(replace(scn, output=replace(scn.output, bag=eng_bag)), "lockstep")
+    res2 = engine2.run(bag=True)
+    assert res2.bag == eng_bag and res2.messages == len(toy_machine.TOPICS) * (scn.n_ticks + 1)
+    back = read_bag(eng_bag)
+    assert back.metadata["mc_sim.kind"] == "toy" and back.metadata["mc_sim.engine"] == "lockstep"
+    np.testing.assert_array_equal(back["toy.q"], q)
+    np.testing.assert_array_equal(back.t("toy.q"), t)
 
 
 def test_an_unregistered_kind_is_refused_with_the_file_named(toy, tmp_path):

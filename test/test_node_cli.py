@@ -19,7 +19,7 @@ from mc_sim_bringup.scenario import load_scenario
 
 BIN = Path(sys.prefix) / "bin"
 #: a parameter every node's --help must list (besides the common ones)
-OWN_PARAM = {"nc_program": "setpoints", "spindle_drive": "main_drive.R_A", "feed_axes": "feed_x.m_T",
+OWN_PARAM = {"nc_program": "timeline", "spindle_drive": "main_drive.R_A", "feed_axes": "feed_x.m_T",
              "cutting_process": "process.radii", "tool_diagnosis": "detector_kind", "bag_recorder": "flush_period",
              "sim_clock": "end_time"}
 

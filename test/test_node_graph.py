@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from mc_sim_bringup.graph import InProcessGraph, write_params_file
-from mc_sim_bringup.lockstep import LockstepEngine
+from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
 from mc_sim_core.errors import ConfigError
 
 from graph_helpers import TS, fresh_domain, read, run_graph, short
@@ -252,7 +252,8 @@ def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
     ("feed_axes", {"axes": ["q"]}, "axes", "expected distinct axis names"),
     ("feed_axes", {"feed_x.m_T": "heavy"}, "feed_x.m_T", "expected a number"),
     ("cutting_process", {"process.radii": [0.025, -1.0]}, "process.radii", "(0, inf)"),
-    ("cutting_process", {"faults": "[{type: tooth_breakage, t: 1.0, tooth: 9}]"}, "faults[0].tooth", "[1, 3]"),
+    ("cutting_process", {"timeline": "{faults: [{type: tooth_breakage, t: 1.0, tooth: 9}]}"}, "timeline.faults[0].tooth",
+     "[1, 3]"),
     ("nc_program", {"gear_ratio": 0.0}, "gear_ratio", "(0, 100]"),
     ("sim_clock", {"participants": ["no/such_topic"]}, "participants", "not a topic"),
     ("sim_clock", {"max_recorder_lag": 10.0}, "max_recorder_lag", "(0, 5]"),

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from graph_helpers import cpu_hog, fresh_domain, short
-from mc_sim_bringup.lockstep import LockstepEngine
+from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
 from mc_sim_bringup.recover import RecoveryError, recover
 from mc_sim_bringup.supervisor import NodeFailure, run_processes
 from mc_sim_bringup.tick_buffer import is_tick_topic

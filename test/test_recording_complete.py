@@ -29,7 +29,7 @@ from rosbags.highlevel import AnyReader
 
 from graph_helpers import ROOT, TS, cpu_hog, fresh_domain, short
 from mc_sim_bringup.bag_recorder_node import BagRecorderNode
-from mc_sim_bringup.lockstep import LockstepEngine
+from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
 from mc_sim_bringup.tick_buffer import EXIT_INCOMPLETE, is_tick_topic
 from mc_sim_core.ros import LOCKSTEP_QOS
 

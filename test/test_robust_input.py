@@ -193,7 +193,7 @@ def copy_bag(src: Path, dst: Path, drop) -> None:
 @pytest.fixture(scope="module")
 def short_bag(tmp_path_factory):
     """A real 1.2 s Example 1 run (direct engine) with its bag (two MCAP chunks): (scenario path, bag)."""
-    from mc_sim_bringup.engine import DirectEngine
+    from mc_sim_bringup.engines.mc5_direct import DirectEngine
     from mc_sim_bringup.scenario import load_scenario
 
     tmp = tmp_path_factory.mktemp("short")
@@ -323,8 +323,8 @@ def test_mc5_summary_same_columns_and_values_in_every_engine(tmp_path):
     """Example 1: the direct and lockstep engines report the measured current, as the graph
     does (the issue: I_A peak 4.30 A from the graph, 4.08 A (true) from the others)."""
     from mc_sim_bringup.cli import result_from_bag
-    from mc_sim_bringup.engine import DirectEngine
-    from mc_sim_bringup.lockstep import LockstepEngine
+    from mc_sim_bringup.engines.mc5_direct import DirectEngine
+    from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_bringup.summary import format_summary
 
@@ -345,7 +345,7 @@ def test_mc5_summary_same_columns_and_values_in_every_engine(tmp_path):
 def test_lathe_summary_same_columns_and_values_in_every_engine(tmp_path):
     """The lathe: no nan in the current column of the graph engine, the same columns."""
     from mc_sim_bringup.cli import result_from_bag
-    from mc_sim_bringup.lathe import LatheEngine
+    from mc_sim_bringup.engines.lathe import LatheEngine
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_bringup.summary import format_summary
 

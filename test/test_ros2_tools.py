@@ -36,7 +36,7 @@ from std_srvs.srv import Trigger
 
 from graph_helpers import TS, fresh_domain, read, short
 from mc_sim_bringup.graph import NODES, InProcessGraph
-from mc_sim_bringup.lockstep import LockstepEngine
+from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
 from mc_sim_core.errors import ConfigError, ForeignInputError
 from mc_sim_core.ros import CLOCK_QOS, LOCKSTEP_QOS
 from mc_sim_core.topics import machine_topics

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mc_sim_bringup.engine import DirectEngine
+from mc_sim_bringup.engines.mc5_direct import DirectEngine
 from mc_sim_bringup.scenario import load_scenario
 
 SCENARIO = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "example1.yaml"

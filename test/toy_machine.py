@@ -73,7 +73,7 @@ def load_machine(data: dict, src: str, path: Path):
 
 def load_scenario(path, data, machine, proc, name, namespace, duration, dt, bag, storage):
     from mc_sim_bringup.scenario import finish_scenario
-    from mc_sim_bringup.timeline import Timeline
+    from mc_sim_process.timeline import Timeline
 
     check_keys(proc, str(path), "process", set(), set())
     return finish_scenario(path, data, name, namespace, duration, dt, machine, None, "", Timeline((), (), ()),
@@ -94,21 +94,36 @@ def graph_parameters(scn, common, *, bag, timeout, real_time_factor, autostart, 
 
 
 class ToyEngine:
-    """The graph's scheme without ROS: tick k advances comm_step / dt steps from tick k-1."""
+    """The graph's scheme without ROS: tick k advances comm_step / dt steps from tick k-1.
+    A :class:`~mc_sim_bringup.engines.recording.Stepper`: mc-sim's one recording loop runs it."""
 
     def __init__(self, scn) -> None:
         self.scenario = scn
+        self.n_rows = scn.n_ticks + 1
+        self.period_ns = round(scn.comm_step * 1e9)
+        self.q, self.w = np.zeros(self.n_rows), np.zeros(self.n_rows)
+        self._k = 1
 
     def run(self, bag: bool = False, overwrite: bool = False):
-        from mc_sim_bringup.engine import RunResult
+        from mc_sim_bringup.engines.recording import Recording, bag_metadata, record_run
 
         scn = self.scenario
-        n = scn.n_ticks + 1
-        q, w = np.zeros(n), np.zeros(n)
-        for k in range(1, n):
-            q[k], w[k] = advance(q[k - 1], scn.machine.spindle, scn.dt, scn.substeps)
-        return RunResult(scenario=scn, t=np.arange(n) * scn.comm_step, signals={"toy.q": q, "toy.w": w},
-                         h=np.zeros((n, 0)), passes=np.zeros((0, 5)))
+        rec = Recording(topics=TOPICS, metadata=bag_metadata(scn, "lockstep"), events=[], measured=MEASURED,
+                        sample_rate=1.0 / scn.comm_step)
+        return record_run(scn, self, rec, bag=bag, overwrite=overwrite)
+
+    def advance(self, hi: int):
+        scn = self.scenario
+        for k in range(self._k, hi):
+            self.q[k], self.w[k] = advance(self.q[k - 1], scn.machine.spindle, scn.dt, scn.substeps)
+        self._k = max(self._k, hi)
+        return hi, None
+
+    def signals(self, lo: int, hi: int) -> dict:
+        return {"toy.q": self.q[lo:hi], "toy.w": self.w[lo:hi]}
+
+    def extra(self, n: int) -> dict:
+        return {"t": np.arange(n) * self.scenario.comm_step, "h": np.zeros((n, 0)), "passes": np.zeros((0, 5))}
 
 
 def engine(scn, name: str):

@@ -56,7 +56,7 @@ def result_from_bag(scn, bag: Path, wall_s: float):
 def passes_from_truth(t, h, fc):
     """Tooth passes from the recorded ground truth (``process/teeth``, one sample per tick):
     one row per pass that ended (t of the first sample with h = 0 again, tooth 1-based,
-    f_z max NaN (not recorded), h max m, F_c max N), as :data:`engine.PASS_COLS`."""
+    f_z max NaN (not recorded), h max m, F_c max N), as :data:`mc_sim_bringup.engines.mc5_direct.PASS_COLS`."""
     import numpy as np
 
     rows = []

@@ -530,8 +530,8 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
              overwrite: bool = False) -> RunRecord:
     """Run one scenario file with the direct engine, apply the sensor model, optionally
     write the 1 kHz bag; return the sampled record with the ground-truth times filled in."""
-    from mc_sim_bringup.bag import BagSink
-    from mc_sim_bringup.engine import DirectEngine, bag_metadata, bag_topics, scenario_events
+    from mc_sim_bringup.engines.mc5_direct import DirectEngine, bag_topics, scenario_events
+    from mc_sim_bringup.engines.recording import ArrayStepper, Recording, bag_metadata, record_run
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_drives.measurement import CHANNELS, CurrentSensor, channel_seed
 
@@ -551,7 +551,9 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
         s = CurrentSensor(p, cfg.record_rate, channel_seed(spec.sensor_seed, c), source=str(scenario_path), key=ch)
         out[ch] = s.decimate(s.measure_array(sig[ch]))
         used[ch] = {**asdict(p), "seed": s.seed, "input_rate": cfg.record_rate}
-    full = {k: v[idx] for k, v in sig.items()}
+    # true signals at the sample rate, the data set's own measurements under the channel names
+    # (not the base scenario's sensor outputs ``*_meas``)
+    full = {k: v[idx] for k, v in sig.items() if not k.endswith("_meas")}
     full.update(out)
     t = res.t[idx]
     onset = onset_time(spec, res.t, sig["spindle.phi_SH"], scn.process.y_A0, scn.process.y_W)
@@ -561,19 +563,12 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
                    t_cut_end=float(res.t[cut[-1]]) if cut.size else None)
     bag_path = None
     if bag and scn.output.bag is not None:
-        meta = bag_metadata(scn)
-        meta["mc_sim.period"] = repr(1.0 / cfg.sample_rate)
-        meta["mc_sim.sensors"] = json.dumps(used, sort_keys=True)
-        meta["mc_sim.labels"] = json.dumps(labels_row(spec), sort_keys=True)
-        sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, meta, overwrite=overwrite,
-                       topics=bag_topics(scn), events=True)
-        try:
-            stamps = np.arange(n, dtype=np.int64) * int(round(1e9 / cfg.sample_rate))
-            for t_ns, statuses in scenario_events(scn, 1.0 / cfg.sample_rate):
-                sink.write_events(t_ns, statuses)
-            sink.write(stamps, full)
-        finally:
-            sink.close()
+        # the resampled, measured rows go through the one recording loop in one chunk
+        meta = bag_metadata(scn, "direct", period=repr(1.0 / cfg.sample_rate), sensors=json.dumps(used, sort_keys=True),
+                            labels=json.dumps(labels_row(spec), sort_keys=True))
+        rec = Recording(topics=bag_topics(scn), metadata=meta, events=scenario_events(scn, 1.0 / cfg.sample_rate),
+                        measured=(), sample_rate=cfg.sample_rate, chunk_rows=max(1, n))
+        record_run(scn, ArrayStepper(t, full, int(round(1e9 / cfg.sample_rate))), rec, overwrite=overwrite)
         bag_path = str(scn.output.bag)
     keep = {k: full[k] for k in RECORD_SIGNALS + TRUTH_SIGNALS}
     return RunRecord(spec=spec, t=t, signals=keep, bag=bag_path)

@@ -18,7 +18,8 @@ import yaml
 
 from mc_sim_core.machines import machine_kind
 
-from mc_sim_bringup.engine import bag_metadata
+from mc_sim_bringup.engines.recording import bag_metadata
+from mc_sim_process.timeline import to_parameter
 from mc_sim_bringup.scenario import Scenario
 
 #: node name -> (package, executable, "module:Class")
@@ -68,13 +69,11 @@ def mc5_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, t
     """The MC5's graph: nc_program, spindle_drive, feed_axes (x), cutting_process (milling)."""
     lockstep_qos = common["lockstep_qos"]
     proc = scn.process
-    process = {"model": "milling", "faults": json.dumps([{"type": "tooth_breakage", "t": f.t, "tooth": f.tooth}
-                                                         for f in scn.timeline.faults])}
+    timeline = to_parameter(scn.timeline)
+    process = {"model": "milling", "timeline": timeline}
     process.update({f"process.{k}": getattr(proc, k) for k in ("a_p", "y_W", "x_A0", "y_A0", "kappa_deg", "dy")})
     process["process.radii"] = [float(r) for r in proc.radii]
     process.update(_fields(proc.material, "material"))
-    setpoints = {"spindle_speed": [{"t": s.t, "rpm": s.rpm} for s in scn.timeline.spindle],
-                 "feed_x": [{"t": s.t, "velocity": s.velocity} for s in scn.timeline.feed_x]}
     sp = scn.machine.spindle
     from mc_sim_drives.measurement import NOISE_FREE
 
@@ -82,7 +81,7 @@ def mc5_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, t
         return {**_fields(scn.sensors.get(channel, NOISE_FREE), prefix), "sensor_seed": scn.sensor_seed}
 
     out: dict[str, dict[str, Any]] = {
-        "nc_program": {**common, "setpoints": json.dumps(setpoints), "gear_ratio": sp.i_B * sp.i_G},
+        "nc_program": {**common, "timeline": timeline, "gear_ratio": sp.i_B * sp.i_G},
         "spindle_drive": {**common, "model": "dc_flux_weakening", **_fields(sp, "main_drive"),
                           **sensor("spindle.I_A", "sensor")},
         "feed_axes": {**common, "model": "pmsm_ballscrew", "axes": ["x"], **_fields(scn.machine.feed_x, "feed_x"),
@@ -107,9 +106,7 @@ def add_recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topic
     for it and keeps within its lag); the bag's metadata describes ``scn``."""
     out["sim_clock"]["wait_for"] = ["bag_recorder/ready"]
     out["sim_clock"]["recorder"] = "bag_recorder/progress"
-    meta = bag_metadata(scn)
-    meta["mc_sim.engine"] = "node_graph"
-    meta["mc_sim.comm_step"] = repr(scn.comm_step)
+    meta = bag_metadata(scn, "node_graph", comm_step=repr(scn.comm_step))
     out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
                            "metadata": json.dumps(meta), "topics": topics, "comm_step": scn.comm_step,
                            "share_clock": share_clock}
@@ -125,18 +122,14 @@ def lathe_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None,
     """The lathe's graph: the same node types with the lathe's models, no feed_axes node."""
     from mc_sim_core.topics import EVENTS_TOPIC, machine_topics
     from mc_sim_drives.measurement import NOISE_FREE
-    from mc_sim_process.turning import InsertFracture
 
     ratio = scn.machine.motor_per_spindle
-    setpoints = {"spindle_speed": [{"t": s.t, "rpm": s.rpm} for s in scn.timeline.spindle],
-                 "cut": [{"t": c.t, "depth": c.depth, "feed": c.feed} for c in scn.timeline.cut]}
     force = scn.process.force
-    faults = [{"type": "insert_fracture", "t": f.t, "force_factor": f.force_factor}
-              for f in scn.timeline.faults if isinstance(f, InsertFracture)]
-    process = {**common, "model": "turning", "faults": json.dumps(faults), "turning.r_WP": scn.process.r_WP,
+    timeline = to_parameter(scn.timeline)
+    process = {**common, "model": "turning", "timeline": timeline, "turning.r_WP": scn.process.r_WP,
                **{f"turning.{k}": getattr(force, k) for k in force.__dataclass_fields__}}
     out: dict[str, dict[str, Any]] = {
-        "nc_program": {**common, "kind": "lathe", "setpoints": json.dumps(setpoints), "gear_ratio": ratio},
+        "nc_program": {**common, "kind": "lathe", "timeline": timeline, "gear_ratio": ratio},
         "spindle_drive": {**common, "model": "pwm_dc", **_fields(scn.machine.spindle, "spindle_drive"),
                           **_fields(scn.sensors.get("spindle.I_S", NOISE_FREE), "sensor"),
                           "sensor_seed": scn.sensor_seed},

@@ -3,8 +3,9 @@
 Publishes ``nc/setpoints`` (sensor_msgs/JointState, joints ``spindle_motor`` and ``x``) at
 every tick: velocity[0] = main motor speed set point (rad/s, spindle set point times
 ``gear_ratio``), position[1] / velocity[1] = table x position / velocity set point (m, m/s).
-Parameters: ``setpoints`` (YAML mapping, the scenario's ``setpoints`` section),
-``gear_ratio`` (motor / spindle speed, i_B i_G), ``kind`` (``mc5``, or ``lathe``: joint
+Parameters: ``timeline`` (the scenario's set points and faults as
+:func:`mc_sim_process.timeline.to_parameter` writes them; the faults are the cutting
+process's business), ``gear_ratio`` (motor / spindle speed, i_B i_G), ``kind`` (``mc5``, or ``lathe``: joint
 ``spindle_motor`` only, plus ``nc/cut`` with the depth of cut and feed per revolution,
 published before ``nc/setpoints``), ``dt``, ``comm_step``.
 """
@@ -14,15 +15,11 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-import yaml
-
-from mc_sim_core.errors import ConfigError
 from mc_sim_core.machines import DEFAULT_KIND, MACHINES, machine_kind
 from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, node_source, number, spin_node
 from mc_sim_core.topics import machine_topics
 
-from mc_sim_bringup.scenario import parse_cut, parse_setpoints
-from mc_sim_bringup.timeline import Timeline
+from mc_sim_process.timeline import from_parameter
 
 
 class NcProgramNode(LockstepParticipant):
@@ -31,19 +28,15 @@ class NcProgramNode(LockstepParticipant):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(kwargs.pop("node_name", "nc_program"), **kwargs)
         src = node_source(self)
-        declare(self, "setpoints", "{}", "NC timeline as YAML: {spindle_speed: [{t: s, rpm: spindle rpm}, ...], "
-                "feed_x: [{t: s, velocity: m/s}, ...]}")
+        declare(self, "timeline", "{}", "NC timeline as JSON/YAML: {setpoints: {spindle_speed: [{t: s, rpm: spindle "
+                "rpm}, ...], feed_x: [{t: s, velocity: m/s}, ...], cut: [{t: s, depth: m, feed: m/rev}, ...]}, faults: "
+                "[...]} (the scenario's keys; the graph writes it with mc_sim_process.timeline.to_parameter)")
         declare(self, "gear_ratio", 1.5, "motor speed / spindle speed (i_B i_G of the spindle drive) [-], (0, 100]")
         ratio = number(self, "gear_ratio", gt=0.0, le=100.0)
-        try:
-            data = yaml.safe_load(self.get_parameter("setpoints").value or "{}")
-        except yaml.YAMLError as exc:
-            raise ConfigError(src, "setpoints", f"not valid YAML: {exc}") from None
         declare(self, "kind", DEFAULT_KIND, "machine kind (registered: " + ", ".join(MACHINES) + "): its topic "
                 "table gives nc/setpoints' joints (mc5: spindle + x; lathe: spindle) and whether nc/cut is published")
         self.kind = machine_kind(self.get_parameter("kind").value, src, "kind").name
-        spindle, feed = parse_setpoints(data, src, "setpoints")
-        self.timeline = Timeline(spindle, feed, (), parse_cut(data, src, "setpoints"))
+        self.timeline = from_parameter(self.get_parameter("timeline").value, src)
         self.tables = self.timeline.tables(self.dt, ratio)
         topics = {tp.name: tp for tp in machine_topics(self.kind)}
         # nc/cut (depth of cut and feed per revolution) before nc/setpoints, the watched topic
@@ -51,9 +44,8 @@ class NcProgramNode(LockstepParticipant):
         self.pub = TopicPublisher(self, topics["nc/setpoints"])
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
-        w, x, v = self.timeline.setpoint_at_step(self.tables, (t_ns // self.comm_ns) * self.substeps, self.dt)
+        w, x, v, d, f = self.timeline.setpoint_at_step(self.tables, (t_ns // self.comm_ns) * self.substeps, self.dt)
         if self.pub_cut is not None:
-            d, f = self.timeline.cut_at((t_ns // self.comm_ns) * self.substeps * self.dt)
             self.pub_cut.publish(t_ns, {"nc.d": d, "nc.f": f})
         self.pub.publish(t_ns, {"nc.omega_M_set": w, "nc.x_set": x, "nc.v_set": v})
 

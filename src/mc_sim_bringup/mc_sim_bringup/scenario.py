@@ -22,10 +22,8 @@ from mc_sim_drives.pmsm_feed_drive import PmsmFeedDriveParams
 from mc_sim_drives.pmsm_feed_drive import check_step as check_feed_step
 from mc_sim_process.kienzle import KienzleMaterial
 from mc_sim_process.milling import MillingParams
-
-from mc_sim_process.faults import parse_faults
-
-from mc_sim_bringup.timeline import CutStep, FeedSegment, SpindleStep, Timeline, step_index
+from mc_sim_process.timeline import Timeline, parse_timeline
+from mc_sim_core.steps import step_index
 from mc_sim_core.machines import DEFAULT_KIND, MACHINES, machine_kind
 from mc_sim_core.yamlio import check_keys, load_yaml, number_in, require_mapping
 
@@ -194,54 +192,6 @@ def load_material(ref: Any, scenario_dir: Path, source: str, key: str) -> tuple[
     raise ConfigError(source, key, f"material '{ref}' given by name but no materials.yaml found next to {scenario_dir}")
 
 
-def parse_cut(sp: Any, source: str, prefix: str = "setpoints") -> tuple[CutStep, ...]:
-    """Validate the ``cut`` list of a turning ``setpoints`` mapping: {t, depth (m), feed (m/rev)}."""
-    sp = require_mapping(sp if sp is not None else {}, source, prefix)
-    out: list[CutStep] = []
-    for i, item in enumerate(sp.get("cut", []) or []):
-        key = f"{prefix}.cut[{i}]"
-        item = require_mapping(item, source, key)
-        check_keys(item, source, key, {"t", "depth", "feed"}, set())
-        out.append(CutStep(number_in(item, "t", source, key, ge=0.0, unit="s"),
-                           number_in(item, "depth", source, key, ge=0.0, le=0.02, unit="m"),
-                           number_in(item, "feed", source, key, ge=0.0, le=0.005, unit="m/rev")))
-        if i and out[i].t <= out[i - 1].t:
-            raise ConfigError(source, f"{key}.t", f"times must increase: {out[i].t:g} s is not after {out[i - 1].t:g} s")
-    return tuple(out)
-
-
-def parse_setpoints(sp: Any, source: str, prefix: str = "setpoints") -> tuple[tuple[SpindleStep, ...], tuple[FeedSegment, ...]]:
-    """Validate a ``setpoints`` mapping (spindle_speed steps, feed_x segments; ``cut`` is
-    read by :func:`parse_cut`)."""
-    sp = require_mapping(sp if sp is not None else {}, source, prefix)
-    check_keys(sp, source, prefix, set(), {"spindle_speed", "feed_x", "cut"})
-    spindle: list[SpindleStep] = []
-    for i, item in enumerate(sp.get("spindle_speed", []) or []):
-        key = f"{prefix}.spindle_speed[{i}]"
-        item = require_mapping(item, source, key)
-        check_keys(item, source, key, {"t", "rpm"}, set())
-        spindle.append(SpindleStep(number_in(item, "t", source, key, ge=0.0, unit="s"),
-                                   number_in(item, "rpm", source, key, ge=0.0, le=1.0e5, unit="rpm")))
-    feed: list[FeedSegment] = []
-    for i, item in enumerate(sp.get("feed_x", []) or []):
-        key = f"{prefix}.feed_x[{i}]"
-        item = require_mapping(item, source, key)
-        check_keys(item, source, key, {"t", "velocity"}, set())
-        feed.append(FeedSegment(number_in(item, "t", source, key, ge=0.0, unit="s"),
-                                number_in(item, "velocity", source, key, ge=-1.0, le=1.0, unit="m/s")))
-    for name, seq in (("spindle_speed", spindle), ("feed_x", feed)):
-        for i in range(1, len(seq)):
-            if seq[i].t <= seq[i - 1].t:
-                raise ConfigError(source, f"{prefix}.{name}[{i}].t",
-                                  f"times must increase: {seq[i].t:g} s is not after {seq[i - 1].t:g} s")
-    return tuple(spindle), tuple(feed)
-
-
-def _timeline(data: dict, source: str, duration: float, z: int) -> Timeline:
-    spindle, feed = parse_setpoints(data.get("setpoints", {}), source)
-    return Timeline(spindle, feed, parse_faults(data.get("faults", []), source, duration, z))
-
-
 def check_process_step(scn_dt: float, timeline: Timeline, process: MillingParams, ratio_ok: float,
                        source: str) -> None:
     """Refuse a step too coarse for the spindle speed.
@@ -377,7 +327,7 @@ def load_milling_scenario(path: Path, data: dict, machine: Machine, proc: dict, 
     proc.pop("max_chord_error", None)
     process = MillingParams.from_config(proc, material, src, "process")
 
-    timeline = _timeline(data, src, duration, len(process.radii))
+    timeline = parse_timeline(data, src, duration, len(process.radii))
     check_process_step(dt, timeline, process, max_chord, src)
     check_reachable_speed(machine, timeline, src)
 
@@ -454,14 +404,10 @@ def load_turning_scenario(path: Path, data: dict, machine: Machine, proc: dict, 
     if "r_WP" not in merged:
         raise ConfigError(src, "process.r_WP", "missing required key (workpiece radius in m, (0, 1])")
     r_WP = number_in(merged, "r_WP", src, "process", gt=0.0, le=1.0, unit="m")
-    spindle, feed = parse_setpoints(data.get("setpoints", {}), src)
-    if feed:
+    if (data.get("setpoints") or {}).get("feed_x"):
         raise ConfigError(src, "setpoints.feed_x", "the lathe has no feed drive: give depth and feed per "
                           "revolution as setpoints.cut")
-    from mc_sim_process.faults import parse_faults
-
-    faults = parse_faults(data.get("faults", []), src, duration, 1, kinds=("insert_fracture",))
-    timeline = Timeline(spindle, (), faults, parse_cut(data.get("setpoints", {}), src))
+    timeline = parse_timeline(data, src, duration, 1, kinds=("insert_fracture",))
     check_reachable_speed(machine, timeline, src)
     return finish_scenario(path, data, name, namespace, duration, dt, machine, TurningSetup(force, r_WP, preset), "",
                    timeline, bag, storage)

@@ -21,7 +21,7 @@ import numpy as np
 from mc_sim_core.machines import machine_kind
 from mc_sim_diag.signals import Window, phases, tail
 
-from mc_sim_bringup.engine import RunResult
+from mc_sim_bringup.engines.recording import RunResult
 
 STATIONARY_FRACTION = 1.0 / 3.0  # statistics over the last third of each phase
 
@@ -87,8 +87,7 @@ def summarize(res: RunResult) -> list[PhaseSummary]:
     for w in phases(tl.change_times(), scn.duration):
         st = tail(w, STATIONARY_FRACTION)
         m = st.mask(res.t)
-        rpm = tl.spindle_rpm(w.t0)
-        v = tl.feed_velocity(w.t0)
+        rpm, v = tl.in_force(w.t0)[:2]
         if rpm <= 0:
             continue  # spindle not yet commanded: nothing to report
         fz_set = v / (rpm / 60.0 * z) if rpm > 0 else float("nan")
@@ -129,12 +128,12 @@ def lathe_rows(res: RunResult) -> list[str]:
         m = st.mask(res.t)
         if not m.any():
             continue
-        d, f = scn.timeline.cut_at(w.t0)
+        rpm, _, d, f = scn.timeline.in_force(w.t0)
         w_S = _stat(w_all[m], np.mean)
         T_C = _stat(tc_all[m], np.mean)
         steady = steady_state_current(scn.machine.spindle, w_S, T_C) if np.isfinite(w_S + T_C) else float("nan")
         mark = "" if _complete(res, m, ("spindle.omega_S", "process.T_C", "spindle.I_S_meas")) else " *"
-        rows.append(f"{w.t0:5.2f}-{w.t1:5.2f} s ({st.t0:4.2f}-{st.t1:4.2f}) | {scn.timeline.spindle_rpm(w.t0):9.0f} | "
+        rows.append(f"{w.t0:5.2f}-{w.t1:5.2f} s ({st.t0:4.2f}-{st.t1:4.2f}) | {rpm:9.0f} | "
                     f"{d * 1e3:4.2f} | {f * 1e3:8.3f} | {_num(w_S * 60 / (2 * np.pi), 14, 1)} | {_num(T_C, 15, 2)} | "
                     f"{_num(_stat(meas[m], np.mean), 12, 2)} | {_num(steady, 40, 2)}{mark}")
     return rows

@@ -35,7 +35,7 @@ def run(name: str, faults=None):
     """Direct-engine run (1 kHz recording, no bag), cached per session."""
     key = (name, faults)
     if key not in _CACHE:
-        from mc_sim_bringup.engine import DirectEngine
+        from mc_sim_bringup.engines.mc5_direct import DirectEngine
         from mc_sim_bringup.scenario import load_scenario
 
         scn = load_scenario(SCENARIOS / f"{name}.yaml")

@@ -12,7 +12,9 @@ thickness and cutting force per tooth at t_k, every tick) and ``process/events``
 per tooth at t = 0, and each tooth breakage in the tick it takes effect).
 
 Parameters: ``model``, ``process.*`` (geometry, radii per tooth), ``material.*`` (Kienzle
-constants), ``faults`` (YAML list of tooth_breakage events), ``ground_truth`` (publish the
+constants), ``timeline`` (the scenario's set points and faults as
+:func:`mc_sim_process.timeline.to_parameter` writes them; this node uses the faults:
+tooth_breakage events when milling, one insert_fracture when turning), ``ground_truth`` (publish the
 two ground-truth topics). Faults injected while the graph runs, the only parameters that
 can be set then: ``break_tooth`` (integer) on the milling machine, ``ros2 param set
 /mc5/cutting_process break_tooth 2`` breaks tooth 2 at the next communication step;
@@ -41,9 +43,9 @@ from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, \
     declare_schema, node_source, number, read_schema, spin_node
 from mc_sim_core.topics import EVENTS_TOPIC, TURNING_PROCESS_TOPICS, teeth_topic
-from mc_sim_process.faults import ToothBreakage, breakage_schedule, breakage_status, parse_fault, parse_faults, \
-    parse_live_fault, runout_status
+from mc_sim_process.faults import ToothBreakage, breakage_schedule, breakage_status, parse_live_fault, runout_status
 from mc_sim_process.kienzle import KienzleMaterial
+from mc_sim_process.timeline import from_parameter
 from mc_sim_process.milling import MillingParams, MillingProcess, _MillingScalars, cutting_forces
 
 #: process model -> (set-up method, tick method) of the node
@@ -52,6 +54,8 @@ MODEL_TABLE: dict[str, tuple[str, str]] = {
     "turning": ("_init_turning", "_tick_turning"),
 }
 MODELS = tuple(MODEL_TABLE)
+TIMELINE_HELP = ("the scenario's set points and faults as JSON/YAML {setpoints: {...}, faults: [...]} "
+                 "(mc_sim_process.timeline.to_parameter);")
 OUT_NAMES = ("Fx", "Fy", "Fz", "M")
 
 
@@ -94,8 +98,7 @@ class CuttingProcessNode(LockstepParticipant):
         declare_schema(self, _MillingScalars, "process")
         declare(self, "process.radii", None, "per-tooth radii r_1..r_z incl. radial run-out [m], each in (0, inf)")
         declare_schema(self, KienzleMaterial, "material")
-        declare(self, "faults", "[]", "fault events as a YAML list, e.g. "
-                "[{type: tooth_breakage, t: 1.0, tooth: 5}] (t in s, tooth 1..z)")
+        declare(self, "timeline", "{}", TIMELINE_HELP + " faults: [{type: tooth_breakage, t: s, tooth: 1..z}, ...]")
         material = read_schema(self, KienzleMaterial, "material")
         scalars = read_schema(self, _MillingScalars, "process")
         mapping = {k: getattr(scalars, k) for k in scalars.__dataclass_fields__}
@@ -104,10 +107,8 @@ class CuttingProcessNode(LockstepParticipant):
             raise ConfigError(src, "process.radii", "missing required parameter (list of tooth radii in m)")
         mapping["radii"] = list(radii)
         self.params = MillingParams.from_config(mapping, material, src, "process")
-        try:
-            items = yaml.safe_load(self.get_parameter("faults").value or "[]")
-        except yaml.YAMLError as exc:
-            raise ConfigError(src, "faults", f"not valid YAML: {exc}") from None
+        faults = from_parameter(self.get_parameter("timeline").value, src, z=self.params.z,
+                                kinds=("tooth_breakage",)).faults
         declare(self, "ground_truth", True, "publish process/teeth and process/events (ground truth for scoring)")
         declare(self, "inject_fault", "", "set at run time to inject a fault: YAML mapping "
                 "{type: tooth_breakage, tooth: N[, t: s]}; without t at the next communication step",
@@ -120,7 +121,7 @@ class CuttingProcessNode(LockstepParticipant):
         self.ground_truth = bool(self.get_parameter("ground_truth").value)
         self.breaks: dict[int, list[tuple[int, int]]] = {}
         self.events: dict[int, list[ToothBreakage]] = {}
-        for f in parse_faults(items, src, math.inf, self.params.z, "faults"):
+        for f in faults:
             self._schedule(f)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.model = MillingProcess(self.params)
@@ -146,8 +147,8 @@ class CuttingProcessNode(LockstepParticipant):
         if not self.has_parameter("turning.out_of_range"):
             declare(self, "turning.out_of_range", "warn", "outside the validity box: warn (once), refuse or clamp")
         declare(self, "turning.r_WP", 0.025, "workpiece radius [m], (0, 1]: T_C = r_WP F_t")
-        declare(self, "faults", "[]", "fault events as a YAML list, e.g. [{type: insert_fracture, t: 2.5, "
-                "force_factor: 1.3}] (t in s, factor in [0, 5])")
+        declare(self, "timeline", "{}", TIMELINE_HELP + " faults: [{type: insert_fracture, t: s, force_factor: "
+                "[0, 5]}] (at most one)")
         declare(self, "ground_truth", True, "publish process/events (ground truth for scoring)")
         declare(self, "inject_fault", "", "set at run time to inject a fault: YAML mapping {type: insert_fracture, "
                 "force_factor: x[, t: s]}; without t at the next communication step", read_only=False)
@@ -157,13 +158,9 @@ class CuttingProcessNode(LockstepParticipant):
         mapping["out_of_range"] = self.get_parameter("turning.out_of_range").value
         force = TurningForceParams.from_config(mapping, src, "turning")
         r_WP = number(self, "turning.r_WP", gt=0.0, le=1.0, unit="m")
-        try:
-            items = yaml.safe_load(self.get_parameter("faults").value or "[]")
-        except yaml.YAMLError as exc:
-            raise ConfigError(src, "faults", f"not valid YAML: {exc}") from None
-        faults = parse_faults(items, src, math.inf, 1, "faults", kinds=("insert_fracture",))
+        faults = from_parameter(self.get_parameter("timeline").value, src, z=1, kinds=("insert_fracture",)).faults
         if len(faults) > 1:
-            raise ConfigError(src, "faults", "at most one insert_fracture per run (the insert is changed after it)")
+            raise ConfigError(src, "timeline.faults", "at most one insert_fracture per run (the insert is changed after it)")
         self.declare_parameter("insert_force_factor", 1.0, ParameterDescriptor(
             type=ParameterType.PARAMETER_DOUBLE, read_only=False,
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0, step=0.0)],
@@ -194,16 +191,8 @@ class CuttingProcessNode(LockstepParticipant):
             if p.name != "inject_fault" or not p.value:
                 continue
             try:
-                item = yaml.safe_load(str(p.value))
-                item = dict(item) if isinstance(item, dict) else item
-                if isinstance(item, dict):
-                    item.setdefault("t", t_next)
-                fault = parse_fault(item, node_source(self), math.inf, 1, "inject_fault",
-                                    kinds=("insert_fracture",))
-                if fault.t < t_next:
-                    raise ConfigError(node_source(self), "inject_fault.t", f"{fault.t!r} s is in the past; allowed: "
-                                      f"[{t_next:g}, inf) s, or leave t out")
-            except (ConfigError, yaml.YAMLError) as exc:
+                fault = parse_live_fault(str(p.value), node_source(self), 1, t_next, kinds=("insert_fracture",))
+            except ConfigError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             if self.model.fault_active:
                 return SetParametersResult(successful=False, reason="the insert has fractured already")

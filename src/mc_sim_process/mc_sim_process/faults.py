@@ -8,6 +8,7 @@ from typing import Any
 
 from mc_sim_core.cdr import Status
 from mc_sim_core.errors import ConfigError
+from mc_sim_core.steps import step_index
 from mc_sim_core.yamlio import check_keys, number_in, require_mapping
 
 
@@ -59,17 +60,37 @@ def parse_fault(item: Any, source: str, duration: float, z: int, key: str,
 
 def breakage_schedule(faults: tuple[ToothBreakage, ...], dt: float, substeps: int) -> dict[int, tuple[tuple[int, int], ...]]:
     """Communication tick -> ((substep j, tooth), ...) of the breakages inside that tick's
-    process interval [t_k, t_{k+1}); the step index of a fault is ceil(t / dt)."""
+    process interval [t_k, t_{k+1}); the step of a fault is :func:`~mc_sim_core.steps.step_index`."""
     sched: dict[int, list[tuple[int, int]]] = {}
     for f in faults:
-        k = int(math.ceil(f.t / dt - 1e-9))
+        k = step_index(f.t, dt)
         sched.setdefault(k // substeps, []).append((k % substeps, f.tooth))
     return {k: tuple(v) for k, v in sched.items()}
 
 
-def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "inject_fault") -> ToothBreakage:
+def fracture_step(t: float, step_ns: int, first: int = 0) -> int:
+    """The step (size ``step_ns`` ns, from ``first`` on) at which an insert fracture at
+    ``t`` (s) takes effect: the first k whose time ``k step_ns / 1e9`` reaches ``t``, which is
+    where :class:`~mc_sim_process.turning.TurningProcess` latches it (evaluated at those times)."""
+    k = max(first, int(math.floor(t * 1e9 / step_ns)) - 1)
+    while k * step_ns / 1e9 < t:
+        k += 1
+    return k
+
+
+def fault_mapping(fault: Any) -> dict[str, Any]:
+    """A fault event as a scenario file writes it (what :func:`parse_fault` reads)."""
+    if isinstance(fault, ToothBreakage):
+        return {"type": "tooth_breakage", "t": fault.t, "tooth": fault.tooth}
+    return {"type": "insert_fracture", "t": fault.t, "force_factor": fault.force_factor}
+
+
+def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "inject_fault",
+                     kinds: tuple[str, ...] = ("tooth_breakage",)) -> Any:
     """A fault injected while the graph runs, as a YAML mapping, e.g. ``{type: tooth_breakage,
-    tooth: 2}`` (at the next communication step ``t_next``) or with ``t`` (s, >= t_next)."""
+    tooth: 2}`` or ``{type: insert_fracture, force_factor: 1.3}`` (at the next communication
+    step ``t_next``) or with ``t`` (s, >= t_next); the one parser of live faults of every
+    process. A tooth breakage comes back with origin ``live``."""
     import yaml
 
     try:
@@ -81,8 +102,8 @@ def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "
     if isinstance(item["t"], (int, float)) and not isinstance(item["t"], bool) and item["t"] < t_next:
         raise ConfigError(source, f"{key}.t", f"{item['t']!r} s is in the past; allowed: [{t_next:g}, inf) s "
                           "(the next communication step), or leave t out")
-    fault = parse_fault(item, source, math.inf, z, key)
-    return ToothBreakage(fault.t, fault.tooth, "live")
+    fault = parse_fault(item, source, math.inf, z, key, kinds)
+    return ToothBreakage(fault.t, fault.tooth, "live") if isinstance(fault, ToothBreakage) else fault
 
 
 def fracture_status(t: float, force_factor: float, origin: str = "scenario") -> Status:
@@ -109,7 +130,7 @@ def runout_status(radii: "tuple[float, ...] | list[float]") -> Status:
 
 def breakage_status(fault: ToothBreakage, dt: float) -> Status:
     """Ground-truth event: tooth ``fault.tooth`` breaks; ``t`` is the step it takes effect
-    (ceil(t/dt) dt, s)."""
-    t_eff = math.ceil(fault.t / dt - 1e-9) * dt
+    (``step_index(t, dt) dt``, s)."""
+    t_eff = step_index(fault.t, dt) * dt
     return Status(2, "cutter/tooth_breakage", f"tooth {fault.tooth} broken at {t_eff:.6f} s ({fault.origin})",
                   "cutting_process", (("t", repr(t_eff)), ("tooth", str(fault.tooth)), ("origin", fault.origin)))
