@@ -18,6 +18,7 @@ from rosbags.typesys import Stores, get_typestore
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_core.errors import ConfigError
 from mc_sim_bringup import dataset as ds
+from mc_sim_bringup.cli import main as cli_main
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "config" / "scenarios" / "example2.yaml"
@@ -49,7 +50,7 @@ def test_reproducible_from_the_seed(sets):
         for k in ra.signals:
             np.testing.assert_array_equal(ra.signals[k], rb.signals[k])
     # run i depends on (seed, i) only: a larger set starts with the same runs, another seed differs
-    info = ds._base_info(BASE)
+    info = ds.base_info(BASE)
     drawn = [replace(r.spec, t_onset=None, t_first_contact=None, t_cut_end=None) for r in a]
     assert [ds.draw_run(SMALL, SEED, i, info) for i in range(6)] == drawn
     assert ds.draw_run(SMALL, SEED + 1, 0, info) != ds.draw_run(SMALL, SEED, 0, info)
@@ -131,13 +132,13 @@ def test_out_of_range_settings_give_config_errors(tmp_path):
         ds.load_config(cfg_file)
     assert str(cfg_file) in str(exc.value) and "dataset.runout_max_um" in str(exc.value)
     # a fault outside the run: a tooth the cutter does not have, a time outside the cut
-    spec = ds.draw_run(SMALL, SEED, 1, ds._base_info(BASE))
+    spec = ds.draw_run(SMALL, SEED, 1, ds.base_info(BASE))
     with pytest.raises(ConfigError, match=rf"tooth.*outside the allowed range \[1, {spec.z}\]"):
         ds.check_spec(replace(spec, tooth=spec.z + 1))
     with pytest.raises(ConfigError, match="t_break.*outside the stationary cut"):
         ds.check_spec(replace(spec, t_break=spec.duration + 1.0))
-    assert ds.main(["--n", "0", "--out", str(tmp_path / "x")]) == 2
-    assert ds.main(["--config", str(cfg_file), "--out", str(tmp_path / "y")]) == 2
+    assert cli_main(["dataset", "--n", "0", "--out", str(tmp_path / "x")]) == 2
+    assert cli_main(["dataset", "--config", str(cfg_file), "--out", str(tmp_path / "y")]) == 2
 
 
 def test_command_line(tmp_path, capsys):
@@ -146,7 +147,7 @@ def test_command_line(tmp_path, capsys):
                                                     ("stationary_min_s", "stationary_min_rev", "v_min_mm_s",
                                                      "exit_s")}}))
     out = tmp_path / "set"
-    assert ds.main(["--n", "2", "--seed", "3", "--out", str(out), "--no-bags", "--workers", "1",
+    assert cli_main(["dataset", "--n", "2", "--seed", "3", "--out", str(out), "--no-bags", "--workers", "1",
                     "--config", str(cfg_file), "--base", str(BASE)]) == 0
     assert "2 runs (1 healthy, 1 broken)" in capsys.readouterr().out
     assert len(list(csv.DictReader(open(out / "labels.csv")))) == 2 and not (out / "bags").exists()

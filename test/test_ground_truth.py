@@ -145,7 +145,7 @@ def test_live_fault_injection_and_replay(tmp_path):
 def test_tooth_passes_counted_from_the_recorded_ground_truth(example2_graph):
     """A graph run's summary counts tooth passes from process/teeth: the same passes (to
     one per tooth at the window edges) as the lockstep engine's own pass log."""
-    from mc_sim_bringup.cli import passes_from_truth
+    from mc_sim_bringup.summary import passes_from_truth
 
     scn, res, msgs = example2_graph
     teeth = msgs["/mc5/process/teeth"]

@@ -249,7 +249,11 @@ def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
 @pytest.mark.parametrize("node,params,key,text", [
     ("spindle_drive", {"main_drive.J_M": -1.0}, "main_drive.J_M", "(0, inf)"),
     ("spindle_drive", {"model": "ac_servo"}, "model", "allowed: dc_flux_weakening"),
-    ("feed_axes", {"axes": ["q"]}, "axes", "expected distinct axis names"),
+    ("feed_axes", {"axes": ["X"]}, "axes", "expected distinct lower-case axis names"),
+    ("feed_axes", {"axes": ["x", "y"], "models": ["pmsm_ballscrew", "linear_motor"]}, "models",
+     "allowed: pmsm_ballscrew"),
+    ("feed_axes", {"axes": ["x", "y"], "models": ["pmsm_ballscrew"]}, "models", "one model per axis"),
+    ("feed_axes", {"load_axes": ["y"]}, "load_axes", "hosted: ['x']"),
     ("feed_axes", {"feed_x.m_T": "heavy"}, "feed_x.m_T", "expected a number"),
     ("cutting_process", {"process.radii": [0.025, -1.0]}, "process.radii", "(0, inf)"),
     ("cutting_process", {"timeline": "{faults: [{type: tooth_breakage, t: 1.0, tooth: 9}]}"}, "timeline.faults[0].tooth",
@@ -277,6 +281,35 @@ def test_bad_parameters_are_refused_at_start(node, params, key, text):
             getattr(importlib.import_module(module), cls)(context=ctx, namespace="mc5", parameter_overrides=_to_ros(p))
         assert info.value.key == key
         assert f"node '/mc5/{node}'" in str(info.value) and text in str(info.value)
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_feed_axes_hosts_freely_named_axes_and_needs_no_cutting_process():
+    """feed_axes: any axis names, a model per axis, and process/load only with load_axes."""
+    import rclpy
+
+    from mc_sim_bringup.graph import _to_ros, graph_parameters
+    from mc_sim_drives.feed_axes_node import FeedAxesNode
+
+    mc5 = graph_parameters(short("example1", 0.1))["feed_axes"]
+    two = {k: v for k, v in mc5.items() if k != "load_axes"}
+    two.update({"axes": ["x", "b2"], "models": ["pmsm_ballscrew", "pmsm_ballscrew"]})
+    two.update({k.replace("feed_x.", "feed_b2."): v for k, v in mc5.items() if k.startswith("feed_x.")})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        with_load = FeedAxesNode(context=ctx, namespace="mc5", parameter_overrides=_to_ros(mc5))
+        without = FeedAxesNode(context=ctx, namespace="m2", node_name="feed_axes_2", parameter_overrides=_to_ros(two))
+        subs = {n: sorted(s.topic_name for s in node.subscriptions) for n, node in
+                (("mc5", with_load), ("m2", without))}
+        pubs = sorted(p.topic_name for p in without.publishers)
+        assert "/mc5/process/load" in subs["mc5"] and [ax.load for ax in with_load.axes] == [0]
+        assert not any(t.endswith("process/load") for t in subs["m2"]) and "/m2/nc/setpoints" in subs["m2"]
+        assert {"/m2/feed/b2/joint_states", "/m2/feed/b2/current", "/m2/feed/x/joint_states"} <= set(pubs)
+        assert [ax.name for ax in without.axes] == ["x", "b2"] and [ax.load for ax in without.axes] == [None, None]
+        with_load.destroy_node()
+        without.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
 

@@ -205,7 +205,7 @@ def short_bag(tmp_path_factory):
 def test_summary_of_bag_with_missing_messages(short_bag, tmp_path):
     """The crash of the issue: spindle/current lacks a block of ticks, the feed topic its
     end. The summary (the CLI's own bag path) works, says what is missing, never nan."""
-    from mc_sim_bringup.cli import result_from_bag
+    from mc_sim_bringup.summary import result_from_bag
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_bringup.summary import format_summary
 
@@ -322,7 +322,7 @@ def _compare(texts: dict[str, str], tol: dict[str, tuple[float, float]]) -> None
 def test_mc5_summary_same_columns_and_values_in_every_engine(tmp_path):
     """Example 1: the direct and lockstep engines report the measured current, as the graph
     does (the issue: I_A peak 4.30 A from the graph, 4.08 A (true) from the others)."""
-    from mc_sim_bringup.cli import result_from_bag
+    from mc_sim_bringup.summary import result_from_bag
     from mc_sim_bringup.engines.mc5_direct import DirectEngine
     from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
     from mc_sim_bringup.scenario import load_scenario
@@ -344,7 +344,7 @@ def test_mc5_summary_same_columns_and_values_in_every_engine(tmp_path):
 
 def test_lathe_summary_same_columns_and_values_in_every_engine(tmp_path):
     """The lathe: no nan in the current column of the graph engine, the same columns."""
-    from mc_sim_bringup.cli import result_from_bag
+    from mc_sim_bringup.summary import result_from_bag
     from mc_sim_bringup.engines.lathe import LatheEngine
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_bringup.summary import format_summary

@@ -1,4 +1,5 @@
-"""rosbag2 output of the direct engine, written with rosbags (no ROS install needed).
+"""rosbag2 output of the engines and data sets (:class:`BagSink`, used by the one recording
+loop), and the Jazzy-complete writer of the recorder, written with rosbags (no ROS install).
 
 Messages are standard common_interfaces types, encoded to CDR by the same
 :class:`~mc_sim_core.topics.TopicEncoder` the nodes publish with, stamped with sim time

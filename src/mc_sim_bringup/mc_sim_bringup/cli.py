@@ -46,32 +46,6 @@ def _free_path(p: Path) -> Path:
 ENGINES = ("graph", "processes", "direct", "lockstep")
 
 
-def result_from_bag(scn, bag: Path, wall_s: float):
-    """A RunResult rebuilt from a recorded bag (node-graph runs); see :func:`summary.result_from_bag`."""
-    from mc_sim_bringup.summary import result_from_bag as from_bag
-
-    return from_bag(scn, bag, wall_s)
-
-
-def passes_from_truth(t, h, fc):
-    """Tooth passes from the recorded ground truth (``process/teeth``, one sample per tick):
-    one row per pass that ended (t of the first sample with h = 0 again, tooth 1-based,
-    f_z max NaN (not recorded), h max m, F_c max N), as :data:`mc_sim_bringup.engines.mc5_direct.PASS_COLS`."""
-    import numpy as np
-
-    rows = []
-    for i in range(h.shape[1]):
-        cut = h[:, i] > 0
-        starts = np.flatnonzero(cut[1:] & ~cut[:-1]) + 1
-        ends = np.flatnonzero(~cut[1:] & cut[:-1]) + 1
-        if cut[0]:
-            starts = np.r_[0, starts]
-        for a, b in zip(starts, ends[ends > starts[0]] if starts.size else []):
-            rows.append((t[b], i + 1, np.nan, h[a:b, i].max(), fc[a:b, i].max()))
-    rows.sort()
-    return np.array(rows).reshape(-1, 5)
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_bringup.summary import format_summary
@@ -113,6 +87,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
             out = run_processes(scn, bag=bag, real_time_factor=args.real_time_factor, diagnosis=args.diagnosis)
             wall, label = out.wall_s, f"ROS 2 node graph (one process per node, logs in {out.log_dir})"
+        from mc_sim_bringup.summary import result_from_bag
+
         res = result_from_bag(scn, bag, wall)
     print(format_summary(res, label))
     return 0

@@ -19,7 +19,6 @@ import yaml
 from mc_sim_core.machines import machine_kind
 
 from mc_sim_bringup.engines.recording import bag_metadata
-from mc_sim_process.timeline import to_parameter
 from mc_sim_bringup.scenario import Scenario
 
 #: node name -> (package, executable, "module:Class")
@@ -33,16 +32,9 @@ NODES: dict[str, tuple[str, str, str]] = {
     "bag_recorder": ("mc_sim_bringup", "bag_recorder", "mc_sim_bringup.bag_recorder_node:BagRecorderNode"),
     "sim_clock": ("mc_sim_bringup", "sim_clock", "mc_sim_bringup.sim_clock_node:SimClockNode"),
 }
-#: participant -> the topic it publishes last in every tick (watched by sim_clock)
-WATCHED = {
-    "nc_program": "nc/setpoints",
-    "spindle_drive": "spindle/joint_states",
-    "feed_axes": "feed/x/joint_states",
-    "cutting_process": "process/load",
-}
 
 
-def _fields(obj: Any, prefix: str) -> dict[str, Any]:
+def fields_of(obj: Any, prefix: str) -> dict[str, Any]:
     return {f"{prefix}.{f.name}": getattr(obj, f.name) for f in dataclasses.fields(obj)}
 
 
@@ -64,42 +56,6 @@ def graph_parameters(scn: Scenario, *, bag: Path | None = None, timeout: float =
                                                            diagnosis=diagnosis)
 
 
-def mc5_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, timeout: float,
-                   real_time_factor: float, autostart: bool, diagnosis: bool) -> dict[str, dict[str, Any]]:
-    """The MC5's graph: nc_program, spindle_drive, feed_axes (x), cutting_process (milling)."""
-    lockstep_qos = common["lockstep_qos"]
-    proc = scn.process
-    timeline = to_parameter(scn.timeline)
-    process = {"model": "milling", "timeline": timeline}
-    process.update({f"process.{k}": getattr(proc, k) for k in ("a_p", "y_W", "x_A0", "y_A0", "kappa_deg", "dy")})
-    process["process.radii"] = [float(r) for r in proc.radii]
-    process.update(_fields(proc.material, "material"))
-    sp = scn.machine.spindle
-    from mc_sim_drives.measurement import NOISE_FREE
-
-    def sensor(channel: str, prefix: str) -> dict[str, Any]:
-        return {**_fields(scn.sensors.get(channel, NOISE_FREE), prefix), "sensor_seed": scn.sensor_seed}
-
-    out: dict[str, dict[str, Any]] = {
-        "nc_program": {**common, "timeline": timeline, "gear_ratio": sp.i_B * sp.i_G},
-        "spindle_drive": {**common, "model": "dc_flux_weakening", **_fields(sp, "main_drive"),
-                          **sensor("spindle.I_A", "sensor")},
-        "feed_axes": {**common, "model": "pmsm_ballscrew", "axes": ["x"], **_fields(scn.machine.feed_x, "feed_x"),
-                      **sensor("feed_x.I_MF", "sensor_x")},
-        "cutting_process": {**common, **process},
-        "sim_clock": {"comm_step": scn.comm_step, "end_time": scn.duration, "participants": list(WATCHED.values()),
-                      "timeout": timeout, "real_time_factor": real_time_factor, "autostart": autostart,
-                      "lockstep_qos": lockstep_qos},
-    }
-    if diagnosis:
-        out["tool_diagnosis"] = {"use_sim_time": True, "z": len(proc.radii), "gear_ratio": sp.i_B * sp.i_G}
-    if bag is not None:
-        from mc_sim_bringup.bag_recorder_node import DEFAULT_TOPICS
-
-        add_recorder(scn, out, bag, DEFAULT_TOPICS + (["/diagnostics"] if diagnosis else []), common["share_clock"])
-    return out
-
-
 def add_recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topics: list[str],
                  share_clock: bool = True) -> None:
     """Add the bag recorder of ``topics`` to the graph parameters ``out`` (sim_clock waits
@@ -110,45 +66,6 @@ def add_recorder(scn: Scenario, out: dict[str, dict[str, Any]], bag: Path, topic
     out["bag_recorder"] = {"bag": str(bag), "storage": scn.output.storage, "use_sim_time": True,
                            "metadata": json.dumps(meta), "topics": topics, "comm_step": scn.comm_step,
                            "share_clock": share_clock}
-
-
-#: the lathe's participants and the topic each publishes last in a tick
-LATHE_WATCHED = {"nc_program": "nc/setpoints", "spindle_drive": "spindle/joint_states",
-                 "cutting_process": "process/load"}
-
-
-def lathe_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, timeout: float,
-                     real_time_factor: float, autostart: bool, diagnosis: bool) -> dict[str, dict[str, Any]]:
-    """The lathe's graph: the same node types with the lathe's models, no feed_axes node."""
-    from mc_sim_core.topics import EVENTS_TOPIC, machine_topics
-    from mc_sim_drives.measurement import NOISE_FREE
-
-    ratio = scn.machine.motor_per_spindle
-    force = scn.process.force
-    timeline = to_parameter(scn.timeline)
-    process = {**common, "model": "turning", "timeline": timeline, "turning.r_WP": scn.process.r_WP,
-               **{f"turning.{k}": getattr(force, k) for k in force.__dataclass_fields__}}
-    out: dict[str, dict[str, Any]] = {
-        "nc_program": {**common, "kind": "lathe", "timeline": timeline, "gear_ratio": ratio},
-        "spindle_drive": {**common, "model": "pwm_dc", **_fields(scn.machine.spindle, "spindle_drive"),
-                          **_fields(scn.sensors.get("spindle.I_S", NOISE_FREE), "sensor"),
-                          "sensor_seed": scn.sensor_seed},
-        "cutting_process": process,
-        "sim_clock": {"comm_step": scn.comm_step, "end_time": scn.duration,
-                      "participants": list(LATHE_WATCHED.values()), "timeout": timeout,
-                      "real_time_factor": real_time_factor, "autostart": autostart,
-                      "lockstep_qos": common["lockstep_qos"]},
-    }
-    if diagnosis:
-        sp = scn.machine.spindle  # machine data known to the control: the observer gains
-        out["tool_diagnosis"] = {"use_sim_time": True, "detector_kind": "insert_fracture",
-                                 "detector.spindle_per_motor": sp.Gamma,
-                                 "detector.k_J": (sp.J_SM / sp.Gamma + sp.Gamma * sp.J_S) / sp.K_T,
-                                 "detector.k_v": (sp.Gamma * sp.B_S + sp.B_SM / sp.Gamma) / sp.K_T}
-    if bag is not None:
-        topics = [tp.name for tp in machine_topics(scn.kind)] + [EVENTS_TOPIC, "/clock"]
-        add_recorder(scn, out, bag, topics + (["/diagnostics"] if diagnosis else []), common["share_clock"])
-    return out
 
 
 def write_params_file(scn: Scenario, path: str | Path, **kwargs: Any) -> Path:

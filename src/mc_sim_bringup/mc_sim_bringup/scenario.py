@@ -15,20 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.params import from_mapping
-from mc_sim_drives.dc_spindle_drive import DcSpindleDriveParams
-from mc_sim_drives.dc_spindle_drive import check_step as check_spindle_step
 from mc_sim_drives.pmsm_feed_drive import PmsmFeedDriveParams
-from mc_sim_drives.pmsm_feed_drive import check_step as check_feed_step
-from mc_sim_process.kienzle import KienzleMaterial
-from mc_sim_process.milling import MillingParams
-from mc_sim_process.timeline import Timeline, parse_timeline
+from mc_sim_process.timeline import Timeline
 from mc_sim_core.steps import step_index
 from mc_sim_core.machines import DEFAULT_KIND, MACHINES, machine_kind
 from mc_sim_core.yamlio import check_keys, load_yaml, number_in, require_mapping
 
 STORAGES = ("mcap", "sqlite3")
-MAX_CHORD_ERROR_DEFAULT = 1.0e-5  # m, see check_process_step
 
 
 @dataclass(frozen=True)
@@ -57,15 +50,6 @@ class Machine:
     def motor_per_spindle(self) -> float:
         """Motor speed / spindle speed: i_B i_G (MC5) or 1 / Gamma (lathe)."""
         return float(machine_kind(self.kind).hook("motor_per_spindle")(self.spindle))
-
-
-@dataclass(frozen=True)
-class TurningSetup:
-    """The turning process of a lathe scenario (spec B.6): force regression, workpiece radius."""
-
-    force: Any  # mc_sim_process.turning.TurningForceParams
-    r_WP: float  # m
-    force_model: str  # preset name (or "custom")
 
 
 @dataclass(frozen=True)
@@ -125,7 +109,7 @@ class Scenario:
         return int(round(self.output.period / self.dt))
 
 
-def _resolve(ref: str, base: Path, subdir: str) -> Path:
+def resolve_ref(ref: str, base: Path, subdir: str) -> Path:
     """A file named by ``ref``: a path (absolute or relative to ``base``) or a bare name."""
     p = Path(ref)
     if p.suffix in (".yaml", ".yml"):
@@ -136,9 +120,6 @@ def _resolve(ref: str, base: Path, subdir: str) -> Path:
     return base.parent / subdir / f"{ref}.yaml"
 
 
-SPINDLE_MODELS = ("pwm_dc",)  # models of the generic ``spindle_drive`` key (the MC5 uses main_drive)
-
-
 def load_machine(path: Path) -> Machine:
     """Read and validate a machine file: ``main_drive`` and ``feed_x`` (MC5), or
     ``spindle_drive`` with ``model: pwm_dc`` and optional ``turning`` (lathe); the kind is
@@ -147,77 +128,6 @@ def load_machine(path: Path) -> Machine:
     data = require_mapping(load_yaml(path), src, "")
     kind = next((k for k in MACHINES.values() if k.file_key in data), MACHINES[DEFAULT_KIND])
     return kind.hook("load_machine")(data, src, path)
-
-
-def load_lathe_machine(data: dict, src: str, path: Path) -> Machine:
-    """The lathe's machine file: ``spindle_drive`` (``model: pwm_dc``), optional ``turning``."""
-    from mc_sim_drives.pwm_dc_spindle_drive import PwmDcSpindleDriveParams
-
-    check_keys(data, src, "", {"spindle_drive"}, {"machine", "description", "turning"})
-    sp = dict(require_mapping(data["spindle_drive"], src, "spindle_drive"))
-    model = sp.pop("model", None)
-    if model not in SPINDLE_MODELS:
-        raise ConfigError(src, "spindle_drive.model", f"unknown spindle drive model {model!r}; allowed: "
-                          f"{', '.join(SPINDLE_MODELS)} (the MC5 DC drive is given as main_drive + feed_x)")
-    turning = dict(require_mapping(data.get("turning", {}) or {}, src, "turning"))
-    check_keys(turning, src, "turning", set(), {"force_model", "r_WP", "out_of_range"})
-    return Machine(name=str(data.get("machine", path.stem)), source=src,
-                   spindle=from_mapping(PwmDcSpindleDriveParams, sp, src, "spindle_drive"), feed_x=None,
-                   kind="lathe", turning=turning)
-
-
-def load_mc5_machine(data: dict, src: str, path: Path) -> Machine:
-    """The MC5's machine file: ``main_drive`` and ``feed_x``."""
-    check_keys(data, src, "", {"main_drive", "feed_x"}, {"machine", "description"})
-    return Machine(
-        name=str(data.get("machine", path.stem)),
-        source=src,
-        spindle=from_mapping(DcSpindleDriveParams, data["main_drive"], src, "main_drive"),
-        feed_x=from_mapping(PmsmFeedDriveParams, data["feed_x"], src, "feed_x"),
-    )
-
-
-def load_material(ref: Any, scenario_dir: Path, source: str, key: str) -> tuple[str, KienzleMaterial]:
-    """A Kienzle material: a name in ``materials.yaml`` next to the scenarios, or a mapping."""
-    if isinstance(ref, dict):
-        return "custom", from_mapping(KienzleMaterial, ref, source, key)
-    if not isinstance(ref, str):
-        raise ConfigError(source, key, f"expected a material name or a mapping of Kienzle constants, got {ref!r}")
-    for cand in (scenario_dir.parent / "materials.yaml", scenario_dir / "materials.yaml"):
-        if cand.exists():
-            lib = require_mapping(load_yaml(cand), str(cand), "")
-            if ref not in lib:
-                raise ConfigError(source, key, f"unknown material '{ref}'; {cand} defines: {', '.join(sorted(lib))}")
-            return ref, from_mapping(KienzleMaterial, lib[ref], str(cand), ref)
-    raise ConfigError(source, key, f"material '{ref}' given by name but no materials.yaml found next to {scenario_dir}")
-
-
-def check_process_step(scn_dt: float, timeline: Timeline, process: MillingParams, ratio_ok: float,
-                       source: str) -> None:
-    """Refuse a step too coarse for the spindle speed.
-
-    Two limits at the highest spindle set point (+10 % overshoot): a tooth must advance
-    less than half a tooth pitch per step (so tooth paths never overlap within a step,
-    spec A.3.2), and the chord error r (omega dt)^2 / 8 of the border-line update
-    (spec A.3.5) must stay below ``ratio_ok`` m.
-    """
-    rpm = max((s.rpm for s in timeline.spindle), default=0.0) * 1.1
-    if rpm <= 0:
-        return
-    w = rpm * 2 * math.pi / 60
-    r = max(process.radii)
-    z = len(process.radii)
-    dphi = w * scn_dt
-    if dphi >= math.pi / z:
-        dt_max = math.pi / z / w
-        raise ConfigError(source, "dt", f"{scn_dt:g} s is too coarse for {rpm / 1.1:g} rpm with z = {z}: a tooth "
-                          f"would move {math.degrees(dphi):.1f} deg per step; allowed range (0, {dt_max:.3g}) s")
-    chord = r * dphi**2 / 8
-    if chord > ratio_ok:
-        dt_max = math.sqrt(8 * ratio_ok / r) / w
-        raise ConfigError(source, "dt", f"{scn_dt:g} s is too coarse for {rpm / 1.1:g} rpm: chord error "
-                          f"{chord * 1e6:.2f} um > {ratio_ok * 1e6:.2f} um (process.max_chord_error); "
-                          f"allowed range (0, {dt_max:.3g}] s")
 
 
 def reachable_spindle_rpm(machine: Machine) -> tuple[float, str]:
@@ -302,7 +212,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     machine_ref = data["machine"]
     if not isinstance(machine_ref, str):
         raise ConfigError(src, "machine", f"expected a machine name or path, got {machine_ref!r}")
-    machine = load_machine(_resolve(machine_ref, path.parent, "machines"))
+    machine = load_machine(resolve_ref(machine_ref, path.parent, "machines"))
     proc = dict(require_mapping(data["process"], src, "process"))
     kind = machine_kind(machine.kind, machine.source, "machine")
     model = proc.pop("model", kind.process_model)
@@ -311,28 +221,6 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
                           f"({machine.kind}); allowed: {kind.process_model}")
     namespace = namespace or kind.namespace
     return kind.hook("load_scenario")(path, data, machine, proc, name, namespace, duration, dt, bag, storage)
-
-
-def load_milling_scenario(path: Path, data: dict, machine: Machine, proc: dict, name: str, namespace: str,
-                          duration: float, dt: float, bag: Any, storage: str | None) -> Scenario:
-    """The milling part of :func:`load_scenario` (machine kind ``mc5``, spec A)."""
-    src = str(path)
-    check_spindle_step(machine.spindle, dt, src, "dt")
-    check_feed_step(machine.feed_x, dt, src, "dt")
-    if "material" not in proc:
-        raise ConfigError(src, "process.material", "missing required key (material name or Kienzle mapping)")
-    mat_name, material = load_material(proc.pop("material"), path.parent, src, "process.material")
-    max_chord = number_in(proc, "max_chord_error", src, "process", gt=0.0, le=1e-3, unit="m",
-                     default=MAX_CHORD_ERROR_DEFAULT)
-    proc.pop("max_chord_error", None)
-    process = MillingParams.from_config(proc, material, src, "process")
-
-    timeline = parse_timeline(data, src, duration, len(process.radii))
-    check_process_step(dt, timeline, process, max_chord, src)
-    check_reachable_speed(machine, timeline, src)
-
-    return finish_scenario(path, data, name, namespace, duration, dt, machine, process, mat_name, timeline, bag,
-                           storage)
 
 
 def finish_scenario(path: Path, data: dict, name: str, namespace: str, duration: float, dt: float,
@@ -374,50 +262,3 @@ def finish_scenario(path: Path, data: dict, name: str, namespace: str, duration:
                     sensors=sensors, sensor_seed=sensor_seed)
 
 
-def load_turning_scenario(path: Path, data: dict, machine: Machine, proc: dict, name: str, namespace: str,
-                          duration: float, dt: float, bag: Any, storage: str | None) -> Scenario:
-    """The turning part of :func:`load_scenario` (machine kind ``lathe``, spec B)."""
-    from mc_sim_drives.pwm_dc_spindle_drive import check_step as check_lathe_step
-    from mc_sim_process.turning import load_preset, TurningForceParams
-
-    src = str(path)
-    check_lathe_step(machine.spindle, dt, src, "dt")
-    check_keys(proc, src, "process", set(), {"force_model", "r_WP", "out_of_range"})
-    merged = {**machine.turning, **proc}
-    ref = merged.get("force_model", "eq28")
-    if isinstance(ref, dict):
-        force, preset = TurningForceParams.from_config(ref, src, "process.force_model"), "custom"
-    else:
-        cands = [path.parent.parent / "turning_models.yaml", path.parent / "turning_models.yaml"]
-        lib = next((c for c in cands if c.exists()), None)
-        if lib is None:
-            raise ConfigError(src, "process.force_model", f"preset {ref!r} named but no turning_models.yaml next to "
-                              f"{path.parent}")
-        force, preset = load_preset(lib, str(ref)), str(ref)
-    if "out_of_range" in merged:
-        from mc_sim_process.turning import OUT_OF_RANGE_POLICIES
-
-        if merged["out_of_range"] not in OUT_OF_RANGE_POLICIES:
-            raise ConfigError(src, "process.out_of_range", f"expected one of {', '.join(OUT_OF_RANGE_POLICIES)}, "
-                              f"got {merged['out_of_range']!r}")
-        force = dataclasses.replace(force, out_of_range=merged["out_of_range"])
-    if "r_WP" not in merged:
-        raise ConfigError(src, "process.r_WP", "missing required key (workpiece radius in m, (0, 1])")
-    r_WP = number_in(merged, "r_WP", src, "process", gt=0.0, le=1.0, unit="m")
-    if (data.get("setpoints") or {}).get("feed_x"):
-        raise ConfigError(src, "setpoints.feed_x", "the lathe has no feed drive: give depth and feed per "
-                          "revolution as setpoints.cut")
-    timeline = parse_timeline(data, src, duration, 1, kinds=("insert_fracture",))
-    check_reachable_speed(machine, timeline, src)
-    return finish_scenario(path, data, name, namespace, duration, dt, machine, TurningSetup(force, r_WP, preset), "",
-                   timeline, bag, storage)
-
-
-def describe_milling(scn: Scenario) -> str:
-    """``mc-sim check``'s phrase for a milling scenario: the number of teeth."""
-    return f"z = {len(scn.process.radii)}"
-
-
-def describe_turning(scn: Scenario) -> str:
-    """``mc-sim check``'s phrase for a turning scenario: the force model."""
-    return f"turning, {scn.process.force_model}"

@@ -207,7 +207,6 @@ def result_from_bag(scn, bag, wall_s: float = 0.0) -> RunResult:
     from mc_sim_core.topics import machine_topics
     from mc_sim_diag.bagio import BagError, read_bag
 
-    from mc_sim_bringup.cli import passes_from_truth
 
     bag = Path(bag)
     data = read_bag(bag)
@@ -236,3 +235,20 @@ def result_from_bag(scn, bag, wall_s: float = 0.0) -> RunResult:
             data.t(s).size for s in data.signals)
     return RunResult(scenario=scn, t=t, signals=signals, h=h, passes=passes, bag=data.path, wall_s=wall_s,
                      messages=messages, gaps=tuple(data.gaps(n)))
+
+
+def passes_from_truth(t, h, fc):
+    """Tooth passes from the recorded ground truth (``process/teeth``, one sample per tick):
+    one row per pass that ended (t of the first sample with h = 0 again, tooth 1-based,
+    f_z max NaN (not recorded), h max m, F_c max N), as :data:`mc_sim_bringup.engines.mc5_direct.PASS_COLS`."""
+    rows = []
+    for i in range(h.shape[1]):
+        cut = h[:, i] > 0
+        starts = np.flatnonzero(cut[1:] & ~cut[:-1]) + 1
+        ends = np.flatnonzero(~cut[1:] & cut[:-1]) + 1
+        if cut[0]:
+            starts = np.r_[0, starts]
+        for a, b in zip(starts, ends[ends > starts[0]] if starts.size else []):
+            rows.append((t[b], i + 1, np.nan, h[a:b, i].max(), fc[a:b, i].max()))
+    rows.sort()
+    return np.array(rows).reshape(-1, 5)

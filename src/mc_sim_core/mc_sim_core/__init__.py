@@ -1,6 +1,9 @@
-"""mc-sim core: errors, parameter schemas and JIT settings shared by all models.
+"""mc-sim core: what every package shares.
 
-Nothing here imports rclpy: models and the direct engine run without ROS.
+Pure (no rclpy): errors, parameter schemas (:mod:`.params`), JIT settings (:mod:`.jit`),
+step indices (:mod:`.steps`), YAML helpers, CDR encoding (:mod:`.cdr`), the topic tables
+(:mod:`.topics`) and the machine registry (:mod:`.machines`). ROS-side, imported only by
+nodes and the harness: :mod:`mc_sim_core.ros` (node helpers, lockstep participant, QoS).
 """
 
 from mc_sim_core.errors import ConfigError, McSimError, SimulationError

@@ -1,18 +1,24 @@
-"""``feed_axes`` node: the configured feed axes behind ROS topics, in lockstep.
+"""``feed_axes`` node: any number of feed axes behind ROS topics, in lockstep.
 
-The MC5 has one axis, ``x``. Per axis ``a``: parameters ``feed_a.*`` (PMSM feed drive,
-Table A-2 names), inputs (tick k-1) ``nc/setpoints`` (joint ``a``: position = x_set m,
-velocity = v_set m/s; the set point ramps x_set + v_set (t - t_{k-1}) over the tick) and
-``process/load`` (force.x loads the x axis; other axes carry no process force), outputs
-(tick k) ``feed/a/current`` and ``feed/a/joint_states`` (published last, watched by
-sim_clock).
+The node hosts the axes named in ``axes`` (free names: ``x``, ``y``, ``z``, ``b``, ``c``,
+...), each with its own model from :data:`AXIS_MODEL_TABLE` (``models``, parallel to
+``axes``; empty: ``model`` for every axis). Per axis ``a``: parameters ``feed_a.*`` (the
+model's parameter names), input (tick k-1) ``nc/setpoints`` (joint ``a``: position =
+set point, velocity = its rate, in the axis's units: m and m/s, or rad and rad/s; the set
+point ramps position + velocity (t - t_{k-1}) over the tick), outputs (tick k) the axis
+model's topics, e.g. ``feed/a/current`` and ``feed/a/joint_states`` (published last,
+watched by sim_clock). ``process/load`` is subscribed only when ``load_axes`` names axes:
+its force components x, y, z load the axes of those names (the MC5: ``[x]``); a machine
+without a cutting process leaves it empty.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import sys
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Callable
 
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
@@ -21,68 +27,125 @@ from mc_sim_core.cdr import JointStateView
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, declare_schema, node_source, \
     read_schema, spin_node
-from mc_sim_core.topics import axis_topics, state_signals
-from mc_sim_drives import pmsm_feed_drive as fd
+from mc_sim_core.topics import Topic, axis_topics, state_signals
+from mc_sim_drives import pmsm_feed_drive
 from mc_sim_drives.spindle_drive_node import check_wrench, declare_sensor
 
-MODELS = ("pmsm_ballscrew",)
-AXES = ("x", "y", "z")
+#: force components of ``process/load`` by the axis name they load
+LOAD_COMPONENTS = {"x": 0, "y": 1, "z": 2}
+AXIS_NAME = re.compile(r"^[a-z][a-z0-9]*$")
+
+
+@dataclass(frozen=True)
+class AxisModel:
+    """One feed-axis model as the node sees it: parameters, wrapper, topics, signals, limits."""
+
+    params: type  # parameter dataclass, declared as ``feed_<axis>.<field>``
+    wrapper: type  # (params, dt, source, key) -> .advance_ramp(n, q0, v, load), .state
+    topics: Callable[[str], tuple[Topic, ...]]  # of axis a, in publish order (the watched one last)
+    signals: Callable[[str, Any, Any], dict[str, float]]  # (axis, state, params) -> named signals
+    current: str | None  # the measured current signal ``feed_<a>.<current>``, or None
+    v_max: Callable[[Any], float]  # largest set-point rate (m/s or rad/s)
+
+
+AXIS_MODEL_TABLE: dict[str, AxisModel] = {
+    "pmsm_ballscrew": AxisModel(
+        pmsm_feed_drive.PmsmFeedDriveParams, pmsm_feed_drive.PmsmFeedDrive, axis_topics,
+        lambda a, s, p: state_signals(f"feed_{a}", pmsm_feed_drive.STATE_NAMES, s, p), "I_MF",
+        lambda p: p.n_N / 60 * p.h_s / p.i_BF),
+}
+MODELS = tuple(AXIS_MODEL_TABLE)
+
+
+@dataclass
+class Axis:
+    """One hosted axis: its name, model entry, parameters, model instance, publishers."""
+
+    name: str
+    model: AxisModel
+    params: Any
+    drive: Any
+    pubs: list[TopicPublisher]
+    sensor: Any
+    load: int | None  # index of its force component in process/load, or None
 
 
 class FeedAxesNode(LockstepParticipant):
-    """Thin adapter: messages -> one :class:`PmsmFeedDrive` per axis -> messages."""
+    """Thin adapter: messages -> one axis model per axis -> messages."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(kwargs.pop("node_name", "feed_axes"), **kwargs)
-        declare(self, "axes", ["x"], f"feed axes hosted by this node, a subset of {list(AXES)}")
-        declare(self, "model", "pmsm_ballscrew", f"feed drive model of every axis, one of: {', '.join(MODELS)}")
+        src = node_source(self)
+        declare(self, "axes", ["x"], "feed axes hosted by this node: distinct lower-case names (x, y, z, b, c, ...)")
+        declare(self, "model", "pmsm_ballscrew", f"feed drive model of every axis unless `models` says otherwise, "
+                f"one of: {', '.join(MODELS)}")
+        declare(self, "models", [], "per-axis models, parallel to `axes` (empty: `model` for all)")
+        declare(self, "load_axes", [], "axes loaded by process/load (force x, y, z by axis name); empty: no "
+                "cutting process, process/load is not subscribed")
         axes = self.get_parameter("axes").value
-        if not isinstance(axes, (list, tuple)) or not axes or any(a not in AXES for a in axes) or len(set(axes)) != len(axes):
-            raise ConfigError(node_source(self), "axes", f"expected distinct axis names from {list(AXES)}, got {axes!r}")
-        model = self.get_parameter("model").value
-        if model not in MODELS:
-            raise ConfigError(node_source(self), "model", f"unknown feed drive model {model!r}; allowed: {', '.join(MODELS)}")
-        self.axes: list[tuple[str, Any, Any, list[TopicPublisher]]] = []
-        self.sensors: dict[str, Any] = {}
-        for a in axes:
-            declare_schema(self, fd.PmsmFeedDriveParams, f"feed_{a}")
-            params = read_schema(self, fd.PmsmFeedDriveParams, f"feed_{a}")
-            fd.check_step(params, self.dt, node_source(self), "dt")
-            pubs = [TopicPublisher(self, tp) for tp in axis_topics(a)]  # current, then joint_states
-            model = fd.PmsmFeedDrive(params, self.dt)
-            model.advance_ramp(0, 0.0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick
-            self.axes.append((a, params, model, pubs))
-            self.sensors[a] = declare_sensor(self, f"sensor_{a}", f"feed_{a}.I_MF")
+        if not isinstance(axes, (list, tuple)) or not axes or len(set(axes)) != len(axes) \
+                or any(not isinstance(a, str) or not AXIS_NAME.match(a) for a in axes):
+            raise ConfigError(src, "axes", f"expected distinct lower-case axis names (x, y, z, b, c, ...), got {axes!r}")
+        models, key = list(self.get_parameter("models").value or []), "models"
+        if not models:
+            models, key = [self.get_parameter("model").value] * len(axes), "model"
+        if len(models) != len(axes):
+            raise ConfigError(src, "models", f"expected one model per axis ({len(axes)}: {list(axes)}), "
+                              f"got {len(models)}")
+        for m in models:
+            if m not in AXIS_MODEL_TABLE:
+                raise ConfigError(src, key, f"unknown feed drive model {m!r}; allowed: {', '.join(MODELS)}")
+        loads = list(self.get_parameter("load_axes").value or [])
+        for a in loads:
+            if a not in axes or a not in LOAD_COMPONENTS:
+                raise ConfigError(src, "load_axes", f"{a!r}: a hosted axis among {sorted(LOAD_COMPONENTS)} "
+                                  f"(hosted: {list(axes)})")
+        self.axes: list[Axis] = []
+        for a, m in zip(axes, models):
+            entry = AXIS_MODEL_TABLE[m]
+            declare_schema(self, entry.params, f"feed_{a}")
+            params = read_schema(self, entry.params, f"feed_{a}")
+            drive = entry.wrapper(params, self.dt, src, "dt")
+            drive.advance_ramp(0, 0.0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick
+            sensor = declare_sensor(self, f"sensor_{a}", f"feed_{a}.{entry.current}") if entry.current else None
+            self.axes.append(Axis(a, entry, params, drive, [TopicPublisher(self, tp) for tp in entry.topics(a)],
+                                  sensor, LOAD_COMPONENTS[a] if a in loads else None))
         self.add_input("nc/setpoints", JointState, self.check_setpoint)
-        self.add_input("process/load", WrenchStamped, check_wrench)
+        self.loaded = bool(loads)
+        if self.loaded:
+            self.add_input("process/load", WrenchStamped, check_wrench)
 
     def check_setpoint(self, msg: JointStateView) -> str | None:
         """Refuse set points missing an axis, not finite, or faster than the axis can go."""
-        for a, params, _, _ in self.axes:
-            if a not in msg.name:
-                return f"no set point for axis '{a}'"
-            i = list(msg.name).index(a)
+        names = list(msg.name)
+        for ax in self.axes:
+            if ax.name not in names:
+                return f"no set point for axis '{ax.name}'"
+            i = names.index(ax.name)
             if i >= len(msg.position) or i >= len(msg.velocity):
-                return f"axis '{a}' lacks position/velocity"
-            x, v = msg.position[i], msg.velocity[i]
-            v_max = params.n_N / 60 * params.h_s / params.i_BF
-            if not (math.isfinite(x) and math.isfinite(v)) or abs(v) > v_max:
-                return f"axis '{a}': set point x = {x!r} m, v = {v!r} m/s (allowed |v| <= {v_max:.4g} m/s)"
+                return f"axis '{ax.name}' lacks position/velocity"
+            q, v = msg.position[i], msg.velocity[i]
+            v_max = ax.model.v_max(ax.params)
+            if not (math.isfinite(q) and math.isfinite(v)) or abs(v) > v_max:
+                return f"axis '{ax.name}': set point {q!r}, rate {v!r} (allowed |rate| <= {v_max:.4g} per s)"
         return None
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
-        for a, params, model, pubs in self.axes:
-            if inputs is not None and not self.passthrough:
-                sp = inputs["nc/setpoints"]
-                i = list(sp.name).index(a)
-                x0, v = sp.position[i], sp.velocity[i]
-                load = inputs["process/load"].values[0] if a == "x" else 0.0
-                model.advance_ramp(self.substeps, x0 - v * self.dt, v, load)
-            values = state_signals(f"feed_{a}", fd.STATE_NAMES, model.state, params)
-            sensor = self.sensors[a]
-            if sensor is not None:
-                values[f"feed_{a}.I_MF"] = sensor.measure(values[f"feed_{a}.I_MF"])
-            for pub in pubs:
+        if inputs is not None and not self.passthrough:
+            sp = inputs["nc/setpoints"]
+            names = list(sp.name)
+            load = inputs["process/load"].values if self.loaded else None
+            for ax in self.axes:
+                i = names.index(ax.name)
+                q0, v = sp.position[i], sp.velocity[i]
+                f = load[ax.load] if ax.load is not None else 0.0
+                ax.drive.advance_ramp(self.substeps, q0 - v * self.dt, v, f)
+        for ax in self.axes:
+            values = ax.model.signals(ax.name, ax.drive.state, ax.params)
+            if ax.sensor is not None:
+                ch = f"feed_{ax.name}.{ax.model.current}"
+                values[ch] = ax.sensor.measure(values[ch])
+            for pub in ax.pubs:
                 pub.publish(t_ns, values)
 
 

@@ -24,8 +24,8 @@ from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import TOPIC_BY_NAME, LockstepParticipant, TopicPublisher, declare, declare_schema, \
     node_source, read_schema, spin_node
 from mc_sim_core.topics import PWM_DC_SPINDLE_TOPICS, Topic, state_signals
-from mc_sim_drives import dc_spindle_drive as sd
-from mc_sim_drives import pwm_dc_spindle_drive as pd
+from mc_sim_drives import dc_spindle_drive
+from mc_sim_drives import pwm_dc_spindle_drive
 from mc_sim_drives.measurement import CurrentSensorParams, make_sensor
 
 
@@ -49,11 +49,11 @@ def _by_name(names: tuple[str, ...], topics: tuple[Topic, ...]) -> tuple[Topic, 
 
 _ORDER = ("spindle/current", "spindle/voltage", "spindle/joint_states")
 MODEL_TABLE: dict[str, SpindleModel] = {
-    "dc_flux_weakening": SpindleModel(sd, "main_drive", sd.DcSpindleDriveParams, sd.DcSpindleDrive,
+    "dc_flux_weakening": SpindleModel(dc_spindle_drive, "main_drive", dc_spindle_drive.DcSpindleDriveParams, dc_spindle_drive.DcSpindleDrive,
                                       _by_name(_ORDER, tuple(TOPIC_BY_NAME.values())), "spindle.I_A", True,
                                       lambda p: p.n_max * 2 * math.pi / 60),
     # paper B: the +-u_max (10 V) analogue velocity command V_C = K_tach omega_1,set
-    "pwm_dc": SpindleModel(pd, "spindle_drive", pd.PwmDcSpindleDriveParams, pd.PwmDcSpindleDrive,
+    "pwm_dc": SpindleModel(pwm_dc_spindle_drive, "spindle_drive", pwm_dc_spindle_drive.PwmDcSpindleDriveParams, pwm_dc_spindle_drive.PwmDcSpindleDrive,
                            _by_name(_ORDER, PWM_DC_SPINDLE_TOPICS), "spindle.I_S", False,
                            lambda p: p.u_max / p.K_tach),
 }

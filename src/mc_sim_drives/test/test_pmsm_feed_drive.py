@@ -10,7 +10,7 @@ import pytest
 
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.params import from_mapping
-from mc_sim_drives import pmsm_feed_drive as fd
+from mc_sim_drives import pmsm_feed_drive
 from mc_sim_drives.pmsm_feed_drive import PmsmFeedDrive, PmsmFeedDriveParams
 
 DT = 20e-6
@@ -29,11 +29,11 @@ def steady_current(p: PmsmFeedDriveParams, v: float, F_load: float) -> float:
 
 
 def test_state_names_and_indices_agree() -> None:
-    assert len(fd.STATE_NAMES) == len(set(fd.STATE_NAMES)) == fd.N_STATES
+    assert len(pmsm_feed_drive.STATE_NAMES) == len(set(pmsm_feed_drive.STATE_NAMES)) == pmsm_feed_drive.N_STATES
     for name in ("I_MF", "I_set", "omega_MF_set", "phi_MF", "omega_MF", "phi_S", "omega_S", "x_T", "v_T", "F_S",
                  "int_n"):
-        assert name in fd.STATE_NAMES
-    assert fd.STATE_NAMES[fd.X_T] == "x_T" and fd.STATE_NAMES[fd.I_SET] == "I_set"
+        assert name in pmsm_feed_drive.STATE_NAMES
+    assert pmsm_feed_drive.STATE_NAMES[pmsm_feed_drive.X_T] == "x_T" and pmsm_feed_drive.STATE_NAMES[pmsm_feed_drive.I_SET] == "I_set"
 
 
 def test_rest_stays_at_rest(feed_params: PmsmFeedDriveParams) -> None:
@@ -138,7 +138,7 @@ def test_step_and_advance_are_bit_identical(feed_params: PmsmFeedDriveParams) ->
 def test_finite_check(feed_params: PmsmFeedDriveParams) -> None:
     d = PmsmFeedDrive(feed_params, DT)
     assert d.finite_check() is None
-    d.state[fd.V_T] = math.nan
+    d.state[pmsm_feed_drive.V_T] = math.nan
     assert d.finite_check() == "v_T"
 
 
@@ -163,10 +163,10 @@ def test_config_errors(mc5_copy: dict[str, Any]) -> None:
 
 
 def test_too_coarse_step_is_rejected(feed_params: PmsmFeedDriveParams) -> None:
-    dt_max, why = fd.max_step(feed_params)
+    dt_max, why = pmsm_feed_drive.max_step(feed_params)
     assert dt_max == pytest.approx(1e-4) and "current loop" in why
-    fd.check_step(feed_params, 1e-4, "run.yaml", "dt")
+    pmsm_feed_drive.check_step(feed_params, 1e-4, "run.yaml", "dt")
     with pytest.raises(ConfigError, match=r"run\.yaml: dt: step 0.0002 s is too coarse for the x feed drive"):
         PmsmFeedDrive(feed_params, 2e-4, "run.yaml", "dt")
     with pytest.raises(ConfigError, match="finite number > 0"):
-        fd.check_step(feed_params, math.inf, "run.yaml", "dt")
+        pmsm_feed_drive.check_step(feed_params, math.inf, "run.yaml", "dt")

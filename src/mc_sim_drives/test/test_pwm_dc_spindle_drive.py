@@ -14,7 +14,7 @@ import pytest
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.params import from_mapping
 from mc_sim_core.yamlio import load_yaml
-from mc_sim_drives import pwm_dc_spindle_drive as pd
+from mc_sim_drives import pwm_dc_spindle_drive
 from mc_sim_drives.pwm_dc_spindle_drive import PwmDcSpindleDrive, PwmDcSpindleDriveParams
 
 LATHE_YAML = Path(__file__).resolve().parents[3] / "config" / "machines" / "lathe_b.yaml"
@@ -64,7 +64,7 @@ def settled(p: PwmDcSpindleDriveParams, T_C: float = 0.0, t: float = 0.7, dt: fl
 def record(d: PwmDcSpindleDrive, t: float, w1_set: float, T_C: float, every: int = 1) -> np.ndarray:
     """States after each chunk of ``every`` steps, rows = samples."""
     n = steps(t, d.dt) // every
-    out = np.empty((n, pd.N_STATES))
+    out = np.empty((n, pwm_dc_spindle_drive.N_STATES))
     for k in range(n):
         d.advance(every, w1_set, T_C)
         out[k] = d.state
@@ -106,20 +106,20 @@ def closed_loop_matrices(p: PwmDcSpindleDriveParams) -> tuple[np.ndarray, np.nda
 
 
 def test_state_names_and_indices_agree() -> None:
-    assert len(pd.STATE_NAMES) == len(set(pd.STATE_NAMES)) == pd.N_STATES
+    assert len(pwm_dc_spindle_drive.STATE_NAMES) == len(set(pwm_dc_spindle_drive.STATE_NAMES)) == pwm_dc_spindle_drive.N_STATES
     for name in ("I_S", "V_SM", "u", "int_e", "phi_1", "omega_1", "phi_S", "omega_S", "T_SG", "T_SD", "T_f_SM",
                  "T_f_S", "sat_u", "omega_1_set", "T_C"):
-        assert name in pd.STATE_NAMES
-    assert pd.STATE_NAMES[pd.I_S] == "I_S"
-    assert pd.STATE_NAMES[pd.OMEGA_S] == "omega_S"
-    assert pd.STATE_NAMES[pd.T_SD] == "T_SD"
-    assert pd.STATE_NAMES[pd.T_C_IN] == "T_C"
-    assert pd.MODEL_NAME == "lathe_spindle"
+        assert name in pwm_dc_spindle_drive.STATE_NAMES
+    assert pwm_dc_spindle_drive.STATE_NAMES[pwm_dc_spindle_drive.I_S] == "I_S"
+    assert pwm_dc_spindle_drive.STATE_NAMES[pwm_dc_spindle_drive.OMEGA_S] == "omega_S"
+    assert pwm_dc_spindle_drive.STATE_NAMES[pwm_dc_spindle_drive.T_SD] == "T_SD"
+    assert pwm_dc_spindle_drive.STATE_NAMES[pwm_dc_spindle_drive.T_C_IN] == "T_C"
+    assert pwm_dc_spindle_drive.MODEL_NAME == "lathe_spindle"
 
 
 def test_initial_state_at_rest_and_inputs_recorded(params: PwmDcSpindleDriveParams) -> None:
-    s = pd.initial_state(params)
-    assert s.shape == (pd.N_STATES,) and not np.any(s)
+    s = pwm_dc_spindle_drive.initial_state(params)
+    assert s.shape == (pwm_dc_spindle_drive.N_STATES,) and not np.any(s)
     d = PwmDcSpindleDrive(params, DT)
     d.advance(steps(0.2), 0.0, 0.0)
     assert d.omega_1 == 0.0 and d.phi_S == 0.0 and d.I_S == 0.0 and d.V_SM == 0.0
@@ -150,7 +150,7 @@ def test_run_up_saturates_with_integrator_stop_and_settles(params: PwmDcSpindleD
     p = params
     d = PwmDcSpindleDrive(p, DT)
     X = record(d, 1.0, omega_1_set(p), 0.0, every=50)  # 1 ms samples
-    sat, u, ie = X[:, pd.SAT_U], X[:, pd.U], X[:, pd.INT_E]
+    sat, u, ie = X[:, pwm_dc_spindle_drive.SAT_U], X[:, pwm_dc_spindle_drive.U], X[:, pwm_dc_spindle_drive.INT_E]
     # first 0.5 s: u at the +u_max limit, integrator stopped (clamping) at exactly 0
     first = slice(0, 500)
     assert np.all(sat[first] == 1.0) and np.all(u[first] == p.u_max)
@@ -159,12 +159,12 @@ def test_run_up_saturates_with_integrator_stop_and_settles(params: PwmDcSpindleD
     # with u = u_max, after the electrical transient: V = K_A (u_max - K_N I) = R I + K_b omega_1,
     # so I = (K_A u_max - K_b omega_1) / (R + K_A K_N): 46 A at rest, falling with the EMF
     quasi = slice(50, 500)
-    I_qs = (p.K_A * p.u_max - p.K_b * X[quasi, pd.OMEGA_1]) / (p.R + p.K_A * p.K_N)
-    assert np.allclose(X[quasi, pd.I_S], I_qs, rtol=0.01)
+    I_qs = (p.K_A * p.u_max - p.K_b * X[quasi, pwm_dc_spindle_drive.OMEGA_1]) / (p.R + p.K_A * p.K_N)
+    assert np.allclose(X[quasi, pwm_dc_spindle_drive.I_S], I_qs, rtol=0.01)
     assert I_qs[0] > 40.0 and I_qs[-1] < 25.0
     # little overshoot (< 0.2 %) and zero steady-state error
     target = N_SPINDLE * RPM
-    assert np.max(X[:, pd.OMEGA_S]) < 1.002 * target
+    assert np.max(X[:, pwm_dc_spindle_drive.OMEGA_S]) < 1.002 * target
     assert d.omega_S == pytest.approx(target, rel=1e-7)
     assert d.omega_1 == pytest.approx(target / p.Gamma, rel=1e-7)  # omega_S = Gamma omega_1 (B.9 check 3)
 
@@ -187,7 +187,7 @@ def test_belt_stiffness_is_derived_and_preload_free(params: PwmDcSpindleDrivePar
     T_SD = T_C_1_02 + p.B_S * d.omega_S + p.T_SF
     assert d.T_SD == pytest.approx(T_SD, rel=1e-7)
     assert d.twist == pytest.approx(T_SD / p.K_C, rel=1e-6)
-    assert d.twist == pytest.approx(pd.steady_twist(p, N_SPINDLE * RPM, T_C_1_02), rel=1e-6)
+    assert d.twist == pytest.approx(pwm_dc_spindle_drive.steady_twist(p, N_SPINDLE * RPM, T_C_1_02), rel=1e-6)
     # half the belt stiffness K_B: K_C halves, the twist doubles, the current does not change
     cfg = drive_cfg(lathe_raw)
     cfg["K_B"] = p.K_B / 2.0
@@ -202,14 +202,14 @@ def test_belt_stiffness_is_derived_and_preload_free(params: PwmDcSpindleDrivePar
 
 def test_steady_state_current_formula_value(params: PwmDcSpindleDriveParams) -> None:
     # spec B.9 check 3: 7.95 A for T_C = 10.72 N·m at 1000 rpm
-    assert pd.steady_state_current(params, N_SPINDLE * RPM, 10.72) == pytest.approx(7.95, abs=0.005)
+    assert pwm_dc_spindle_drive.steady_state_current(params, N_SPINDLE * RPM, 10.72) == pytest.approx(7.95, abs=0.005)
 
 
 @pytest.mark.parametrize("T_C", [0.0, T_C_1_02, T_C_2_02])
 def test_settled_current_matches_formula(params: PwmDcSpindleDriveParams, T_C: float) -> None:
     p = params
     d = settled(p, T_C)
-    I_ref = pd.steady_state_current(p, N_SPINDLE * RPM, T_C)
+    I_ref = pwm_dc_spindle_drive.steady_state_current(p, N_SPINDLE * RPM, T_C)
     assert d.I_S == pytest.approx(I_ref, rel=0.005)
     # electrical steady state: V_SM = R I + K_b omega_1 and the amplifier equation
     assert d.V_SM == pytest.approx(p.R * d.I_S + p.K_b * d.omega_1, rel=1e-6)
@@ -222,8 +222,8 @@ def test_motor_coulomb_friction_enters_the_current(params: PwmDcSpindleDrivePara
     cfg["T_SMF"] = 0.5  # spec B.7: "then 0.5 N·m"
     p = from_mapping(PwmDcSpindleDriveParams, cfg, str(LATHE_YAML), "spindle_drive")
     d = settled(p, T_C_1_02)
-    ref = pd.steady_state_current(p, N_SPINDLE * RPM, T_C_1_02)
-    assert ref - pd.steady_state_current(params, N_SPINDLE * RPM, T_C_1_02) == pytest.approx(0.5 / p.K_T)
+    ref = pwm_dc_spindle_drive.steady_state_current(p, N_SPINDLE * RPM, T_C_1_02)
+    assert ref - pwm_dc_spindle_drive.steady_state_current(params, N_SPINDLE * RPM, T_C_1_02) == pytest.approx(0.5 / p.K_T)
     assert d.I_S == pytest.approx(ref, rel=0.005)
     assert d.value("T_f_SM") == pytest.approx(p.T_SMF + p.B_SM * d.omega_1, rel=1e-7)
 
@@ -249,13 +249,13 @@ def test_pi_removes_speed_error_and_dip_scales_with_load(params: PwmDcSpindleDri
     target = N_SPINDLE * RPM
     dips = {}
     for dT, X in load_steps.items():
-        w = X[:, pd.OMEGA_S]
+        w = X[:, pwm_dc_spindle_drive.OMEGA_S]
         dips[dT] = target - w.min()
         assert dips[dT] > 0.0
         assert w.min() > 0.99 * target  # dip well below 1 %
         assert w[-1] == pytest.approx(target, rel=1e-6)  # PI: zero steady speed error
-        assert X[-1, pd.I_S] == pytest.approx(pd.steady_state_current(p, target, 5.0 + dT), rel=1e-4)
-        assert np.all(X[:, pd.SAT_U] == 0.0)  # linear range: u never saturates
+        assert X[-1, pwm_dc_spindle_drive.I_S] == pytest.approx(pwm_dc_spindle_drive.steady_state_current(p, target, 5.0 + dT), rel=1e-4)
+        assert np.all(X[:, pwm_dc_spindle_drive.SAT_U] == 0.0)  # linear range: u never saturates
     assert dips[5.0] / dips[2.5] == pytest.approx(2.0, rel=0.05)
 
 
@@ -267,7 +267,7 @@ def test_dip_matches_linearised_closed_loop(params: PwmDcSpindleDriveParams, loa
     t = (np.arange(load_steps[5.0].shape[0]) + 1) * DT
     # x(t) = V diag((exp(lam t) - 1) / lam) c  (A is non-singular: the PI integrator pins omega)
     x = ((V[6] * c)[None, :] * (np.expm1(np.outer(t, lam)) / lam)[:, :]).sum(axis=1).real * 5.0
-    sim = load_steps[5.0][:, pd.OMEGA_S] - N_SPINDLE * RPM
+    sim = load_steps[5.0][:, pwm_dc_spindle_drive.OMEGA_S] - N_SPINDLE * RPM
     assert sim.min() == pytest.approx(x.min(), rel=0.02)
     assert t[np.argmin(sim)] == pytest.approx(t[np.argmin(x)], abs=5e-4)
     assert np.max(np.abs(sim - x)) < 0.02 * abs(x.min())
@@ -287,12 +287,12 @@ def spectral_peak(x: np.ndarray, dt: float, f_lo: float = 40.0, f_hi: float = 40
 def test_two_mass_mode_in_load_step_transient(params: PwmDcSpindleDriveParams,
                                               load_steps: dict[float, np.ndarray]) -> None:
     p = params
-    f_formula = pd.resonance_hz(p)
+    f_formula = pwm_dc_spindle_drive.resonance_hz(p)
     assert f_formula == pytest.approx(math.sqrt(p.K_C * (p.Gamma**2 / p.J_SM + 1.0 / p.J_S)) / (2 * math.pi))
     assert f_formula == pytest.approx(114.4, abs=0.1)
     X = load_steps[5.0][: steps(0.15)]
-    f_speed = spectral_peak(X[:, pd.OMEGA_S], DT)
-    f_current = spectral_peak(X[:, pd.I_S], DT)
+    f_speed = spectral_peak(X[:, pwm_dc_spindle_drive.OMEGA_S], DT)
+    f_current = spectral_peak(X[:, pwm_dc_spindle_drive.I_S], DT)
     # spec B.9 check 5: the mode near 114 Hz (5 %)
     assert f_speed == pytest.approx(f_formula, rel=0.05)
     assert f_current == pytest.approx(f_formula, rel=0.05)
@@ -313,21 +313,21 @@ def test_energy_balance_run_up_and_load(params: PwmDcSpindleDriveParams) -> None
     """Electrical input = copper + friction + belt damping + load work + stored energy change."""
     p = params
     d = PwmDcSpindleDrive(p, DT)
-    X = np.vstack([pd.initial_state(p)[None, :], record(d, 0.5, omega_1_set(p), 0.0),
+    X = np.vstack([pwm_dc_spindle_drive.initial_state(p)[None, :], record(d, 0.5, omega_1_set(p), 0.0),
                    record(d, 0.4, omega_1_set(p), T_C_1_02)])
     new, old = X[1:], X[:-1]
-    w1 = 0.5 * (new[:, pd.OMEGA_1] + old[:, pd.OMEGA_1])  # mid-step speeds (symplectic Euler)
-    wS = 0.5 * (new[:, pd.OMEGA_S] + old[:, pd.OMEGA_S])
-    I = new[:, pd.I_S]
-    E_in = DT * np.sum(new[:, pd.V_SM] * I)
+    w1 = 0.5 * (new[:, pwm_dc_spindle_drive.OMEGA_1] + old[:, pwm_dc_spindle_drive.OMEGA_1])  # mid-step speeds (symplectic Euler)
+    wS = 0.5 * (new[:, pwm_dc_spindle_drive.OMEGA_S] + old[:, pwm_dc_spindle_drive.OMEGA_S])
+    I = new[:, pwm_dc_spindle_drive.I_S]
+    E_in = DT * np.sum(new[:, pwm_dc_spindle_drive.V_SM] * I)
     E_cu = DT * np.sum(p.R * I**2)
-    E_fric = DT * np.sum(new[:, pd.T_F_SM] * w1 + new[:, pd.T_F_S] * wS)
-    E_damp = DT * np.sum(p.D_C * (p.Gamma * old[:, pd.OMEGA_1] - old[:, pd.OMEGA_S]) * (p.Gamma * w1 - wS))
-    E_load = DT * np.sum(new[:, pd.T_C_IN] * wS)
+    E_fric = DT * np.sum(new[:, pwm_dc_spindle_drive.T_F_SM] * w1 + new[:, pwm_dc_spindle_drive.T_F_S] * wS)
+    E_damp = DT * np.sum(p.D_C * (p.Gamma * old[:, pwm_dc_spindle_drive.OMEGA_1] - old[:, pwm_dc_spindle_drive.OMEGA_S]) * (p.Gamma * w1 - wS))
+    E_load = DT * np.sum(new[:, pwm_dc_spindle_drive.T_C_IN] * wS)
     s = X[-1]
-    E_kin = 0.5 * p.J_SM * s[pd.OMEGA_1] ** 2 + 0.5 * p.J_S * s[pd.OMEGA_S] ** 2
-    E_spring = 0.5 * p.K_C * (p.Gamma * s[pd.PHI_1] - s[pd.PHI_S]) ** 2
-    E_mag = 0.5 * p.L * s[pd.I_S] ** 2
+    E_kin = 0.5 * p.J_SM * s[pwm_dc_spindle_drive.OMEGA_1] ** 2 + 0.5 * p.J_S * s[pwm_dc_spindle_drive.OMEGA_S] ** 2
+    E_spring = 0.5 * p.K_C * (p.Gamma * s[pwm_dc_spindle_drive.PHI_1] - s[pwm_dc_spindle_drive.PHI_S]) ** 2
+    E_mag = 0.5 * p.L * s[pwm_dc_spindle_drive.I_S] ** 2
     assert E_kin > 0.3 * E_in and E_load > 0.1 * E_in and E_cu > 0.05 * E_in and E_fric > 0.05 * E_in
     # the discrete balance closes far inside the 1 % asked for (about 1e-6 at 20 µs)
     assert E_in == pytest.approx(E_cu + E_fric + E_damp + E_load + E_kin + E_spring + E_mag, rel=1e-4)
@@ -363,13 +363,13 @@ def test_finite_check_names_first_bad_state(params: PwmDcSpindleDriveParams) -> 
     d = PwmDcSpindleDrive(params, DT)
     d.advance(100, omega_1_set(params), 0.0)
     assert d.finite_check() is None
-    d.state[pd.T_SD] = math.inf
-    d.state[pd.OMEGA_S] = math.nan
+    d.state[pwm_dc_spindle_drive.T_SD] = math.inf
+    d.state[pwm_dc_spindle_drive.OMEGA_S] = math.nan
     assert d.finite_check() == "omega_S"  # first in STATE_NAMES order
-    d.state[pd.OMEGA_S] = 0.0
+    d.state[pwm_dc_spindle_drive.OMEGA_S] = 0.0
     assert d.finite_check() == "T_SD"
     d.reset()
-    d.state[pd.PHI_S] = math.nan
+    d.state[pwm_dc_spindle_drive.PHI_S] = math.nan
     d.advance(1, omega_1_set(params), 0.0)  # the NaN spreads through the belt torque to the motor ...
     assert d.finite_check() == "phi_1"
     d.advance(1, omega_1_set(params), 0.0)  # ... and through the speed loop to the current
@@ -380,26 +380,26 @@ def test_finite_check_names_first_bad_state(params: PwmDcSpindleDriveParams) -> 
 
 
 def test_too_coarse_step_is_rejected(params: PwmDcSpindleDriveParams) -> None:
-    dt_max, why = pd.max_step(params)
+    dt_max, why = pwm_dc_spindle_drive.max_step(params)
     assert dt_max == pytest.approx(params.tau_PWM / 10.0)  # the PWM lag binds with spec B.7
     assert "PWM lag" in why
-    pd.check_step(params, dt_max, "run.yaml", "sim.dt")  # the limit itself is allowed
+    pwm_dc_spindle_drive.check_step(params, dt_max, "run.yaml", "sim.dt")  # the limit itself is allowed
     with pytest.raises(ConfigError, match=r"run\.yaml: sim\.dt: step 0.0001 s is too coarse .*allowed \(0, 5e-05\] s"):
         PwmDcSpindleDrive(params, 1e-4, "run.yaml", "sim.dt")
     for bad in (0.0, -1e-5, math.nan):
         with pytest.raises(ConfigError, match="finite number > 0"):
-            pd.check_step(params, bad, "run.yaml", "sim.dt")
+            pwm_dc_spindle_drive.check_step(params, bad, "run.yaml", "sim.dt")
 
 
 def test_mechanics_rule_binds_for_a_stiff_belt(lathe_raw: dict[str, Any]) -> None:
     cfg = drive_cfg(lathe_raw)
     cfg["K_B"] = 2.0e10  # 10^4 x stiffer belt -> 11.4 kHz mode
     p = from_mapping(PwmDcSpindleDriveParams, cfg, str(LATHE_YAML), "spindle_drive")
-    dt_max, why = pd.max_step(p)
+    dt_max, why = pwm_dc_spindle_drive.max_step(p)
     assert "mechanics" in why
-    assert dt_max == pytest.approx(0.5 / (2 * math.pi * pd.resonance_hz(p)), rel=0.01)
+    assert dt_max == pytest.approx(0.5 / (2 * math.pi * pwm_dc_spindle_drive.resonance_hz(p)), rel=0.01)
     with pytest.raises(ConfigError, match=r"dt: .*mechanics"):
-        pd.check_step(p, 20e-6, "run.yaml", "dt")
+        pwm_dc_spindle_drive.check_step(p, 20e-6, "run.yaml", "dt")
 
 
 @pytest.mark.parametrize(

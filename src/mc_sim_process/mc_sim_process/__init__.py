@@ -1,6 +1,9 @@
-"""mc-sim process models: the milling border-line model of paper A (Konrad & Isermann 1994).
+"""mc-sim process models, the NC timeline and faults, and the cutting_process node.
 
-Pure numpy + numba; nothing here imports rclpy.
+Pure numpy + numba (no rclpy): the milling border-line model of paper A (Konrad & Isermann
+1994, :mod:`.milling`, :mod:`.kienzle`), the regression turning-force model of paper B
+(:mod:`.turning`), set points and faults (:mod:`.timeline`, :mod:`.faults`). The rclpy
+adapter is :mod:`.cutting_process_node`.
 """
 
 from mc_sim_process.kienzle import KienzleMaterial, kienzle_forces

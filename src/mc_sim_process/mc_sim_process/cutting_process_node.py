@@ -46,7 +46,7 @@ from mc_sim_core.topics import EVENTS_TOPIC, TURNING_PROCESS_TOPICS, teeth_topic
 from mc_sim_process.faults import ToothBreakage, breakage_schedule, breakage_status, parse_live_fault, runout_status
 from mc_sim_process.kienzle import KienzleMaterial
 from mc_sim_process.timeline import from_parameter
-from mc_sim_process.milling import MillingParams, MillingProcess, _MillingScalars, cutting_forces
+from mc_sim_process.milling import MillingParams, MillingProcess, MillingScalars, cutting_forces
 
 #: process model -> (set-up method, tick method) of the node
 MODEL_TABLE: dict[str, tuple[str, str]] = {
@@ -95,12 +95,12 @@ class CuttingProcessNode(LockstepParticipant):
 
     # --- milling (paper A) ------------------------------------------------------------------
     def _init_milling(self, src: str) -> None:
-        declare_schema(self, _MillingScalars, "process")
+        declare_schema(self, MillingScalars, "process")
         declare(self, "process.radii", None, "per-tooth radii r_1..r_z incl. radial run-out [m], each in (0, inf)")
         declare_schema(self, KienzleMaterial, "material")
         declare(self, "timeline", "{}", TIMELINE_HELP + " faults: [{type: tooth_breakage, t: s, tooth: 1..z}, ...]")
         material = read_schema(self, KienzleMaterial, "material")
-        scalars = read_schema(self, _MillingScalars, "process")
+        scalars = read_schema(self, MillingScalars, "process")
         mapping = {k: getattr(scalars, k) for k in scalars.__dataclass_fields__}
         radii = self.get_parameter("process.radii").value
         if radii is None:

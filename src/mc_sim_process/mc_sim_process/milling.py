@@ -96,7 +96,7 @@ MAX_TEETH = 64  # the kernel keeps a 64-bit mask of the teeth whose chord update
 # Parameters
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class _MillingScalars:
+class MillingScalars:
     """Scalar keys of the ``milling`` config section (validated by from_mapping)."""
 
     a_p: float = param("m", "back engagement (axial depth of cut)", gt=0, le=0.1)
@@ -108,8 +108,8 @@ class _MillingScalars:
 
 
 def _same(name: str) -> Any:
-    """A fresh dataclass field with the default and schema of ``_MillingScalars.name``."""
-    f = _MillingScalars.__dataclass_fields__[name]
+    """A fresh dataclass field with the default and schema of ``MillingScalars.name``."""
+    f = MillingScalars.__dataclass_fields__[name]
     if f.default is dataclasses.MISSING:
         return dataclasses.field(metadata=f.metadata)
     return dataclasses.field(default=f.default, metadata=f.metadata)
@@ -171,7 +171,7 @@ class MillingParams:
         if not isinstance(mapping, Mapping):
             raise ConfigError(source, prefix or "(top level)",
                               f"expected a mapping of milling parameters, got {type(mapping).__name__}")
-        allowed = sorted([f.name for f in dataclasses.fields(_MillingScalars)] + ["radii"])
+        allowed = sorted([f.name for f in dataclasses.fields(MillingScalars)] + ["radii"])
         unknown = sorted(str(k) for k in set(mapping) - set(allowed))
         if unknown:
             raise ConfigError(source, key(unknown[0]), f"unknown key; allowed keys here: {', '.join(allowed)}")
@@ -181,7 +181,7 @@ class MillingParams:
         if not isinstance(material, KienzleMaterial):
             raise ConfigError(source, key("material"), f"expected a KienzleMaterial, got {type(material).__name__}")
         rest = {k: v for k, v in mapping.items() if k != "radii"}
-        s = from_mapping(_MillingScalars, rest, source, prefix)
+        s = from_mapping(MillingScalars, rest, source, prefix)
         obj = cls(a_p=s.a_p, y_W=s.y_W, x_A0=s.x_A0, y_A0=s.y_A0, radii=radii, material=material,
                   kappa_deg=s.kappa_deg, dy=s.dy)
         obj.check(source, prefix)

@@ -16,7 +16,7 @@ import yaml
 
 from mc_sim_core.errors import ConfigError, SimulationError
 from mc_sim_core.params import from_mapping
-from mc_sim_process import milling as ml
+from mc_sim_process import milling
 from mc_sim_process.kienzle import KienzleMaterial, kienzle_forces
 
 MATERIALS = os.path.join(os.path.dirname(__file__), "..", "..", "..", "config", "materials.yaml")
@@ -44,7 +44,7 @@ def milling_cfg(radii, **kw):
     return cfg
 
 
-REC_COLS = np.array([ml.COL_FZ, ml.COL_H, ml.COL_FC, ml.COL_Y], dtype=np.int64)
+REC_COLS = np.array([milling.COL_FZ, milling.COL_H, milling.COL_FC, milling.COL_Y], dtype=np.int64)
 RC_FZ, RC_H, RC_FC, RC_Y = range(4)
 
 
@@ -55,14 +55,14 @@ def simulate(material, radii, v_f, dt, t_end, n_rpm=1200.0, t_feed=T_FEED, event
     Returns dict: t, out[k, 4], teeth_rec[k, z, 4] (f_z, h, F_c, y), passes[n, 7], xb, teeth,
     snaps {t: xb copy} (snapshot times must also be segment boundaries -> pass them here).
     """
-    par = ml.MillingParams.from_config(milling_cfg(radii), material, "test")
-    xb, teeth = ml.initial_state(par)
-    p = ml.kernel_params(par)
+    par = milling.MillingParams.from_config(milling_cfg(radii), material, "test")
+    xb, teeth = milling.initial_state(par)
+    p = milling.kernel_params(par)
     out = np.zeros(4)
     n = int(round(t_end / dt))
     rec = np.zeros((n, 4))
     rt = np.zeros((n, par.z, len(REC_COLS)) if record_teeth else (0, par.z, len(REC_COLS)))
-    passes = np.zeros((20000, ml.N_PASS_COLS))
+    passes = np.zeros((20000, milling.N_PASS_COLS))
     omega = rpm_to_omega(n_rpm)
     cuts = sorted({int(round(te / dt)) for te, _ in events} | {int(round(ts / dt)) for ts in snapshots} | {n})
     actions = {int(round(te / dt)): fn for te, fn in events}
@@ -71,7 +71,7 @@ def simulate(material, radii, v_f, dt, t_end, n_rpm=1200.0, t_feed=T_FEED, event
     npass = 0
     for kc in cuts:
         if kc > k:
-            npass = ml.run_prescribed(xb, teeth, p, out, k, kc - k, dt, 0.0, omega, 0.0, v_f, t_feed,
+            npass = milling.run_prescribed(xb, teeth, p, out, k, kc - k, dt, 0.0, omega, 0.0, v_f, t_feed,
                                       rec[k:kc], REC_COLS, rt[k:kc], passes, npass)
             k = kc
         if kc in actions:
@@ -115,7 +115,7 @@ def ex1(st50):
 def ex2_break(st50):
     """Example 2: z = 6 with run-out, 24 mm/s, tooth 5 breaks at t = 1.0 s, dt = 20 us."""
     def brk(teeth):
-        teeth[5 - 1, ml.COL_BROKEN] = 1.0
+        teeth[5 - 1, milling.COL_BROKEN] = 1.0
     return simulate(st50, EX2_RADII, 0.024, 2e-5, 1.3, events=[(1.0, brk)])
 
 
@@ -123,7 +123,7 @@ def ex2_break(st50):
 def z6_break(st50):
     """z = 6 without run-out, tooth 5 breaks at t = 1.0 s."""
     def brk(teeth):
-        teeth[5 - 1, ml.COL_BROKEN] = 1.0
+        teeth[5 - 1, milling.COL_BROKEN] = 1.0
     return simulate(st50, [R] * 6, 0.024, 2e-5, 1.3, events=[(1.0, brk)])
 
 
@@ -144,36 +144,36 @@ def test_materials_yaml_table_a3():
 
 def test_kernel_forces_match_kienzle(st50):
     """One engaged tooth: kernel F_c, F_f, F_p equal the reference law (rtol 1e-12)."""
-    par = ml.MillingParams.from_config(milling_cfg([R]), st50, "t")
-    xb, teeth = ml.initial_state(par, phi0=1.5 * math.pi - 0.01, x_T0=0.0)
+    par = milling.MillingParams.from_config(milling_cfg([R]), st50, "t")
+    xb, teeth = milling.initial_state(par, phi0=1.5 * math.pi - 0.01, x_T0=0.0)
     out = np.zeros(4)
-    ml.step(xb, teeth, ml.kernel_params(par), 1.5 * math.pi, 0.0255 - R + 2e-4, out)  # edge 0.2 mm into the face
-    h = teeth[0, ml.COL_H]
+    milling.step(xb, teeth, milling.kernel_params(par), 1.5 * math.pi, 0.0255 - R + 2e-4, out)  # edge 0.2 mm into the face
+    h = teeth[0, milling.COL_H]
     assert h == pytest.approx(2e-4, rel=1e-9)
     fc, ff, fp = kienzle_forces(st50, 1.0, h * 1e3)
-    assert teeth[0, ml.COL_FC] == pytest.approx(fc, rel=1e-12)
-    assert teeth[0, ml.COL_FF] == pytest.approx(ff, rel=1e-12)
-    assert teeth[0, ml.COL_FP] == pytest.approx(fp, rel=1e-12)
+    assert teeth[0, milling.COL_FC] == pytest.approx(fc, rel=1e-12)
+    assert teeth[0, milling.COL_FF] == pytest.approx(ff, rel=1e-12)
+    assert teeth[0, milling.COL_FP] == pytest.approx(fp, rel=1e-12)
     # A.3.4 at the front-most tooth (phi = 3 pi / 2): F_x = +F_f, F_y = -F_c, M = r F_c
-    assert out[ml.OUT_FX] == pytest.approx(ff, rel=1e-9)
-    assert out[ml.OUT_FY] == pytest.approx(-fc, rel=1e-9)
-    assert out[ml.OUT_FZ] == pytest.approx(fp, rel=1e-12)
-    assert out[ml.OUT_M] == pytest.approx(R * fc, rel=1e-12)
+    assert out[milling.OUT_FX] == pytest.approx(ff, rel=1e-9)
+    assert out[milling.OUT_FY] == pytest.approx(-fc, rel=1e-9)
+    assert out[milling.OUT_FZ] == pytest.approx(fp, rel=1e-12)
+    assert out[milling.OUT_M] == pytest.approx(R * fc, rel=1e-12)
 
 
 @pytest.mark.parametrize("kappa_deg", [90.0, 60.0, 45.0])
 def test_kernel_kappa(st50, kappa_deg):
     """h = f_z sin(psi) sin(kappa) and F = a_p/sin(kappa) k h^(1-m) (spec A.3.2 step 3, A.3.3), rtol 1e-12."""
-    par = ml.MillingParams.from_config(milling_cfg([R], kappa_deg=kappa_deg), st50, "t")
-    xb, teeth = ml.initial_state(par, phi0=1.5 * math.pi - 0.01)
+    par = milling.MillingParams.from_config(milling_cfg([R], kappa_deg=kappa_deg), st50, "t")
+    xb, teeth = milling.initial_state(par, phi0=1.5 * math.pi - 0.01)
     out = np.zeros(4)
-    ml.step(xb, teeth, ml.kernel_params(par), 1.5 * math.pi, 0.0255 - R + 2e-4, out)
+    milling.step(xb, teeth, milling.kernel_params(par), 1.5 * math.pi, 0.0255 - R + 2e-4, out)
     sk = math.sin(math.radians(kappa_deg))
-    assert teeth[0, ml.COL_H] == pytest.approx(2e-4 * sk, rel=1e-9)
-    fc, ff, fp = kienzle_forces(st50, 1.0, teeth[0, ml.COL_H] * 1e3, sk)
-    assert teeth[0, ml.COL_FC] == pytest.approx(fc, rel=1e-12)
+    assert teeth[0, milling.COL_H] == pytest.approx(2e-4 * sk, rel=1e-9)
+    fc, ff, fp = kienzle_forces(st50, 1.0, teeth[0, milling.COL_H] * 1e3, sk)
+    assert teeth[0, milling.COL_FC] == pytest.approx(fc, rel=1e-12)
     assert fc == pytest.approx(1.0 / sk * st50.k_c11 * (0.2 * sk) ** st50.one_minus_m_c, rel=1e-12)
-    assert teeth[0, ml.COL_FP] == pytest.approx(fp, rel=1e-12)
+    assert teeth[0, milling.COL_FP] == pytest.approx(fp, rel=1e-12)
 
 
 # ---- (a) feed per tooth and step convergence (A.9 check 1, A.3.5) ---------------------
@@ -219,16 +219,16 @@ def test_b_stationary_magnitudes_z3(ex1, st50):
     m = st50
     t0 = stationary_time(ex1) + 0.06
     sel = window(ex1, t0, t0 + 0.5)  # 0.5 s = 10 revolutions at 1200 rpm
-    M = ex1["out"][sel, ml.OUT_M]
+    M = ex1["out"][sel, milling.OUT_M]
     m_an = analytic_mean_torque(3, 0.2, m)
     assert M.mean() == pytest.approx(m_an, rel=0.005)
     assert M.max() == pytest.approx(R * m.k_c11 * 0.2 ** m.one_minus_m_c, rel=0.003)
     # F_x = F_c cos psi + F_f sin psi with psi = phi - pi; the cos term averages out
     fx_an = 3 / (2 * math.pi) * m.k_f11 * 0.2 ** m.one_minus_m_f * analytic_integral(m.one_minus_m_f + 1, PSI0)
-    assert ex1["out"][sel, ml.OUT_FX].mean() == pytest.approx(fx_an, rel=0.005)
+    assert ex1["out"][sel, milling.OUT_FX].mean() == pytest.approx(fx_an, rel=0.005)
     assert fx_an == pytest.approx(122.0, abs=1.0)
     fy_an = -3 / (2 * math.pi) * m.k_c11 * 0.2 ** m.one_minus_m_c * analytic_integral(m.one_minus_m_c + 1, PSI0)
-    assert ex1["out"][sel, ml.OUT_FY].mean() == pytest.approx(fy_an, rel=0.005)
+    assert ex1["out"][sel, milling.OUT_FY].mean() == pytest.approx(fy_an, rel=0.005)
     assert M.mean() * ex1["omega"] == pytest.approx(880.0, rel=0.01)
 
 
@@ -237,7 +237,7 @@ def test_b_mean_torque_z6(st50):
     res = simulate(st50, [R] * 6, 0.024, 2e-5, 1.0, record_teeth=False)
     t0 = stationary_time(res) + 0.06
     sel = window(res, t0, t0 + 0.25)
-    assert res["out"][sel, ml.OUT_M].mean() == pytest.approx(analytic_mean_torque(6, 0.2, st50), rel=0.005)
+    assert res["out"][sel, milling.OUT_M].mean() == pytest.approx(analytic_mean_torque(6, 0.2, st50), rel=0.005)
 
 
 # ---- (c) engagement (A.9 check 2) -------------------------------------------------------
@@ -258,17 +258,17 @@ def test_c_engagement_pulses_and_spectrum_z3(ex1):
     t_pulse = 2 * math.asin(15 / 25) / ex1["omega"]
     assert t_pulse == pytest.approx(10.24e-3, abs=0.005e-3)
     assert t_pulse == pytest.approx(73.74 / 360 * 60 / 1200, rel=1e-4)
-    passes = ex1["passes"][ex1["passes"][:, ml.PASS_T] > t0]
+    passes = ex1["passes"][ex1["passes"][:, milling.PASS_T] > t0]
     assert len(passes) >= 30
-    assert np.all(np.abs(passes[:, ml.PASS_NCUT] * dt - t_pulse) <= 2 * dt)
+    assert np.all(np.abs(passes[:, milling.PASS_NCUT] * dt - t_pulse) <= 2 * dt)
     # one pulse per tooth per revolution: in 10 revolutions each tooth completes 10 passes
-    p10 = passes[passes[:, ml.PASS_T] <= t0 + 0.5]
-    assert sorted(np.bincount(p10[:, ml.PASS_TOOTH].astype(int))[1:]) == [10, 10, 10]
+    p10 = passes[passes[:, milling.PASS_T] <= t0 + 0.5]
+    assert sorted(np.bincount(p10[:, milling.PASS_TOOTH].astype(int))[1:]) == [10, 10, 10]
     # the teeth pass in the order z, z-1, ..., 1 (successor of tooth i is i-1)
-    seq = passes[:6, ml.PASS_TOOTH].astype(int)
+    seq = passes[:6, milling.PASS_TOOTH].astype(int)
     assert all((a - b) % 3 == 1 for a, b in zip(seq[:-1], seq[1:]))
     sel = window(ex1, t0, t0 + 0.5)
-    f_dom, _, _ = dominant_frequency(ex1["out"][sel, ml.OUT_M], dt)
+    f_dom, _, _ = dominant_frequency(ex1["out"][sel, milling.OUT_M], dt)
     assert f_dom == pytest.approx(60.0, abs=1.0)
 
 
@@ -280,7 +280,7 @@ def test_c_engagement_z6(ex2_break):
     engaged = (res["rt"][sel, :, RC_H] > 0).sum(axis=1)
     assert engaged.min() == 1 and engaged.max() == 2
     sel = window(res, 1.0 - 0.25, 1.0)
-    f_dom, _, _ = dominant_frequency(res["out"][sel, ml.OUT_M], res["dt"])
+    f_dom, _, _ = dominant_frequency(res["out"][sel, milling.OUT_M], res["dt"])
     assert f_dom == pytest.approx(120.0, abs=2.0)
 
 
@@ -293,7 +293,7 @@ def test_d_first_contact_and_stationary(ex1):
     dt = ex1["dt"]
     t_geom = T_FEED + (-X_A0 - R) / 0.012
     assert t_geom == pytest.approx(0.441667, abs=1e-6)
-    k_first = int(np.argmax(ex1["out"][:, ml.OUT_M] > 0))
+    k_first = int(np.argmax(ex1["out"][:, milling.OUT_M] > 0))
     t_first = ex1["t"][k_first]
     t_tooth = 60 / (1200 * 3)
     assert t_geom <= t_first <= t_geom + t_tooth + dt
@@ -304,23 +304,23 @@ def test_d_first_contact_and_stationary(ex1):
     assert t_stat == pytest.approx(0.858333, abs=1e-6)
     passes = ex1["passes"]
     t_pulse = 2 * math.asin(15 / 25) / ex1["omega"]
-    full = np.abs(passes[:, ml.PASS_NCUT] * dt - t_pulse) <= 2 * dt
-    before = passes[:, ml.PASS_T] < t_stat
-    after = passes[:, ml.PASS_T] > t_stat + t_pulse + t_tooth
+    full = np.abs(passes[:, milling.PASS_NCUT] * dt - t_pulse) <= 2 * dt
+    before = passes[:, milling.PASS_T] < t_stat
+    after = passes[:, milling.PASS_T] > t_stat + t_pulse + t_tooth
     assert not np.any(full & before)
     assert np.all(full[after])
-    assert np.all(np.abs(passes[after, ml.PASS_H] / 0.2e-3 - 1) < 0.005)
+    assert np.all(np.abs(passes[after, milling.PASS_H] / 0.2e-3 - 1) < 0.005)
     # the transient: engagement grows pass by pass
-    d = passes[before, ml.PASS_NCUT]
+    d = passes[before, milling.PASS_NCUT]
     assert d[-1] > d[0]
 
 
 # ---- (e) run-out bookkeeping (A.9 check 5) ------------------------------------------------
 def per_tooth_pass_max(res, t0, t1, col):
     p = res["passes"]
-    p = p[(p[:, ml.PASS_T] > t0) & (p[:, ml.PASS_T] <= t1)]
+    p = p[(p[:, milling.PASS_T] > t0) & (p[:, milling.PASS_T] <= t1)]
     z = res["par"].z
-    vals = [p[p[:, ml.PASS_TOOTH] == i, col] for i in range(1, z + 1)]
+    vals = [p[p[:, milling.PASS_TOOTH] == i, col] for i in range(1, z + 1)]
     return np.array([v.mean() if len(v) else np.nan for v in vals]), p
 
 
@@ -351,19 +351,19 @@ def test_e_runout_bookkeeping(ex2_break):
     dr = np.array(EX2_RADII) - R
     pred = np.roll(dr, -1)  # predecessor of tooth i is i+1; of tooth 6 is tooth 1
     t0, t1 = stationary_time(res) + 0.06, 1.0
-    h_max, p = per_tooth_pass_max(res, t0, t1, ml.PASS_H)
+    h_max, p = per_tooth_pass_max(res, t0, t1, milling.PASS_H)
     expected = f_z + dr - pred
     assert np.allclose(expected * 1e3, [0.2, 0.2, 0.15, 0.15, 0.3, 0.2], atol=1e-12)
     assert np.all(np.abs(h_max - expected) < 0.5e-6), (h_max, expected)
     assert h_max.sum() == pytest.approx(6 * f_z, rel=5e-4)
     # passes are consistent: the scatter over passes is tiny in the stationary phase
     for i in range(1, 7):
-        v = p[p[:, ml.PASS_TOOTH] == i, ml.PASS_H]
+        v = p[p[:, milling.PASS_TOOTH] == i, milling.PASS_H]
         assert v.max() - v.min() < 0.2e-6
     fz_front = fz_at_front(res, t0, t1)
     assert np.all(np.abs(fz_front - expected) < 0.5e-6)
     assert fz_front.sum() == pytest.approx(6 * f_z, rel=5e-4)
-    fz_max, _ = per_tooth_pass_max(res, t0, t1, ml.PASS_FZ)
+    fz_max, _ = per_tooth_pass_max(res, t0, t1, milling.PASS_FZ)
     assert fz_max[4] == pytest.approx(f_z + 0.1e-3 / 0.8, rel=0.005)
     assert fz_max.sum() == pytest.approx(1.225e-3, rel=0.005)
 
@@ -371,7 +371,7 @@ def test_e_runout_bookkeeping(ex2_break):
 def test_e_no_runout_all_teeth_equal(st50):
     """Without run-out all teeth are equal: h_max,i = f_z within 0.2 % for z = 6."""
     res = simulate(st50, [R] * 6, 0.024, 2e-5, 0.9, record_teeth=False)
-    h_max, _ = per_tooth_pass_max(res, stationary_time(res) + 0.06, 0.9, ml.PASS_H)
+    h_max, _ = per_tooth_pass_max(res, stationary_time(res) + 0.06, 0.9, milling.PASS_H)
     assert np.all(np.abs(h_max / 0.2e-3 - 1) < 0.002)
 
 
@@ -389,12 +389,12 @@ def test_f_breakage_with_runout(ex2_break, st50):
     assert np.all(res["rt"][k_b:, 4, RC_H] == 0.0)
     assert np.any(res["rt"][k_b - 2500:k_b, 4, RC_FC] > 0.0)
     t_rev = 0.05
-    h_old, _ = per_tooth_pass_max(res, 1.0 - 0.25, 1.0, ml.PASS_H)
-    h_new, _ = per_tooth_pass_max(res, 1.0 + t_rev, 1.3, ml.PASS_H)
+    h_old, _ = per_tooth_pass_max(res, 1.0 - 0.25, 1.0, milling.PASS_H)
+    h_new, _ = per_tooth_pass_max(res, 1.0 + t_rev, 1.3, milling.PASS_H)
     assert h_new[3] == pytest.approx(2 * 0.2e-3 + 0.05e-3 - 0.0, abs=0.5e-6)
     assert np.isnan(h_new[4])  # no completed passes of the broken tooth
-    fc_old, _ = per_tooth_pass_max(res, 1.0 - 0.25, 1.0, ml.PASS_FC)
-    fc_new, _ = per_tooth_pass_max(res, 1.0 + t_rev, 1.3, ml.PASS_FC)
+    fc_old, _ = per_tooth_pass_max(res, 1.0 - 0.25, 1.0, milling.PASS_FC)
+    fc_new, _ = per_tooth_pass_max(res, 1.0 + t_rev, 1.3, milling.PASS_FC)
     assert fc_new[3] / fc_old[3] == pytest.approx((0.45 / 0.15) ** m.one_minus_m_c, rel=0.005)
     assert (0.45 / 0.15) ** m.one_minus_m_c == pytest.approx(2.18, abs=0.005)
     # other teeth unchanged except through their own predecessors (3 still follows 4, 6 follows 1)
@@ -412,7 +412,7 @@ def test_f_breakage_with_runout(ex2_break, st50):
         return tot
     before = mean_kienzle([(0.2, 0), (0.2, 0), (0.2, -0.05), (0.2, -0.05), (0.2, 0.1), (0.2, 0)])
     after = mean_kienzle([(0.2, 0), (0.2, 0), (0.2, -0.05), (0.4, 0.05), (0.2, 0)])
-    M = res["out"][:, ml.OUT_M]
+    M = res["out"][:, milling.OUT_M]
     m_old = M[window(res, 1.0 - 0.25, 1.0)].mean()
     m_new = M[window(res, 1.0 + t_rev, 1.3)].mean()
     assert m_new / m_old == pytest.approx(after / before, rel=0.005)
@@ -425,16 +425,16 @@ def test_f_breakage_without_runout(z6_break, st50):
     line (n/60 = 20 Hz) appears in M: > 5 % of the mean after vs. < 0.5 % before."""
     res = z6_break
     m = st50
-    h_old, _ = per_tooth_pass_max(res, 0.75, 1.0, ml.PASS_H)
-    h_new, _ = per_tooth_pass_max(res, 1.05, 1.3, ml.PASS_H)
+    h_old, _ = per_tooth_pass_max(res, 0.75, 1.0, milling.PASS_H)
+    h_new, _ = per_tooth_pass_max(res, 1.05, 1.3, milling.PASS_H)
     assert h_new[3] == pytest.approx(0.4e-3, rel=0.002)
     assert h_new[5] == pytest.approx(0.2e-3, rel=0.002)
     assert h_new[2] == pytest.approx(0.2e-3, rel=0.002)
-    fc_old, _ = per_tooth_pass_max(res, 0.75, 1.0, ml.PASS_FC)
-    fc_new, _ = per_tooth_pass_max(res, 1.05, 1.3, ml.PASS_FC)
+    fc_old, _ = per_tooth_pass_max(res, 0.75, 1.0, milling.PASS_FC)
+    fc_new, _ = per_tooth_pass_max(res, 1.05, 1.3, milling.PASS_FC)
     assert fc_new[3] / fc_old[3] == pytest.approx(2 ** m.one_minus_m_c, rel=0.005)
     assert 2 ** m.one_minus_m_c == pytest.approx(1.64, abs=0.005)
-    M = res["out"][:, ml.OUT_M]
+    M = res["out"][:, milling.OUT_M]
 
     def line_20hz(sel):
         x = M[sel]
@@ -465,11 +465,11 @@ def test_g_border_line_monotone_and_area(st50):
     t1, t2 = 0.9, 1.05  # both stationary, 3 whole revolutions apart
     assert area[t2] - area[t1] == pytest.approx(0.012 * (t2 - t1) * Y_W, rel=1e-4)
     # per-step monotonicity through the Python wrapper (compiled loop up to 0.9 s first)
-    proc = ml.MillingProcess(res["par"])
+    proc = milling.MillingProcess(res["par"])
     omega = rpm_to_omega(1200)
     k9 = int(round(0.9 / 2e-5))
     none = (np.zeros((0, 4)), np.zeros(0, dtype=np.int64), np.zeros((0, 3, 0)), np.zeros((0, 7)))
-    ml.run_prescribed(proc.xb, proc.teeth, proc.p, proc.out, 0, k9, 2e-5, 0.0, omega, 0.0, 0.012, T_FEED, *none, 0)
+    milling.run_prescribed(proc.xb, proc.teeth, proc.p, proc.out, 0, k9, 2e-5, 0.0, omega, 0.0, 0.012, T_FEED, *none, 0)
     assert np.array_equal(proc.xb, res["snaps"][0.9])
     prev = proc.xb.copy()
     for k in range(k9 + 1, k9 + 301):
@@ -530,19 +530,19 @@ def test_kernel_matches_literal_spec_algorithm(st50, radii):
     """Entry transient into the stationary cut at dt = 0.1 ms: border line within 1e-12 m and
     outputs within 1e-9 relative of a literal, unoptimised implementation of A.3.2-A.3.4."""
     dt, n, v = 1e-4, 4500, 0.024
-    par = ml.MillingParams.from_config(milling_cfg(radii), st50, "t")
+    par = milling.MillingParams.from_config(milling_cfg(radii), st50, "t")
     xb_ref, out_ref = reference_run(par, st50, n, dt, rpm_to_omega(1200), v, 0.0)
-    xb, teeth = ml.initial_state(par)
+    xb, teeth = milling.initial_state(par)
     out = np.zeros(4)
     rec = np.zeros((n, 4))
     none = np.zeros((0, par.z, 0))
-    ml.run_prescribed(xb, teeth, ml.kernel_params(par), out, 0, n, dt, 0.0, rpm_to_omega(1200), 0.0, v, 0.0,
+    milling.run_prescribed(xb, teeth, milling.kernel_params(par), out, 0, n, dt, 0.0, rpm_to_omega(1200), 0.0, v, 0.0,
                       rec, np.zeros(0, dtype=np.int64), none, np.zeros((0, 7)), 0)
     # A grid point lying (to the last bit) on the latest chord end may be updated in step n
     # or n+1, depending on the rounding of y_i: exclude those points (at most one per tooth).
     mask = np.ones_like(xb, dtype=bool)
     for i in range(par.z):
-        j = int(round(teeth[i, ml.COL_Y] / par.dy))
+        j = int(round(teeth[i, milling.COL_Y] / par.dy))
         if 0 <= j <= par.n_cells:
             mask[j] = False
     assert np.max(np.abs(xb - xb_ref)[mask]) < 1e-12
@@ -553,10 +553,10 @@ def test_kernel_matches_literal_spec_algorithm(st50, radii):
 
 # ---- wrapper API ------------------------------------------------------------------------
 def test_wrapper_api(st50):
-    par = ml.MillingParams.from_config(milling_cfg(EX2_RADII), st50, "t")
-    proc = ml.MillingProcess(par)
+    par = milling.MillingParams.from_config(milling_cfg(EX2_RADII), st50, "t")
+    proc = milling.MillingProcess(par)
     assert proc.z == 6 and par.n_cells == 30000 and proc.xb.shape == (30001,)
-    assert proc.teeth.shape == (6, ml.NCOL)
+    assert proc.teeth.shape == (6, milling.NCOL)
     omega = rpm_to_omega(1200)
     for k in range(1, 20001):  # 0.4 s at 20 us, 24 mm/s from t = 0: in the cut
         t = k * 2e-5
@@ -565,7 +565,7 @@ def test_wrapper_api(st50):
     assert proc.h.shape == (6,) and np.all(proc.h >= 0)
     assert np.all(proc.f_z >= 0) and proc.F_c.shape == (6,)
     proc.break_tooth(5)
-    assert proc.teeth[4, ml.COL_BROKEN] == 1.0
+    assert proc.teeth[4, milling.COL_BROKEN] == 1.0
     with pytest.raises(ValueError):
         proc.break_tooth(0)
     with pytest.raises(ValueError):
@@ -577,33 +577,33 @@ def test_wrapper_api(st50):
     with pytest.raises(ValueError):
         proc.set_runout([R] * 5)
     proc.finite_check(0.4)
-    proc.teeth[2, ml.COL_FC] = np.nan
+    proc.teeth[2, milling.COL_FC] = np.nan
     with pytest.raises(SimulationError, match="teeth\\[3\\].F_c"):
         proc.finite_check(0.4)
-    proc.teeth[2, ml.COL_FC] = 0.0
+    proc.teeth[2, milling.COL_FC] = 0.0
     proc.xb[17] = np.inf
     with pytest.raises(SimulationError, match="x_B\\[17\\]"):
         proc.finite_check(0.4)
     with pytest.raises(ValueError):
-        ml.initial_state(par, x_T0=0.01)
+        milling.initial_state(par, x_T0=0.01)
 
 
 def test_kernel_speed_sanity(st50):
     """Loose guard against a de-optimised kernel (shared machine: only < 2 us/step is asserted;
     see mc_sim_process.bench_milling for the real figure)."""
-    par = ml.MillingParams.from_config(milling_cfg(EX2_RADII), st50, "t")
-    xb, teeth = ml.initial_state(par)
-    p = ml.kernel_params(par)
+    par = milling.MillingParams.from_config(milling_cfg(EX2_RADII), st50, "t")
+    xb, teeth = milling.initial_state(par)
+    p = milling.kernel_params(par)
     out = np.zeros(4)
     e = (np.zeros((0, 4)), np.zeros(0, dtype=np.int64), np.zeros((0, 6, 0)), np.zeros((0, 7)))
-    ml.run_prescribed(xb, teeth, p, out, 0, 20000, 2e-5, 0.0, rpm_to_omega(1200), 0.0, 0.024, 0.0, *e, 0)
+    milling.run_prescribed(xb, teeth, p, out, 0, 20000, 2e-5, 0.0, rpm_to_omega(1200), 0.0, 0.024, 0.0, *e, 0)
     best = 1e9
     for rep in range(5):
         t0 = time.perf_counter()
-        ml.run_prescribed(xb, teeth, p, out, 20000 + rep * 5000, 5000, 2e-5, 0.0, rpm_to_omega(1200), 0.0,
+        milling.run_prescribed(xb, teeth, p, out, 20000 + rep * 5000, 5000, 2e-5, 0.0, rpm_to_omega(1200), 0.0,
                           0.024, 0.0, *e, 0)
         best = min(best, (time.perf_counter() - t0) / 5000)
-    assert out[ml.OUT_M] > 0
+    assert out[milling.OUT_M] > 0
     assert best < 2e-6
 
 
@@ -630,7 +630,7 @@ def test_h_config_errors(st50, change, key, fragment):
     cfg = milling_cfg([R] * 3)
     cfg.update(change)
     with pytest.raises(ConfigError) as ei:
-        ml.MillingParams.from_config(cfg, st50, "machine.yaml")
+        milling.MillingParams.from_config(cfg, st50, "machine.yaml")
     assert ei.value.key == key
     assert key in str(ei.value) and "machine.yaml" in str(ei.value)
     assert fragment in str(ei.value)
@@ -641,7 +641,7 @@ def test_h_missing_key(st50, missing):
     cfg = milling_cfg([R] * 3)
     del cfg[missing]
     with pytest.raises(ConfigError) as ei:
-        ml.MillingParams.from_config(cfg, st50, "machine.yaml")
+        milling.MillingParams.from_config(cfg, st50, "machine.yaml")
     assert ei.value.key == f"milling.{missing}"
     assert "missing" in str(ei.value)
 
@@ -649,7 +649,7 @@ def test_h_missing_key(st50, missing):
 def test_h_defaults_and_material_errors(st50):
     cfg = milling_cfg([R] * 3)
     del cfg["dy"], cfg["kappa_deg"]
-    par = ml.MillingParams.from_config(cfg, st50, "m.yaml")
+    par = milling.MillingParams.from_config(cfg, st50, "m.yaml")
     assert par.dy == 1e-6 and par.kappa_deg == 90.0 and par.z == 3
     bad = {"k_c11": 1499.0, "one_minus_m_c": 1.7, "k_f11": 351.0, "one_minus_m_f": 0.3, "k_p11": 274.0,
            "one_minus_m_p": 0.51}
@@ -662,7 +662,7 @@ def test_h_defaults_and_material_errors(st50):
         from_mapping(KienzleMaterial, bad, "materials.yaml", "st50")
     assert ei.value.key == "st50.k_p11"
     with pytest.raises(ConfigError) as ei:
-        ml.MillingParams.from_config(milling_cfg([R]), {"k_c11": 1}, "m.yaml")
+        milling.MillingParams.from_config(milling_cfg([R]), {"k_c11": 1}, "m.yaml")
     assert ei.value.key == "milling.material"
 
 
@@ -672,7 +672,7 @@ def test_cosim_commits_only_the_actual_motion(st50):
     the last two ticks), never along the predicted one, also while the spindle brakes hard
     (issue 11: a committed linear extrapolation once removed material a tooth had not
     reached yet, and the tooth found no chip). Reference: plain steps on that motion."""
-    par = ml.MillingParams.from_config(milling_cfg([R, R, R]), st50, "t")
+    par = milling.MillingParams.from_config(milling_cfg([R, R, R]), st50, "t")
     n, dt = 50, 2e-5
     tc = n * dt
     w0, t_brake, alpha = rpm_to_omega(1200), 0.06, -2500.0  # rad/s, s, rad/s^2 (about the -56 A limit)
@@ -684,12 +684,12 @@ def test_cosim_commits_only_the_actual_motion(st50):
     rest = (0.0, 0.0, 0.0, 0.0)
     K = 100
     states = [rest, rest] + [state(k * tc) for k in range(K)]  # states[m + 2] = S_m, S_-2 = S_-1 = rest
-    cosim = ml.MillingProcess(par)
-    ref = ml.MillingProcess(par)
+    cosim = milling.MillingProcess(par)
+    ref = milling.MillingProcess(par)
     firsts = []
     for k in range(K + 1):
         first, mean = cosim.advance_tick(k, n, states[k + 1], tc, dt)  # S_{k-1}
-        firsts.append(first[ml.OUT_M])
+        firsts.append(first[milling.OUT_M])
         a, b = states[k], states[k + 1]  # commit interval k-2 on the Hermite motion S_{k-2} -> S_{k-1}
         for j in range(n):
             s = j / n
@@ -700,7 +700,7 @@ def test_cosim_commits_only_the_actual_motion(st50):
     assert ref.xb.max() > 1e-3  # cutting, ...
     assert max(firsts[int(t_brake / tc) + 2:]) > 5.0  # also while braking
     # a tooth in the cut keeps its chip while braking: the predicted torque follows the actual motion
-    direct = ml.MillingProcess(par)
+    direct = milling.MillingProcess(par)
     M = []
     for g in range(1, (K + 1) * n):
         direct.step(*state(g * dt)[0::2])

@@ -40,7 +40,8 @@ from mc_sim_process.turning import InsertFracture, TurningProcess
 
 from mc_sim_bringup.engines.recording import Events, Recording, RunResult, bag_metadata, measured_channels, \
     record_run, require_tick_period
-from mc_sim_bringup.scenario import Scenario, TurningSetup
+from mc_sim_bringup.machines.lathe import TurningSetup
+from mc_sim_bringup.scenario import Scenario
 
 #: recorded signals of the turning process and the NC, besides ``spindle.<state>``
 PROCESS_SIGNALS = ("process.F_t", "process.T_C", "process.load_F_t", "process.load_T_C")

@@ -1,0 +1,57 @@
+"""``mc-sim dataset``: the command-line front end of the generator."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from mc_sim_core.errors import ConfigError
+from mc_sim_bringup.dataset.config import load_config, load_sensor_profile
+from mc_sim_bringup.dataset.running import generate
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options of ``mc-sim dataset`` / ``python -m mc_sim_bringup.dataset``."""
+    ap.add_argument("--n", type=int, default=20, help="number of runs (default 20; half healthy, half broken)")
+    ap.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    ap.add_argument("--out", type=Path, default=Path("runs/dataset"), help="output directory (default runs/dataset)")
+    ap.add_argument("--no-bags", action="store_true", help="labels and scenario files only, no rosbag2 bags")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--config", type=Path, help="YAML with a 'dataset:' section (e.g. config/diagnosis.yaml)")
+    ap.add_argument("--base", type=Path, help="base scenario (default config/scenarios/example2.yaml)")
+    ap.add_argument("--sensors", type=Path, help="sensor file (default config/sensors.yaml)")
+    ap.add_argument("--profile", default="default", help="sensor profile in the sensor file (default 'default'; "
+                    "'noise-free' for none)")
+    ap.add_argument("--overwrite", action="store_true", help="replace existing bags in --out")
+
+
+def cmd_dataset(args: argparse.Namespace) -> int:
+    """Run the generator from parsed arguments; prints a one-line summary per run."""
+    if args.n < 1:
+        raise ConfigError("--n", "", f"{args.n} runs: expected a whole number >= 1")
+    if args.workers < 1:
+        raise ConfigError("--workers", "", f"{args.workers}: expected a whole number >= 1")
+    cfg = load_config(args.config)
+    sensors = load_sensor_profile(args.sensors, args.profile)
+    recs = generate(args.n, args.seed, out=args.out, bags=not args.no_bags, workers=args.workers, cfg=cfg,
+                    base=args.base, sensors=sensors, overwrite=args.overwrite, progress=True)
+    n_b = sum(r.spec.broken for r in recs)
+    print(f"{len(recs)} runs ({len(recs) - n_b} healthy, {n_b} broken) in {args.out}: labels.csv, labels.json"
+          + ("" if args.no_bags else ", bags/"))
+    return 0
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``dataset`` to an ``argparse`` sub-parser set (as ``mc-sim dataset``)."""
+    p = subparsers.add_parser("dataset", help="generate a labelled tool-breakage data set (runs, labels, bags)",
+                              description=_package_doc())
+    add_arguments(p)
+    p.set_defaults(fn=cmd_dataset)
+    return p
+
+
+def _package_doc() -> str:
+    from mc_sim_bringup import dataset
+
+    return (dataset.__doc__ or "").split("\n\n")[0]

@@ -1,0 +1,93 @@
+"""Ground truth of a data set: the record of a run, its labels row, the breakage onset, the label files."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from mc_sim_bringup.dataset.config import DatasetConfig
+from mc_sim_bringup.dataset.draws import RunSpec
+
+
+# Signals handed to a detector / kept per run (sampled at sample_rate). Currents are the
+# measured (sensor-model) values; the rest is what the control knows exactly (encoder,
+# linear scale, NC set points), plus the ground-truth spindle load for bookkeeping.
+RECORD_SIGNALS = ("spindle.I_A", "feed_x.I_MF", "spindle.phi_SH", "spindle.omega_SH", "feed_x.x_T",
+                  "nc.omega_M_set", "nc.v_set", "nc.x_set")
+
+
+TRUTH_SIGNALS = ("process.M", "process.Fx")
+
+
+@dataclass
+class RunRecord:
+    """One simulated run: conditions + ground truth, and the 1 kHz signals a control sees."""
+
+    spec: RunSpec
+    t: np.ndarray
+    signals: dict[str, np.ndarray] = field(repr=False)
+    bag: str | None = None
+
+    def labels(self) -> dict:
+        """Flat label row (csv / json)."""
+        return labels_row(self.spec, self.bag)
+
+
+def labels_row(spec: RunSpec, bag: str | None = None) -> dict:
+    d = asdict(spec)
+    d["runout_um"] = list(spec.runout_um)
+    d["tooth_freq_hz"] = round(spec.tooth_freq, 4)
+    d["bag"] = bag
+    return d
+
+
+def onset_time(spec: RunSpec, t: np.ndarray, phi: np.ndarray, y_A0: float, y_W: float) -> float | None:
+    """Start of the first pass the broken tooth misses completely: the first time at or
+    after ``t_break`` at which the tooth enters its engagement arc (``y = y_W``). A tooth
+    that breaks inside the arc loses the rest of that pass too (a partial pass, which a
+    detector may already catch); ``t`` and ``phi`` are the sampled spindle angle."""
+    if not spec.broken:
+        return None
+    r = spec.radii_m[spec.tooth - 1]
+    c_lo = max(-1.0, min(1.0, (y_A0 - y_W) / r))  # cos(phi_i) at y = y_W (entry)
+    a_in = 2 * math.pi - math.acos(c_lo)
+    ph = np.asarray(phi) + (spec.tooth - 1) * 2 * math.pi / spec.z - a_in
+    turns = np.floor(ph / (2 * math.pi))  # increments by 1 when the tooth crosses the entry angle
+    k0 = int(np.searchsorted(t, spec.t_break - 1e-12))
+    if k0 >= len(t):
+        return None
+    idx = np.flatnonzero(turns[k0:] > turns[k0])
+    if not idx.size:
+        return None
+    k = k0 + idx[0]
+    # interpolate the crossing inside the sample interval
+    p0, p1 = ph[k - 1] - turns[k] * 2 * math.pi, ph[k] - turns[k] * 2 * math.pi
+    frac = 0.0 if p1 == p0 else min(1.0, max(0.0, -p0 / (p1 - p0)))
+    return float(t[k - 1] + frac * (t[k] - t[k - 1]))
+
+
+LABEL_COLUMNS = ("index", "broken", "tooth", "t_break", "t_onset", "z", "radius_mm", "rpm", "rpm_after", "fz_mm", "fz_after_mm",
+                 "a_p_mm", "v_mm_s", "tooth_freq_hz", "runout_um", "change", "t_change", "change_factor", "exit",
+                 "t_exit", "noise_scale", "t_spindle", "t_feed", "t_first_contact", "t_stationary", "t_cut_end",
+                 "duration", "seed", "sensor_seed", "bag")
+
+
+def write_labels(records: Sequence[RunRecord], root: Path, cfg: DatasetConfig, seed: int, base: Path) -> None:
+    """``labels.csv`` (one row per run) and ``labels.json`` (rows + config + seed)."""
+    rows = [r.labels() for r in records]
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / "labels.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=LABEL_COLUMNS)
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (";".join(f"{x:g}" for x in row[k]) if k == "runout_um" else
+                            "" if row[k] is None else row[k]) for k in LABEL_COLUMNS})
+    doc = {"generator": "mc_sim_bringup.dataset", "seed": int(seed), "n": len(rows), "base": str(base),
+           "config": asdict(cfg), "runs": rows}
+    (root / "labels.json").write_text(json.dumps(doc, indent=1))
