@@ -1,0 +1,380 @@
+"""Five-axis machine, Y and Z axes: 4-DOF twin drive with two servo loops (spec C.5, C.6).
+
+States: motor + screw angles ``theta_m1``, ``theta_m2``, translation ``q_t`` of the driven
+part's centre (``y_t`` on Y, ``z_t`` on Z) and yaw ``psi`` (``theta_t`` in the paper).
+Nuts ``y_n1,2 = q_t -/+ d_t2 psi``, guide carriages ``y_g1,2 = q_t -/+ d_t1 psi``,
+``k = lead/(2 pi)``, ``j = 1, 2``::
+
+    F_aj = K_aj dz(k theta_mj - y_nj, b_mj/2) + c_ij (k omega_mj - y_nj')   (c_ij only in contact)
+    F_gj = c_tj y_gj'                                                       (viscous part)
+    J_mj omega_mj' = tau_j - c_bj omega_mj - f_bj sgn(omega_mj) - k F_aj
+    M_t q_t''      = F_a1 + F_a2 - F_g1 - F_g2 - (f_t1 + f_t2) sgn(q_t') - F_load + M_t g_axis
+    J_t psi''      = d_t2 (F_a2 - F_a1) - d_t1 (F_g2 - F_g1)
+
+Each motor has its own servo loop and its own backlash compensator
+(:mod:`mc_sim_drives.servo`, semi-closed: ``theta_fb = theta_mj``), both fed the same axis
+command; ``K_vpj = (J_mj + (M_t/2) k^2) 2 pi f_vc``; ``B_cj`` (m at the table) becomes
+``B_cj/k`` rad. The axis position passed to the forward kinematics is ``q_t``; the yaw's
+effect on the TCP is left out (optional in C.5). ``F_load`` is a process force on the
+driven part, N, signed along +axis (a positive value opposes motion in +axis).
+
+Decisions the spec leaves open (all values in the YAML):
+
+* The screw lead of Y and Z equals X's 12 mm (parameter ``lead``).
+* Guide friction: Karnopp stick-slip (spec §0) acts on the translation with the sum of
+  both guides' Coulomb forces ``f_t1 + f_t2`` (stick level ``stick_ratio`` times that,
+  window ``v_eps``); the guides' viscous forces ``c_tj y_gj'`` act on translation and yaw
+  exactly; the yaw has viscous friction only. (A ``tanh(v/v_eps)`` shortcut with the
+  spec's ``v_eps`` is unstable at 0.1 ms on 1200 kg; a separate stick state for the yaw
+  is not modelled, and a difference ``f_t1 != f_t2`` exerts no yaw torque.) Each motor
+  has Karnopp friction ``f_bj`` + ``c_bj`` (window ``omega_eps``).
+* Gravity: ``g_axis`` is the gravity acceleration along +axis (Z: -9.81 m/s², no
+  counterbalance; Y: 0). It acts at the centre, so it exerts no yaw torque.
+* Optional mechanical backlash ``b_mj``: a dead zone of width ``b_mj`` in screw-nut
+  spring j (default 0).
+* Semi-implicit (symplectic) Euler at dt = 0.1 ms.
+
+Initial state (:func:`initial_state`): static equilibrium holding the command ``q0``:
+both motors at ``q0/k`` (semi-closed loop: the feedback sits on the command), at rest.
+Each screw carries half of the gravity load ``F_aj = -M_t g_axis/2`` (the yaw balance
+needs equal forces), so screw j is pre-deflected by ``F_aj/K_aj`` (plus ``b_mj/2`` when it
+has backlash); the driven part hangs at ``q_t = q0 - (delta_1 + delta_2)/2`` with yaw
+``psi = (delta_1 - delta_2)/(2 d_t2)``; the PI integrators are pre-charged with the
+holding torques ``tau_j = k F_aj``. Without gravity everything is relaxed at ``q_t = q0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mc_sim_core.jit import kernel
+from mc_sim_core.params import param
+from mc_sim_drives.friction import body_velocity_update
+from mc_sim_drives.inline import inline_kernel
+from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, comp_offset, dead_zone, direction_update, \
+    in_contact, omega_vc, speed_pi
+from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
+
+MODEL_NAME = "twin_drive_4dof"
+
+
+@dataclass(frozen=True)
+class TwinDriveAxisParams(ServoParams):
+    """Y or Z axis (spec C.5 4-DOF, C.9; all values [PROP], in the YAML)."""
+
+    lead: float = param("m", "ball screw lead l of both screws (k = l / 2 pi)", gt=0)
+    M_t: float = param("kg", "mass of the driven part", gt=0)
+    J_t: float = param("kg·m²", "inertia of the driven part about the yaw axis", gt=0)
+    d_t1: float = param("m", "distance from the centre of the driven part to the guide ways", gt=0)
+    d_t2: float = param("m", "distance from the centre of the driven part to the nuts", gt=0)
+    g_axis: float = param("m/s²", "gravity acceleration along +axis (Z: -9.81, no counterbalance; Y: 0)")
+    v_eps: float = param("m/s", "Karnopp stick window of the translation (spec §0)", gt=0)
+    J_m1: float = param("kg·m²", "inertia of motor 1 + ball screw 1", gt=0)
+    J_m2: float = param("kg·m²", "inertia of motor 2 + ball screw 2", gt=0)
+    K_a1: float = param("N/m", "equivalent axial stiffness, side 1", gt=0)
+    K_a2: float = param("N/m", "equivalent axial stiffness, side 2", gt=0)
+    c_i1: float = param("N·s/m", "internal damping of screw-nut spring 1", ge=0)
+    c_i2: float = param("N·s/m", "internal damping of screw-nut spring 2", ge=0)
+    c_b1: float = param("N·m·s/rad", "viscous damping of bearings, screw and nut 1", ge=0)
+    c_b2: float = param("N·m·s/rad", "viscous damping of bearings, screw and nut 2", ge=0)
+    f_b1: float = param("N·m", "Coulomb friction torque of bearings, screw and nut 1", ge=0)
+    f_b2: float = param("N·m", "Coulomb friction torque of bearings, screw and nut 2", ge=0)
+    c_t1: float = param("N·s/m", "viscous damping of linear guide 1", ge=0)
+    c_t2: float = param("N·s/m", "viscous damping of linear guide 2", ge=0)
+    f_t1: float = param("N", "Coulomb friction force of linear guide 1", ge=0)
+    f_t2: float = param("N", "Coulomb friction force of linear guide 2", ge=0)
+    b_m1: float = param("m", "mechanical backlash of screw-nut pair 1 (dead-zone width)", ge=0)
+    b_m2: float = param("m", "mechanical backlash of screw-nut pair 2 (dead-zone width)", ge=0)
+    B_c1: float = param("m", "backlash compensation value of motor 1, at the table", ge=0)
+    B_c2: float = param("m", "backlash compensation value of motor 2, at the table", ge=0)
+
+
+STATE_NAMES: tuple[str, ...] = (
+    "theta_m1",  # motor 1 + screw 1 angle, rad
+    "omega_m1",  # motor 1 speed, rad/s
+    "theta_m2",  # motor 2 + screw 2 angle, rad
+    "omega_m2",  # motor 2 speed, rad/s
+    "q_t",  # translation of the driven part's centre (y_t / z_t), m
+    "v_t",  # its velocity, m/s
+    "psi",  # yaw angle of the driven part, rad
+    "omega_psi",  # yaw rate, rad/s
+    "tau_1",  # motor 1 torque, N·m
+    "tau_2",  # motor 2 torque, N·m
+    "omega_ref_1",  # motor 1 speed command, rad/s
+    "omega_ref_2",  # motor 2 speed command, rad/s
+    "int_e1",  # speed PI integrator, motor 1, rad
+    "int_e2",  # speed PI integrator, motor 2, rad
+    "delta_bc1",  # compensator offset, motor 1 angle, rad
+    "delta_bc2",  # compensator offset, motor 2 angle, rad
+    "s_dir",  # direction of the last non-zero commanded velocity (0 before any motion)
+    "s_first",  # direction of the first commanded motion (0 before it)
+    "F_a1",  # screw-nut force 1 on the driven part, N
+    "F_a2",  # screw-nut force 2 on the driven part, N
+    "tau_f_m1",  # friction torque on motor 1, N·m
+    "tau_f_m2",  # friction torque on motor 2, N·m
+    "F_f_t",  # Coulomb/stick friction force of both guides on the translation, N
+    "q_ref",  # last axis command, m
+    "v_ref",  # last commanded axis velocity, m/s
+    "load",  # last process force, N
+)
+
+(
+    THETA_M1,
+    OMEGA_M1,
+    THETA_M2,
+    OMEGA_M2,
+    Q_T,
+    V_T,
+    PSI,
+    OMEGA_PSI,
+    TAU_1,
+    TAU_2,
+    OMEGA_REF_1,
+    OMEGA_REF_2,
+    INT_E1,
+    INT_E2,
+    DELTA_BC1,
+    DELTA_BC2,
+    S_DIR,
+    S_FIRST,
+    F_A1,
+    F_A2,
+    TAU_F_M1,
+    TAU_F_M2,
+    F_F_T,
+    Q_REF,
+    V_REF,
+    LOAD,
+) = range(len(STATE_NAMES))
+
+N_STATES = len(STATE_NAMES)
+
+
+def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
+    """Advance the twin-drive axis by one step ``dt`` in place (command ``q_ref`` m, velocity ``v`` m/s)."""
+    s[Q_REF] = q_ref
+    s[V_REF] = v
+    s[LOAD] = load
+    k = p.lead * (1.0 / TWO_PI)
+    th1 = s[THETA_M1]
+    w1 = s[OMEGA_M1]
+    th2 = s[THETA_M2]
+    w2 = s[OMEGA_M2]
+    q = s[Q_T]
+    vq = s[V_T]
+    psi = s[PSI]
+    wpsi = s[OMEGA_PSI]
+
+    # servo: direction memory, one compensator + P + PI per motor, same axis command
+    direction_update(s, S_DIR, S_FIRST, v)
+    d1 = comp_offset(s[DELTA_BC1], s[S_DIR], s[S_FIRST], p.B_c1 * (TWO_PI / p.lead), p.T_bc, dt)
+    d2 = comp_offset(s[DELTA_BC2], s[S_DIR], s[S_FIRST], p.B_c2 * (TWO_PI / p.lead), p.T_bc, dt)
+    s[DELTA_BC1] = d1
+    s[DELTA_BC2] = d2
+    th_ref = q_ref * (TWO_PI / p.lead)
+    wr1 = p.K_pp * (th_ref + d1 - th1)
+    wr2 = p.K_pp * (th_ref + d2 - th2)
+    s[OMEGA_REF_1] = wr1
+    s[OMEGA_REF_2] = wr2
+    Mk2 = 0.5 * p.M_t * k * k
+    wvc = TWO_PI * p.f_vc
+    tau1 = speed_pi(s, INT_E1, wr1, w1, (p.J_m1 + Mk2) * wvc, p.T_i, p.tau_max, dt)
+    tau2 = speed_pi(s, INT_E2, wr2, w2, (p.J_m2 + Mk2) * wvc, p.T_i, p.tau_max, dt)
+    s[TAU_1] = tau1
+    s[TAU_2] = tau2
+
+    # mechanics, symplectic Euler
+    e1 = k * th1 - (q - p.d_t2 * psi)
+    e2 = k * th2 - (q + p.d_t2 * psi)
+    h1 = 0.5 * p.b_m1
+    h2 = 0.5 * p.b_m2
+    Fa1 = p.K_a1 * dead_zone(e1, h1)
+    Fa2 = p.K_a2 * dead_zone(e2, h2)
+    if in_contact(e1, h1):
+        Fa1 += p.c_i1 * (k * w1 - (vq - p.d_t2 * wpsi))
+    if in_contact(e2, h2):
+        Fa2 += p.c_i2 * (k * w2 - (vq + p.d_t2 * wpsi))
+    s[F_A1] = Fa1
+    s[F_A2] = Fa2
+    Fg1 = p.c_t1 * (vq - p.d_t1 * wpsi)
+    Fg2 = p.c_t2 * (vq + p.d_t1 * wpsi)
+    u_q = Fa1 + Fa2 - Fg1 - Fg2 - load + p.M_t * p.g_axis
+    u_psi = p.d_t2 * (Fa2 - Fa1) - p.d_t1 * (Fg2 - Fg1)
+    sr = p.stick_ratio
+    w1n, tf1 = body_velocity_update(w1, tau1 - k * Fa1, p.J_m1, p.f_b1, sr * p.f_b1, p.c_b1, p.omega_eps, dt)
+    w2n, tf2 = body_velocity_update(w2, tau2 - k * Fa2, p.J_m2, p.f_b2, sr * p.f_b2, p.c_b2, p.omega_eps, dt)
+    f_t = p.f_t1 + p.f_t2
+    vqn, ff = body_velocity_update(vq, u_q, p.M_t, f_t, sr * f_t, 0.0, p.v_eps, dt)
+    wpsin = wpsi + u_psi * (dt / p.J_t)
+    s[TAU_F_M1] = tf1
+    s[TAU_F_M2] = tf2
+    s[F_F_T] = ff
+    s[OMEGA_M1] = w1n
+    s[OMEGA_M2] = w2n
+    s[V_T] = vqn
+    s[OMEGA_PSI] = wpsin
+    s[THETA_M1] = th1 + w1n * dt
+    s[THETA_M2] = th2 + w2n * dt
+    s[Q_T] = q + vqn * dt
+    s[PSI] = psi + wpsin * dt
+
+
+#: The step kernel, callable from Python and from other kernels.
+step = kernel(_step_impl)
+
+#: The same step for IR inlining into fused kernel loops.
+step_inline = inline_kernel(_step_impl)
+
+
+@kernel
+def advance(s, p, n, q_ref, load, dt):  # type: ignore[no-untyped-def]
+    """Run ``n`` steps holding the command ``q_ref`` (commanded velocity 0)."""
+    for _ in range(n):
+        step_inline(s, p, q_ref, 0.0, load, dt)
+
+
+@kernel
+def advance_ramp(s, p, n, q0, v, load, dt):  # type: ignore[no-untyped-def]
+    """Run ``n`` steps with ``q_ref = q0 + v*k*dt`` (k = 1..n), commanded velocity ``v``, held ``load``."""
+    for k in range(n):
+        step_inline(s, p, q0 + v * ((k + 1) * dt), v, load, dt)
+
+
+def lead_ratio(params: TwinDriveAxisParams) -> float:
+    """``k = lead/(2 pi)``, m/rad."""
+    return params.lead / TWO_PI
+
+
+def velocity_gains(params: TwinDriveAxisParams) -> tuple[float, float]:
+    """``K_vpj = (J_mj + (M_t/2) k^2) omega_vc`` of motors 1 and 2, N·m·s/rad."""
+    p = params
+    Mk2 = 0.5 * p.M_t * lead_ratio(p) ** 2
+    w = omega_vc(p)
+    return (p.J_m1 + Mk2) * w, (p.J_m2 + Mk2) * w
+
+
+def initial_state(params: TwinDriveAxisParams, q0: float, dt: float) -> np.ndarray:
+    """Static equilibrium holding the command ``q0`` (m), gravity included: see the module
+    docstring. ``dt`` is not needed at rest (kept for the shared signature)."""
+    p = params
+    k = lead_ratio(p)
+    F = -0.5 * p.M_t * p.g_axis  # each screw's share of the gravity load (yaw balance)
+    sgn = 1.0 if F > 0.0 else (-1.0 if F < 0.0 else 0.0)
+    delta1 = F / p.K_a1 + sgn * 0.5 * p.b_m1  # k theta_m1 - y_n1
+    delta2 = F / p.K_a2 + sgn * 0.5 * p.b_m2
+    s = np.zeros(N_STATES)
+    s[THETA_M1] = s[THETA_M2] = q0 / k
+    s[Q_T] = q0 - 0.5 * (delta1 + delta2)
+    s[PSI] = (delta1 - delta2) / (2.0 * p.d_t2)
+    s[F_A1] = s[F_A2] = F
+    K1, K2 = velocity_gains(p)
+    s[TAU_1] = s[TAU_2] = k * F
+    s[INT_E1] = k * F * p.T_i / K1
+    s[INT_E2] = k * F * p.T_i / K2
+    s[Q_REF] = q0
+    return s
+
+
+def mechanics_matrices(params: TwinDriveAxisParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Linearised ``(M, D, K)``, coordinates ``(theta_m1, theta_m2, q_t, psi)`` (friction: viscous part)."""
+    p = params
+    k = lead_ratio(p)
+    M = np.diag([p.J_m1, p.J_m2, p.M_t, p.J_t])
+    n1 = np.array([k, 0.0, -1.0, p.d_t2])
+    n2 = np.array([0.0, k, -1.0, -p.d_t2])
+    g1 = np.array([0.0, 0.0, 1.0, -p.d_t1])
+    g2 = np.array([0.0, 0.0, 1.0, p.d_t1])
+    K = p.K_a1 * np.outer(n1, n1) + p.K_a2 * np.outer(n2, n2)
+    D = (p.c_i1 * np.outer(n1, n1) + p.c_i2 * np.outer(n2, n2) + p.c_t1 * np.outer(g1, g1)
+         + p.c_t2 * np.outer(g2, g2) + np.diag([p.c_b1, p.c_b2, 0.0, 0.0]))
+    return M, D, K
+
+
+def closed_loop_matrices(params: TwinDriveAxisParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`mechanics_matrices` with both servos' P and speed-P actions (integrators left out)."""
+    M, D, K = mechanics_matrices(params)
+    for j, K_vp in enumerate(velocity_gains(params)):
+        D[j, j] += K_vp
+        K[j, j] += K_vp * params.K_pp
+    return M, D, K
+
+
+def max_step(params: TwinDriveAxisParams) -> tuple[float, str]:
+    """Largest allowed step and the rule that sets it (see :func:`check_step`)."""
+    p = params
+    lam = fastest_rate(*closed_loop_matrices(p))
+    limits = [
+        (MAX_DT_RATE / lam, f"mechanics + servo: dt*lambda_max <= {MAX_DT_RATE} with lambda_max = {lam:.6g} rad/s"),
+        (p.T_i / MIN_STEPS_PER_LAG, f"speed PI: dt <= T_i/{MIN_STEPS_PER_LAG:g} with T_i = {p.T_i:g} s"),
+    ]
+    if p.T_bc > 0.0:
+        limits.append((p.T_bc / MIN_STEPS_PER_LAG,
+                       f"compensator filter: dt <= T_bc/{MIN_STEPS_PER_LAG:g} with T_bc = {p.T_bc:g} s"))
+    return min(limits, key=lambda x: x[0])
+
+
+def check_step(params: TwinDriveAxisParams, dt: float, source: str, key: str) -> None:
+    """Reject a step too coarse for the twin drive.
+
+    Rule: ``0 < dt <= min(0.5/lambda_max, T_i/10, T_bc/10)`` (the last only for ``T_bc > 0``).
+    ``lambda_max`` is the fastest rate of the linearised motors/translation/yaw chain with
+    both servos' proportional actions (:func:`closed_loop_matrices`). With C.9 values the
+    mechanics' fastest mode (the in-phase axial mode of both motors against the driven
+    part) is 689 rad/s on Y and 885 rad/s on Z (the spec's estimate says 400-600 rad/s),
+    the closed loop's 661 and 875 rad/s, so the binding rule is T_bc/10 = 0.2 ms.
+
+    Raises:
+        ConfigError: naming ``source`` / ``key``, the allowed maximum and the binding rule.
+    """
+    refuse_coarse_step(dt, max_step(params), "twin-drive axis", source, key)
+
+
+def axis_signals(prefix: str, state: np.ndarray, params: TwinDriveAxisParams) -> dict[str, float]:
+    """Named signals in SI units, keys ``<prefix>.<name>``:
+
+    ``command`` (m), ``command_velocity`` (m/s), ``position`` = q_t (m), ``velocity``
+    (m/s), ``following_error`` = command - position (m), ``comp_offset`` (motor 1's
+    compensator offset at the table, m), ``yaw`` (rad), ``yaw_rate`` (rad/s), and per
+    motor j = 1, 2: ``theta_mj`` (rad), ``omega_mj`` (rad/s), ``omega_ref_j`` (rad/s),
+    ``tau_j`` (N·m), ``servo_error_j`` = theta_ref + Delta_bcj - theta_mj (rad),
+    ``comp_offset_j`` (m), ``F_aj`` (N); ``F_f_t`` (N, guides' Coulomb/stick force).
+    """
+    s = state
+    k = lead_ratio(params)
+    th_ref = s[Q_REF] / k
+    out = {
+        f"{prefix}.command": float(s[Q_REF]),
+        f"{prefix}.command_velocity": float(s[V_REF]),
+        f"{prefix}.position": float(s[Q_T]),
+        f"{prefix}.velocity": float(s[V_T]),
+        f"{prefix}.following_error": float(s[Q_REF] - s[Q_T]),
+        f"{prefix}.comp_offset": float(s[DELTA_BC1] * k),
+        f"{prefix}.yaw": float(s[PSI]),
+        f"{prefix}.yaw_rate": float(s[OMEGA_PSI]),
+        f"{prefix}.F_f_t": float(s[F_F_T]),
+    }
+    for j, (th, w, wr, tau, dlt, fa) in enumerate(
+        ((THETA_M1, OMEGA_M1, OMEGA_REF_1, TAU_1, DELTA_BC1, F_A1),
+         (THETA_M2, OMEGA_M2, OMEGA_REF_2, TAU_2, DELTA_BC2, F_A2)), start=1):
+        out[f"{prefix}.theta_m{j}"] = float(s[th])
+        out[f"{prefix}.omega_m{j}"] = float(s[w])
+        out[f"{prefix}.omega_ref_{j}"] = float(s[wr])
+        out[f"{prefix}.tau_{j}"] = float(s[tau])
+        out[f"{prefix}.servo_error_{j}"] = float(th_ref + s[dlt] - s[th])
+        out[f"{prefix}.comp_offset_{j}"] = float(s[dlt] * k)
+        out[f"{prefix}.F_a{j}"] = float(s[fa])
+    return out
+
+
+class TwinDriveAxis(AxisModel):
+    """Y / Z axis wrapper: ``TwinDriveAxis(params, dt, source, key, q0)``, see :class:`AxisModel`."""
+
+    STATE_NAMES = STATE_NAMES
+    POSITION = Q_T
+    VELOCITY = V_T
+    check_step = staticmethod(check_step)
+    _initial_state = staticmethod(initial_state)
+    _advance_ramp = staticmethod(advance_ramp)
+    _signals = staticmethod(axis_signals)
