@@ -22,8 +22,9 @@ contact (``b_m = 0`` in C.9: the dead zone is off). Integration is semi-implicit
 velocities, then the positions with the new velocities.
 
 Initial state (:func:`initial_state`): static equilibrium holding the command ``q0``:
-``theta_m = q0/k``, ``x_t = q0``, at rest, springs relaxed, PI integrator 0, compensator
-offset 0 and no motion direction yet.
+``theta_m = q0/k``, ``x_t = q0``, at rest, springs relaxed (with ``b_m > 0`` the nut sits
+in the middle of the gap), PI integrator 0, compensator offset 0 and no motion direction
+yet.
 """
 
 from __future__ import annotations

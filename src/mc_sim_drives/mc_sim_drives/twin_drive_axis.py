@@ -40,7 +40,8 @@ Each screw carries half of the gravity load ``F_aj = -M_t g_axis/2`` (the yaw ba
 needs equal forces), so screw j is pre-deflected by ``F_aj/K_aj`` (plus ``b_mj/2`` when it
 has backlash); the driven part hangs at ``q_t = q0 - (delta_1 + delta_2)/2`` with yaw
 ``psi = (delta_1 - delta_2)/(2 d_t2)``; the PI integrators are pre-charged with the
-holding torques ``tau_j = k F_aj``. Without gravity everything is relaxed at ``q_t = q0``.
+holding torques ``tau_j = k F_aj``. Without gravity everything is relaxed at ``q_t = q0``
+(with ``b_mj > 0`` the nuts sit in the middle of their gaps).
 """
 
 from __future__ import annotations
@@ -321,9 +322,9 @@ def check_step(params: TwinDriveAxisParams, dt: float, source: str, key: str) ->
     Rule: ``0 < dt <= min(0.5/lambda_max, T_i/10, T_bc/10)`` (the last only for ``T_bc > 0``).
     ``lambda_max`` is the fastest rate of the linearised motors/translation/yaw chain with
     both servos' proportional actions (:func:`closed_loop_matrices`). With C.9 values the
-    mechanics' fastest mode (the in-phase axial mode of both motors against the driven
-    part) is 689 rad/s on Y and 885 rad/s on Z (the spec's estimate says 400-600 rad/s),
-    the closed loop's 661 and 875 rad/s, so the binding rule is T_bc/10 = 0.2 ms.
+    mechanics' fastest mode is the anti-phase yaw mode on Y (689 rad/s; in-phase axial
+    mode 658 rad/s) and the in-phase axial mode on Z (885 rad/s; yaw 721 rad/s), a little
+    above the spec's estimate of 400-600 rad/s; the closed loop's are 661 and 875 rad/s, so the binding rule is T_bc/10 = 0.2 ms.
 
     Raises:
         ConfigError: naming ``source`` / ``key``, the allowed maximum and the binding rule.
