@@ -69,7 +69,7 @@ def parse_five_axis_axes(data: Any, source: str) -> dict[str, Any]:
         model = section.pop("model", None)
         if model is None:
             raise ConfigError(source, f"{name}.model", f"missing required key (one of: {', '.join(MODELS)})")
-        if model not in MODELS:
+        if not isinstance(model, str) or model not in MODELS:
             raise ConfigError(source, f"{name}.model", f"unknown axis model {model!r}; allowed: {', '.join(MODELS)}")
         out[name] = from_mapping(MODELS[model].params, section, source, name)
     return out

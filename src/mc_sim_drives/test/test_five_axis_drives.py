@@ -474,6 +474,7 @@ def _write(tmp_path: Path, data: Any) -> Path:
     (lambda d: d["c"].pop("f_vc"), r"c\.f_vc: missing required key \(velocity loop crossover"),
     (lambda d: d["x"].update(model="pmsm"), r"x\.model: unknown axis model 'pmsm'; allowed: ballscrew_2dof, "),
     (lambda d: d["x"].pop("model"), r"x\.model: missing required key"),
+    (lambda d: d["y"].update(model=["twin_drive_4dof"]), r"y\.model: unknown axis model \['twin_drive_4dof'\]"),
     (lambda d: d.pop("c"), r"axes\.yaml: c: missing axis"),
     (lambda d: d.update(a={}), r"axes\.yaml: a: unknown axis; allowed axes: x, y, z, b, c"),
     (lambda d: d.update(b=[1, 2]), r"axes\.yaml: b: expected a mapping, got a list"),
