@@ -310,6 +310,26 @@ def test_compensator_pure_step_and_direction_memory(axes: dict[str, Any], first:
     assert m.signals("x")["x.comp_offset"] == 0.0
 
 
+@pytest.mark.parametrize("axis", AXIS_NAMES)
+def test_compensator_step_settles_with_1_over_Kpp(axes: dict[str, Any], axis: str) -> None:
+    """Spec C.11.7: the table-side step of a pure compensator step settles with a time
+    constant of about 1/K_pp (33 ms), without overshoot (linear axis otherwise; C at B's
+    2 deg/s, since at 34 deg/s the abrupt reversal's zero-crossing rule of the velocity
+    update, see mc_sim_drives.friction, is no longer negligible against a 52 urad step)."""
+    p = axes[axis]
+    B_c = p.B_c if hasattr(p, "B_c") else p.B_c1
+    on = {"B_c": B_c} if hasattr(p, "B_c") else {"B_c1": B_c, "B_c2": B_c}
+    v = SPEED["b"] if axis == "c" else SPEED[axis]
+    _, r = triangle(linear(p, T_bc=0.0, **on), v, 0.3)
+    _, r_lin = triangle(linear(p), v, 0.3)
+    d = r - r_lin
+    n = len(d) // 2
+    x = -(d[n - 1:] - d[n - 1]) / B_c  # normalised step response, one sample per ms from the reversal
+    t63 = np.argmax(x >= 1.0 - math.exp(-1.0)) * 1e-3
+    assert t63 == pytest.approx(1.0 / p.K_pp, rel=0.1)
+    assert x.max() < 1.0 + 1e-3 and x[-1] == pytest.approx(1.0, abs=1e-3)
+
+
 def test_compensator_filter(axes: dict[str, Any]) -> None:
     """T_bc = 2 ms: first-order approach of the B_c step (implicit Euler)."""
     p = linear(axes["x"], B_c=10e-6)
