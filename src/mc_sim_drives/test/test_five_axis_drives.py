@@ -465,9 +465,9 @@ def test_axis_signals_names_and_units(axes: dict[str, Any]) -> None:
         assert all(isinstance(v, float) and math.isfinite(v) for v in sig.values())
 
 
-def test_speed_of_five_axes_is_far_below_real_time(axes: dict[str, Any]) -> None:
-    """Not a timing test: one simulated second of the five axes runs through the compiled
-    ramp kernels and stays finite."""
+def test_one_second_of_five_axes_stays_finite(axes: dict[str, Any]) -> None:
+    """One simulated second of the five axes at their C.3 speeds, in one compiled ramp
+    call per axis (not timed)."""
     models = [axis_model(axes[a])(axes[a], DT) for a in AXIS_NAMES]
     for mdl, a in zip(models, AXIS_NAMES):
         mdl.advance_ramp(10000, 0.0, SPEED[a])
