@@ -57,6 +57,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mc_sim_core.errors import McSimError
 from mc_sim_core.jit import kernel
 from mc_sim_process.five_axis_path import FiveAxisParams, Pose, forward_kinematics
 
@@ -64,7 +65,7 @@ from mc_sim_process.five_axis_path import FiveAxisParams, Pose, forward_kinemati
 SPACING_TOLERANCE = 0.10
 
 
-class EnvelopeError(ValueError):
+class EnvelopeError(McSimError, ValueError):
     """The circles do not form a closed envelope (a gap, or a circle around the axis)."""
 
 
@@ -103,8 +104,10 @@ def _polar(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rho, psi
 
 
-def _near_r(rho: np.ndarray, psi_c: np.ndarray, R_t: float, psi: np.ndarray) -> np.ndarray:
-    """Near-branch radius of circles (rho, psi_c) at angles psi; inf outside their range."""
+def branch_radius(rho: np.ndarray, psi_c: np.ndarray, R_t: float, psi: np.ndarray) -> np.ndarray:
+    """Near-branch radius ``rho cos(d) - sqrt(R_t^2 - rho^2 sin^2(d))``, ``d = psi - psi_c``
+    (m), of circles of radius ``R_t`` centred at ``(rho, psi_c)`` (m, rad), at angles
+    ``psi`` (rad); arrays broadcast. ``inf`` where ``|rho sin(d)| > R_t`` or ``cos(d) <= 0``."""
     d = psi - psi_c
     sd, cd = np.sin(d), np.cos(d)
     disc = R_t * R_t - (rho * sd) ** 2
@@ -248,7 +251,7 @@ def envelope(C: np.ndarray, R_t: float) -> Envelope:
                             "unmachined gap between cutter circles")
     a, b = arcs_sorted[:-1], arcs_sorted[1:]
     psi_m = 0.5 * (a_hi[:-1] + a_lo[1:])
-    r_m = _near_r(rs[a], ps[a], R_t, psi_m)
+    r_m = branch_radius(rs[a], ps[a], R_t, psi_m)
     pts = np.stack([r_m * np.cos(psi_m), r_m * np.sin(psi_m)], axis=-1)
     pair = np.sort(np.stack([order[a], order[b]], axis=-1), axis=1)
     superseded = np.ones(K, dtype=bool)

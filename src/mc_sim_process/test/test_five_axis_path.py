@@ -193,6 +193,22 @@ def test_ramp_starts_from_rest_and_reaches_the_feed(p):
     assert p.duration == pytest.approx(0.1 + 1.1 * 2.0 * math.pi * 0.05 / 0.01, rel=1e-15)
 
 
+def test_ccw_runs_the_same_circle_the_other_way(p):
+    """direction = CCW: theta increases by s / R_TCP, c decreases monotonically, and the
+    ideal axes give the same TCP circle (1e-9 mm) and the same reversal angles."""
+    ccw = fa.FiveAxisParams.from_config({**dataclasses.asdict(p), "direction": "CCW"}, "test")
+    t = np.arange(1000, 33000) * 1e-3
+    theta = fa.path_angle(ccw, t)
+    assert np.all(np.diff(theta) > 0.0)
+    assert theta[0] - p.theta_0 == pytest.approx(fa.path_parameter(p, t[:1])[0][0] / p.R_TCP, abs=1e-15)
+    q = fa.axis_commands(ccw, theta)
+    assert np.all(np.diff(q.c) < 0.0)
+    P_W, _ = fa.forward_kinematics(ccw, *q)
+    assert np.max(np.abs(np.hypot(P_W[:, 0], P_W[:, 1]) - p.R_TCP)) < 1e-12
+    rev = np.sort(np.degrees(fa.reversal_angles(theta, q.X)) % 360.0)
+    assert np.allclose(rev, [68.593, 317.940], atol=0.01)
+
+
 def test_linear_hold_reproduces_the_ik_points_and_is_continuous(p):
     """At servo step k = i M of tick i the reference is the IK point q_i exactly; from
     segment i carried to j = M it meets q_{i+1} (continuity, to 1e-15 m / 1e-14 rad of

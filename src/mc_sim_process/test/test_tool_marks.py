@@ -263,7 +263,7 @@ def test_envelope_of_noisy_circles_matches_the_direct_min(p, noise):
     near_mark = np.min(np.abs(grid[:, None] - env.psi[None, :]), axis=1) < 1e-9
     assert np.array_equal(env.arcs[pos][~near_mark], arg[~near_mark])
     lo_hi = env.arcs[pos]
-    r_env = tm._near_r(rho[lo_hi], np.unwrap(np.arctan2(C[:, 1], C[:, 0]))[lo_hi], p.R_t, grid)
+    r_env = tm.branch_radius(rho[lo_hi], np.unwrap(np.arctan2(C[:, 1], C[:, 0]))[lo_hi], p.R_t, grid)
     assert np.max(np.abs(r_env - r_s)) < 1e-12
     assert np.array_equal(env.superseded, ~np.isin(np.arange(n), arg))
     if noise > 1.0 * UM:
