@@ -50,6 +50,10 @@ DIRECTIONS = ("CW", "CCW")
 #: :func:`to_nc` and :func:`from_nc`.
 NC_B_SIGN = -1.0
 
+#: Smallest allowed |beta - alpha| (deg): the path's smallest b, kept off the b = 0
+#: singularity of the IK (c is undefined there).
+MIN_B_MARGIN_DEG = 0.1
+
 _DIRECTION_META = {"unit": "-", "doc": "path direction: CW (theta decreasing) or CCW",
                    "gt": None, "ge": None, "lt": None, "le": None, "kind": str}
 
@@ -185,10 +189,11 @@ class FiveAxisParams:
                               f"{self.B_max_deg!r} deg must exceed B_min_deg = {self.B_min_deg!r} deg "
                               "(allowed: (B_min_deg, 180])")
         b_lo, b_hi = abs(self.beta_deg - self.alpha_deg), self.beta_deg + self.alpha_deg
-        if b_lo < 0.1:
+        if b_lo < MIN_B_MARGIN_DEG:
             raise ConfigError(source, _key(prefix, "alpha_deg"),
-                              f"{self.alpha_deg!r} deg is within 0.1 deg of beta_deg = {self.beta_deg!r} deg: "
-                              "the path would pass the b = 0 singularity of the IK (allowed: |alpha - beta| >= 0.1 deg)")
+                              f"{self.alpha_deg!r} deg is within {MIN_B_MARGIN_DEG:g} deg of beta_deg = "
+                              f"{self.beta_deg!r} deg: the path would pass the b = 0 singularity of the IK "
+                              f"(allowed: |alpha - beta| >= {MIN_B_MARGIN_DEG:g} deg)")
         if not (self.B_min_deg <= b_lo and b_hi <= self.B_max_deg):
             raise ConfigError(source, _key(prefix, "B_max_deg" if b_hi > self.B_max_deg else "B_min_deg"),
                               f"the path needs b in [{b_lo:g}, {b_hi:g}] deg (|beta - alpha| .. beta + alpha), "

@@ -17,16 +17,18 @@ From the TCP and tool-axis time series in the W frame (FK of actual axis positio
 The envelope (:func:`envelope`) is exact and windowed. Circles are sorted by ``psi``.
 Each pair of neighbours whose centres are less than ``2 R_t`` apart is looked at once.
 Take their inner intersection point (closer to the axis). If it lies on the near branch
-of both circles, the branches cross there, and only there (two equal circles meet in at
-most two points, and the outer one is on a far branch). The circle whose branch rises
+of both circles, the branches cross there (two equal circles meet in at most two
+points; the outer one is not used: for neighbours on the cone it lies on a far branch). The circle whose branch rises
 faster at the crossing is the lower one before it. So it is cut off after the crossing,
 and the other circle is cut off before it. If the inner point is not on both near
 branches (a large radial offset against a small tangential one), one circle lies below
-the other on their common angles. The higher circle then counts as fully superseded.
-Each circle's envelope arc is what remains of its own angular range. This is O(N W) for
-N circles and W neighbours per circle (about 230 with the C.2 values), and it never
-builds an N x N matrix. :func:`envelope_radius` evaluates the min formula above directly
-over the same window. The tests use it to confirm the arcs and the marks.
+the other on their common angles. The higher circle then counts as fully superseded
+(what it has outside the common angles lies near its range ends, where nearer circles
+are lower). Each circle's envelope arc is what remains of its own angular range. This is
+O(N W) for N circles and W neighbours per circle (about 230 with the C.2 values), in a
+compiled loop (:func:`mc_sim_core.jit.kernel`), and it never builds an N x N matrix.
+:func:`envelope_radius` evaluates the min formula above directly over the same window.
+The tests use it to confirm the arcs and the marks.
 :func:`pairwise_marks` is the simple form of C.8 step 4: consecutive circles only.
 
 ``rho_nominal`` (spec inconsistency, resolved here): the cutting edge is taken as a circle
