@@ -22,6 +22,8 @@ from mc_sim_core.machines import DEFAULT_KIND, MACHINES, machine_kind
 from mc_sim_core.yamlio import check_keys, load_yaml, number_in, require_mapping
 
 STORAGES = ("mcap", "sqlite3")
+#: optional top-level scenario keys of every machine kind (a kind adds its ``scenario_keys``)
+COMMON_KEYS = {"description", "namespace", "output", "setpoints", "faults", "comm_step", "sensors"}
 
 
 @dataclass(frozen=True)
@@ -36,10 +38,12 @@ class Machine:
 
     name: str
     source: str
-    spindle: Any  # DcSpindleDriveParams (mc5) or PwmDcSpindleDriveParams (lathe)
+    spindle: Any  # DcSpindleDriveParams (mc5) or PwmDcSpindleDriveParams (lathe); None: not modelled
     feed_x: PmsmFeedDriveParams | None
     kind: str = "mc5"
     turning: dict = dataclasses.field(default_factory=dict)  # lathe: process defaults (force_model, r_WP)
+    #: per-axis parameters of a machine whose feed_axes host several axis models (five_axis)
+    axes: dict = dataclasses.field(default_factory=dict)
 
     @property
     def spindle_model(self) -> str:
@@ -197,7 +201,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     src = str(path)
     data = require_mapping(load_yaml(path), src, "")
     check_keys(data, src, "", {"name", "machine", "duration", "dt", "process"},
-               {"description", "namespace", "output", "setpoints", "faults", "comm_step", "sensors"})
+               COMMON_KEYS | {k for kind in MACHINES.values() for k in kind.scenario_keys})
     name = data["name"]
     if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
         raise ConfigError(src, "name", f"expected a name of letters, digits, '-' and '_', got {name!r}")
@@ -215,6 +219,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     machine = load_machine(resolve_ref(machine_ref, path.parent, "machines"))
     proc = dict(require_mapping(data["process"], src, "process"))
     kind = machine_kind(machine.kind, machine.source, "machine")
+    check_keys(data, src, "", {"name", "machine", "duration", "dt", "process"}, COMMON_KEYS | set(kind.scenario_keys))
     model = proc.pop("model", kind.process_model)
     if model != kind.process_model:
         raise ConfigError(src, "process.model", f"unknown process model {model!r} for machine {machine.name!r} "

@@ -6,7 +6,8 @@ channels, and hooks (``"module:attribute"``, imported on first use, so this modu
 nothing heavy and the modules it names may import it) for loading its machine file and
 scenario, building its node graph's parameters, its engines, summary rows, figures and
 metadata. Code outside the entries asks the registry instead of comparing the kind with
-a string. ``mc5`` (paper A) and ``lathe`` (paper B) are registered here; a plugin calls
+a string. ``mc5`` (paper A), ``lathe`` (paper B) and ``five_axis`` (paper C) are registered
+here; a plugin calls
 :func:`register` with its own entry.
 """
 
@@ -57,6 +58,8 @@ class MachineKind:
     #: nodes of its graph beyond the shared ones (``mc_sim_bringup.graph.NODES``):
     #: node name -> ``"module:Class"``
     nodes: Mapping[str, str] = field(default_factory=dict)
+    #: top-level scenario keys its ``load_scenario`` reads besides the common ones
+    scenario_keys: tuple[str, ...] = ()
 
     def hook(self, name: str) -> Any:
         """The object a hook names (imported on first use)."""
@@ -145,3 +148,23 @@ register(MachineKind(
         "describe": "mc_sim_bringup.machines.lathe:describe_turning",
         "figures": "mc_sim_diag.plots:build_lathe_figures",
     }))
+
+register(MachineKind(
+    name="five_axis", description="table-tilting B/C five-axis machining center, cone-frustum test (paper C)",
+    file_key="axes", process_model="cone_frustum", spindle_model="none", namespace="five_axis", truth_teeth=False,
+    figure_signals=tuple(f"feed_{a}.{s}" for a in ("x", "y", "z", "b", "c") for s in ("position", "following_error")),
+    hooks={
+        "topics": "mc_sim_core.topics:FIVE_AXIS_TOPICS",
+        "load_machine": "mc_sim_bringup.machines.five_axis:load_five_axis_machine",
+        "load_scenario": "mc_sim_bringup.machines.five_axis:load_five_axis_scenario",
+        "graph_parameters": "mc_sim_bringup.machines.five_axis:five_axis_parameters",
+        "engine": "mc_sim_bringup.engines.five_axis:five_axis_engine",
+        "process_metadata": "mc_sim_bringup.machines.five_axis:path_metadata",
+        "summary_rows": "mc_sim_bringup.machines.five_axis:five_axis_rows",
+        "measured": "mc_sim_bringup.machines.five_axis:MEASURED",
+        "max_motor_speed": "mc_sim_bringup.machines.five_axis:no_spindle_speed",
+        "motor_per_spindle": "mc_sim_bringup.machines.five_axis:no_spindle_ratio",
+        "describe": "mc_sim_bringup.machines.five_axis:describe_five_axis",
+        "figures": "mc_sim_diag.five_axis_plots:build_five_axis_figures",
+    },
+    scenario_keys=("axes",)))

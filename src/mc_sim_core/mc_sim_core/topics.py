@@ -247,3 +247,89 @@ class TopicEncoder:
             a = self.arrays
             return self.codec.pack(t_ns, a["position"], a["velocity"], a["effort"])
         return self.codec.pack(t_ns, self.values)
+
+
+# --- the five-axis machine of paper C -------------------------------------------------------
+#: joints of its NC set points and axes, in kinematic order (x, y, z in m; b, c in rad)
+FIVE_AXIS_JOINTS = ("x", "y", "z", "b", "c")
+
+
+def _unit(axis: str) -> tuple[str, str]:
+    """(position unit, rate unit) of a five-axis joint: rotary b, c in rad, linear in m."""
+    return ("rad", "rad/s") if axis in ("b", "c") else ("m", "m/s")
+
+
+def five_axis_nc_topic(joints: tuple[str, ...] = FIVE_AXIS_JOINTS) -> Topic:
+    """``nc/setpoints`` of a path-following NC: per joint the IK point of the tick and the
+    secant rate to the next one (the linear hold the servo follows over the tick)."""
+    fields = []
+    for i, a in enumerate(joints):
+        u, r = _unit(a)
+        fields.append(Field(f"position[{i}]", f"nc.{a}_set", u, f"{a} position set point at the tick (IK of the path)"))
+    for i, a in enumerate(joints):
+        u, r = _unit(a)
+        fields.append(Field(f"velocity[{i}]", f"nc.{a}_rate", r, f"{a} set-point rate over the tick (secant to the "
+                            "next IK point)"))
+    return Topic("nc/setpoints", "sensor_msgs/msg/JointState", "", tuple(joints), tuple(fields))
+
+
+def servo_topic(axis: str) -> Topic:
+    """``feed/<axis>/servo``: the position loop of a five-axis axis (at the table)."""
+    u, _ = _unit(axis)
+    p = f"feed_{axis}"
+    return Topic(f"feed/{axis}/servo", "geometry_msgs/msg/Vector3Stamped", "", (), (
+        Field("vector.x", f"{p}.following_error", u, "following error: position command - actual position"),
+        Field("vector.y", f"{p}.comp_offset", u, "backlash compensator offset at the table (motor 1 of a twin drive)"),
+        Field("vector.z", f"{p}.command", u, "position command q_ref at the stamp"),
+    ))
+
+
+def ballscrew_axis_topics(axis: str) -> tuple[Topic, ...]:
+    """Topics of a 2-DOF ball-screw axis (spec C.5, X): servo, then joint states (watched)."""
+    p = f"feed_{axis}"
+    return (servo_topic(axis), Topic(f"feed/{axis}/joint_states", "sensor_msgs/msg/JointState", "",
+                                     (f"{axis}_motor", axis), (
+        Field("position[0]", f"{p}.theta_m", "rad", "motor (and screw) angle"),
+        Field("position[1]", f"{p}.position", "m", "table position (forward-kinematics input)"),
+        Field("velocity[0]", f"{p}.omega_m", "rad/s", "motor speed"),
+        Field("velocity[1]", f"{p}.velocity", "m/s", "table velocity"),
+        Field("effort[0]", f"{p}.tau", "N·m", "motor torque (ideal current loop)"),
+        Field("effort[1]", f"{p}.F_a", "N", "screw-nut axial force on the table"),
+    )))
+
+
+def twin_drive_axis_topics(axis: str) -> tuple[Topic, ...]:
+    """Topics of a 4-DOF twin-drive axis (spec C.5, Y and Z): servo, then joint states."""
+    p = f"feed_{axis}"
+    return (servo_topic(axis), Topic(f"feed/{axis}/joint_states", "sensor_msgs/msg/JointState", "",
+                                     (f"{axis}_motor1", f"{axis}_motor2", axis, f"{axis}_yaw"), (
+        Field("position[0]", f"{p}.theta_m1", "rad", "motor 1 angle"),
+        Field("position[1]", f"{p}.theta_m2", "rad", "motor 2 angle"),
+        Field("position[2]", f"{p}.position", "m", "position of the driven part's centre (forward-kinematics input)"),
+        Field("position[3]", f"{p}.yaw", "rad", "yaw of the driven part"),
+        Field("velocity[0]", f"{p}.omega_m1", "rad/s", "motor 1 speed"),
+        Field("velocity[1]", f"{p}.omega_m2", "rad/s", "motor 2 speed"),
+        Field("velocity[2]", f"{p}.velocity", "m/s", "velocity of the driven part"),
+        Field("velocity[3]", f"{p}.yaw_rate", "rad/s", "yaw rate"),
+        Field("effort[0]", f"{p}.tau_1", "N·m", "motor 1 torque"),
+        Field("effort[1]", f"{p}.tau_2", "N·m", "motor 2 torque"),
+        Field("effort[2]", f"{p}.F_a1", "N", "screw 1 axial force on the driven part"),
+        Field("effort[3]", f"{p}.F_a2", "N", "screw 2 axial force on the driven part"),
+    )))
+
+
+def direct_drive_axis_topics(axis: str) -> tuple[Topic, ...]:
+    """Topics of a 1-DOF direct-drive rotary axis (spec C.5, B and C): servo, then joint states."""
+    p = f"feed_{axis}"
+    return (servo_topic(axis), Topic(f"feed/{axis}/joint_states", "sensor_msgs/msg/JointState", "", (axis,), (
+        Field("position[0]", f"{p}.position", "rad", "table angle (encoder; forward-kinematics input)"),
+        Field("velocity[0]", f"{p}.velocity", "rad/s", "table speed"),
+        Field("effort[0]", f"{p}.tau", "N·m", "motor torque (ideal current loop)"),
+    )))
+
+
+#: the five-axis machine's per-tick topics (X ball screw, Y and Z twin drives, B and C direct drives)
+FIVE_AXIS_TOPICS: tuple[Topic, ...] = (
+    five_axis_nc_topic(), *ballscrew_axis_topics("x"), *twin_drive_axis_topics("y"), *twin_drive_axis_topics("z"),
+    *direct_drive_axis_topics("b"), *direct_drive_axis_topics("c"),
+)

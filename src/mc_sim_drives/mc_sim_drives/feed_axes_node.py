@@ -25,10 +25,11 @@ from sensor_msgs.msg import JointState
 
 from mc_sim_core.cdr import JointStateView
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, declare_schema, node_source, \
+from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, declare_schema, node_source, number, \
     read_schema, spin_node
-from mc_sim_core.topics import Topic, axis_topics, state_signals
-from mc_sim_drives import pmsm_feed_drive
+from mc_sim_core.topics import Topic, axis_topics, ballscrew_axis_topics, direct_drive_axis_topics, state_signals, \
+    twin_drive_axis_topics
+from mc_sim_drives import ballscrew_axis, direct_drive_axis, five_axis_params, pmsm_feed_drive, twin_drive_axis
 from mc_sim_drives.spindle_drive_node import check_wrench, declare_sensor
 
 #: force components of ``process/load`` by the axis name they load
@@ -46,6 +47,16 @@ class AxisModel:
     signals: Callable[[str, Any, Any], dict[str, float]]  # (axis, state, params) -> named signals
     current: str | None  # the measured current signal ``feed_<a>.<current>``, or None
     v_max: Callable[[Any], float]  # largest set-point rate (m/s or rad/s)
+    start: bool = False  # starts in static equilibrium at ``feed_<a>.start`` (wrapper keyword q0)
+
+
+def _servo_axis(name: str, topics: Callable[[str], tuple[Topic, ...]]) -> AxisModel:
+    """A five-axis servo axis of paper C (spec C.5, C.6), :data:`five_axis_params.MODELS`
+    entry ``name``: no rated speed in the model (only finite set points are checked), no
+    current sensor (ideal current loop)."""
+    entry = five_axis_params.MODELS[name]
+    return AxisModel(entry.params, entry.model, topics, lambda a, s, p: entry.module.axis_signals(f"feed_{a}", s, p),
+                     None, lambda p: math.inf, True)
 
 
 AXIS_MODEL_TABLE: dict[str, AxisModel] = {
@@ -53,6 +64,9 @@ AXIS_MODEL_TABLE: dict[str, AxisModel] = {
         pmsm_feed_drive.PmsmFeedDriveParams, pmsm_feed_drive.PmsmFeedDrive, axis_topics,
         lambda a, s, p: state_signals(f"feed_{a}", pmsm_feed_drive.STATE_NAMES, s, p), "I_MF",
         lambda p: p.n_N / 60 * p.h_s / p.i_BF),
+    ballscrew_axis.MODEL_NAME: _servo_axis(ballscrew_axis.MODEL_NAME, ballscrew_axis_topics),
+    twin_drive_axis.MODEL_NAME: _servo_axis(twin_drive_axis.MODEL_NAME, twin_drive_axis_topics),
+    direct_drive_axis.MODEL_NAME: _servo_axis(direct_drive_axis.MODEL_NAME, direct_drive_axis_topics),
 }
 MODELS = tuple(AXIS_MODEL_TABLE)
 
@@ -105,8 +119,14 @@ class FeedAxesNode(LockstepParticipant):
             entry = AXIS_MODEL_TABLE[m]
             declare_schema(self, entry.params, f"feed_{a}")
             params = read_schema(self, entry.params, f"feed_{a}")
-            drive = entry.wrapper(params, self.dt, src, "dt")
-            drive.advance_ramp(0, 0.0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick
+            if entry.start:
+                declare(self, f"feed_{a}.start", 0.0, f"start position of axis {a} (m, or rad for a rotary axis): it "
+                        "starts at rest in static equilibrium holding it (the NC's first set point)")
+                q0 = number(self, f"feed_{a}.start", unit="m or rad")
+                drive = entry.wrapper(params, self.dt, src, "dt", q0=q0)
+            else:
+                drive = entry.wrapper(params, self.dt, src, "dt")
+            drive.advance_ramp(0, 0.0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick (0 steps)
             sensor = declare_sensor(self, f"sensor_{a}", f"feed_{a}.{entry.current}") if entry.current else None
             self.axes.append(Axis(a, entry, params, drive, [TopicPublisher(self, tp) for tp in entry.topics(a)],
                                   sensor, LOAD_COMPONENTS[a] if a in loads else None))

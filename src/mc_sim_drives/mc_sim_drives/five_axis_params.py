@@ -1,7 +1,7 @@
 """Per-axis model table and YAML loader of the five-axis machine's drives (spec C.5, C.6, C.9).
 
-The file (``config/five_axis/axes.yaml``) holds one mapping per axis ``x, y, z, b, c``
-(all required). Each has a ``model`` key naming an entry of :data:`MODELS`; its other keys
+The machine file (``config/machines/five_axis.yaml``) holds, under ``axes``, one mapping
+per axis ``x, y, z, b, c`` (all required). Each has a ``model`` key naming an entry of :data:`MODELS`; its other keys
 are that model's parameter fields, all required, validated with unit and range by
 :func:`mc_sim_core.params.from_mapping`. :func:`load_five_axis_axes` returns the validated
 parameters per axis; :func:`axis_model` gives the wrapper class for one axis's parameters,
@@ -55,32 +55,38 @@ def axis_model(params: Any) -> type:
     return entry_of(params).model
 
 
-def parse_five_axis_axes(data: Any, source: str) -> dict[str, Any]:
-    """Validated parameters per axis from an already parsed mapping (see :func:`load_five_axis_axes`)."""
-    data = require_mapping(data, source, "")
+def parse_five_axis_axes(data: Any, source: str, prefix: str = "axes") -> dict[str, Any]:
+    """Validated parameters per axis from an already parsed ``axes`` mapping (see
+    :func:`load_five_axis_axes`); messages name ``<prefix>.<axis>.<key>``."""
+    data = require_mapping(data, source, prefix)
+    pre = f"{prefix}." if prefix else ""
     for name in data:
         if name not in AXIS_NAMES:
-            raise ConfigError(source, str(name), f"unknown axis; allowed axes: {', '.join(AXIS_NAMES)}")
+            raise ConfigError(source, f"{pre}{name}", f"unknown axis; allowed axes: {', '.join(AXIS_NAMES)}")
     out: dict[str, Any] = {}
     for name in AXIS_NAMES:
         if name not in data:
-            raise ConfigError(source, name, f"missing axis (every axis of {', '.join(AXIS_NAMES)} is required)")
-        section = dict(require_mapping(data[name], source, name))
+            raise ConfigError(source, f"{pre}{name}", f"missing axis (every axis of {', '.join(AXIS_NAMES)} is required)")
+        section = dict(require_mapping(data[name], source, f"{pre}{name}"))
         model = section.pop("model", None)
         if model is None:
-            raise ConfigError(source, f"{name}.model", f"missing required key (one of: {', '.join(MODELS)})")
+            raise ConfigError(source, f"{pre}{name}.model", f"missing required key (one of: {', '.join(MODELS)})")
         if not isinstance(model, str) or model not in MODELS:
-            raise ConfigError(source, f"{name}.model", f"unknown axis model {model!r}; allowed: {', '.join(MODELS)}")
-        out[name] = from_mapping(MODELS[model].params, section, source, name)
+            raise ConfigError(source, f"{pre}{name}.model", f"unknown axis model {model!r}; allowed: "
+                              f"{', '.join(MODELS)}")
+        out[name] = from_mapping(MODELS[model].params, section, source, f"{pre}{name}")
     return out
 
 
 def load_five_axis_axes(path: str | Path) -> dict[str, Any]:
-    """Read ``axes.yaml``: ``{axis_name: params}`` for x, y, z, b, c.
+    """Read the machine file's ``axes``: ``{axis_name: params}`` for x, y, z, b, c.
 
     Raises:
         ConfigError: naming the file, the key and the allowed range or values, for a
             missing or malformed file, an unknown or missing axis, an unknown model, an
             unknown or missing key, or a value out of range.
     """
-    return parse_five_axis_axes(load_yaml(path), str(path))
+    data = require_mapping(load_yaml(path), str(path), "")
+    if "axes" not in data:
+        raise ConfigError(str(path), "axes", "missing required key (one mapping per axis x, y, z, b, c)")
+    return parse_five_axis_axes(data["axes"], str(path))

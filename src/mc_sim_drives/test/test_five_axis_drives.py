@@ -1,4 +1,4 @@
-"""Five-axis machine drives (spec C.5, C.6, C.9, C.11) with the config/five_axis/axes.yaml values:
+"""Five-axis machine drives (spec C.5, C.6, C.9, C.11) with the config/machines/five_axis.yaml values:
 equilibrium start, following error, reversal steps, compensator, twin-drive symmetry,
 step-size convergence and refusal, configuration errors."""
 
@@ -22,7 +22,7 @@ from mc_sim_drives.five_axis_params import AXIS_NAMES, MODELS, axis_model, entry
     parse_five_axis_axes
 from mc_sim_drives.stability import fastest_rate
 
-AXES_YAML = Path(__file__).resolve().parents[3] / "config" / "five_axis" / "axes.yaml"
+AXES_YAML = Path(__file__).resolve().parents[3] / "config" / "machines" / "five_axis.yaml"
 DT = 1e-4  # the proposed servo step of spec C.9
 TICK = 10  # steps per 1 ms command interval (spec C.4)
 
@@ -41,7 +41,7 @@ def axes() -> dict[str, Any]:
 @pytest.fixture()
 def raw() -> dict[str, Any]:
     with open(AXES_YAML, encoding="utf-8") as fh:
-        return copy.deepcopy(yaml.safe_load(fh))
+        return copy.deepcopy(yaml.safe_load(fh)["axes"])
 
 
 def linear(p: Any, **changes: float) -> Any:
@@ -481,13 +481,13 @@ def test_one_second_of_five_axes_stays_finite(axes: dict[str, Any]) -> None:
 
 def _write(tmp_path: Path, data: Any) -> Path:
     f = tmp_path / "axes.yaml"
-    f.write_text(yaml.safe_dump(data), encoding="utf-8")
+    f.write_text(yaml.safe_dump({"axes": data}), encoding="utf-8")
     return f
 
 
 @pytest.mark.parametrize("edit,match", [
-    (lambda d: d["x"].update(M_t=-800.0), r"axes\.yaml: x\.M_t: -800\.0 is outside the allowed range \(0, inf\) kg"),
-    (lambda d: d["b"].update(B_c=-1e-5), r"axes\.yaml: b\.B_c: -1e-05 is outside the allowed range \[0, inf\) rad"),
+    (lambda d: d["x"].update(M_t=-800.0), r"axes\.yaml: axes\.x\.M_t: -800\.0 is outside the allowed range \(0, inf\) kg"),
+    (lambda d: d["b"].update(B_c=-1e-5), r"axes\.yaml: axes\.b\.B_c: -1e-05 is outside the allowed range \[0, inf\) rad"),
     (lambda d: d["z"].update(T_bc=-0.002), r"z\.T_bc: -0\.002 is outside the allowed range \[0, inf\) s"),
     (lambda d: d["y"].update(stick_ratio=0.5), r"y\.stick_ratio: 0\.5 is outside the allowed range \[1, inf\)"),
     (lambda d: d["y"].update(K_a3=1e8), r"y\.K_a3: unknown key; allowed keys here: .*K_a1, K_a2"),
@@ -495,9 +495,9 @@ def _write(tmp_path: Path, data: Any) -> Path:
     (lambda d: d["x"].update(model="pmsm"), r"x\.model: unknown axis model 'pmsm'; allowed: ballscrew_2dof, "),
     (lambda d: d["x"].pop("model"), r"x\.model: missing required key"),
     (lambda d: d["y"].update(model=["twin_drive_4dof"]), r"y\.model: unknown axis model \['twin_drive_4dof'\]"),
-    (lambda d: d.pop("c"), r"axes\.yaml: c: missing axis"),
-    (lambda d: d.update(a={}), r"axes\.yaml: a: unknown axis; allowed axes: x, y, z, b, c"),
-    (lambda d: d.update(b=[1, 2]), r"axes\.yaml: b: expected a mapping, got a list"),
+    (lambda d: d.pop("c"), r"axes\.yaml: axes\.c: missing axis"),
+    (lambda d: d.update(a={}), r"axes\.yaml: axes\.a: unknown axis; allowed axes: x, y, z, b, c"),
+    (lambda d: d.update(b=[1, 2]), r"axes\.yaml: axes\.b: expected a mapping, got a list"),
     (lambda d: d["x"].update(K_pp="30"), r"x\.K_pp: expected a number in \(0, inf\) 1/s"),
 ])
 def test_bad_yaml_values_are_refused(tmp_path: Path, raw: dict[str, Any], edit: Any, match: str) -> None:
@@ -509,6 +509,6 @@ def test_bad_yaml_values_are_refused(tmp_path: Path, raw: dict[str, Any], edit: 
 def test_bad_files_are_refused(tmp_path: Path, raw: dict[str, Any]) -> None:
     with pytest.raises(ConfigError, match=r"missing\.yaml: cannot read file"):
         load_five_axis_axes(tmp_path / "missing.yaml")
-    with pytest.raises(ConfigError, match=r"\(top level\): expected a mapping, got a list"):
+    with pytest.raises(ConfigError, match=r"axes\.yaml: axes: expected a mapping, got a list"):
         parse_five_axis_axes([raw], "axes.yaml")
     assert load_five_axis_axes(_write(tmp_path, raw)) == load_five_axis_axes(AXES_YAML)

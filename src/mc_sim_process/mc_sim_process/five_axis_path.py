@@ -519,3 +519,33 @@ def ball_bar(p: FiveAxisParams, X: Any, Y: Any, Z: Any, b: Any, c: Any) -> BallB
     """Ball bar ``L``, ``dL`` and the normal deviation from actual axis positions (FK),
     each input (N,) in m / rad."""
     return ball_bar_from_pose(p, forward_kinematics(p, X, Y, Z, b, c).P_W)
+
+
+# --------------------------------------------------------------------------------------
+# The NC of the cone-frustum test (what nc_program plays, tick by tick)
+# --------------------------------------------------------------------------------------
+class PathProgram:
+    """The cone-frustum path as an NC program: at tick ``i`` (time ``i T_ipo``) the
+    ``nc/setpoints`` values of :func:`linear_hold` row ``min(i, N)``.
+
+    ``values(i)`` -> ``{"nc.<a>_set": q_i (m or rad), "nc.<a>_rate": v_i (m/s or rad/s)}``
+    for the joints x, y, z, b, c (physical b). The engine and the ``nc_program`` node call
+    the same method, so both feed the axes identical set points.
+
+    Args:
+        p: validated parameters; ``T_ipo`` must be the communication step and ``dt_servo``
+            the integration step of the run (the scenario loader sets both).
+    """
+
+    def __init__(self, p: FiveAxisParams) -> None:
+        self.params = p
+        self.hold = linear_hold(p)
+        self.start = {a: float(self.hold.position[0, j]) for j, a in enumerate(JOINTS)}
+
+    def values(self, i: int) -> dict[str, float]:
+        """Set points of tick ``i`` (>= 0); after the last IK point the last one, held."""
+        row = min(int(i), self.hold.position.shape[0] - 1)
+        q, v = self.hold.position[row], self.hold.velocity[row]
+        out = {f"nc.{a}_set": float(q[j]) for j, a in enumerate(JOINTS)}
+        out.update({f"nc.{a}_rate": float(v[j]) for j, a in enumerate(JOINTS)})
+        return out

@@ -1,0 +1,108 @@
+"""The five-axis machine of paper C run without ROS: the node graph's scheme in one loop.
+
+At tick k (time t_k, ticks of ``comm_step`` = the path's interpolation period T_ipo):
+
+* NC (:class:`~mc_sim_process.five_axis_path.PathProgram`): the IK point q_k of the path
+  at t_k and the secant rate v_k to the next one, for x, y, z, b, c;
+* every axis advances t_{k-1} -> t_k following the linear hold q_{k-1} + v_{k-1} (t -
+  t_{k-1}) of NC tick k-1 (so the reference at t is the IK's linear interpolation at t:
+  no command delay); it publishes its state at t_k.
+
+The axes are not coupled (no cutting force, spec C.2), so the graph's Jacobi scheme adds
+no coupling error: ``direct`` and ``lockstep`` are the same loop, and the node graph
+equals it bit for bit. Every axis starts at rest in static equilibrium at q_0. Records
+every tick through the one recording loop (:func:`~mc_sim_bringup.engines.recording.record_run`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mc_sim_core.errors import SimulationError
+from mc_sim_core.topics import FIVE_AXIS_JOINTS, FIVE_AXIS_TOPICS
+from mc_sim_drives.five_axis_params import MODELS
+from mc_sim_process.five_axis_path import PathProgram
+
+from mc_sim_bringup.engines.recording import Recording, RunResult, bag_metadata, measured_channels, record_run, \
+    require_tick_period
+from mc_sim_bringup.machines.five_axis import model_name
+from mc_sim_bringup.scenario import Scenario
+
+
+class FiveAxisEngine:
+    """Runs a five-axis scenario (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scn = scenario
+        self.program = PathProgram(scn.process.path)
+        self.drives = {}
+        self.modules = {}
+        for a in FIVE_AXIS_JOINTS:
+            params = scn.machine.axes[a]
+            entry = MODELS[model_name(params)]
+            self.drives[a] = entry.model(params, scn.dt, scn.source, "dt", q0=self.program.start[a])
+            self.modules[a] = entry.module
+        self.n_rows = scn.n_ticks + 1
+        self.period_ns = round(scn.comm_step * 1e9)
+        self.names = list(self._row(0).keys())
+        self.rec = np.zeros((self.n_rows, len(self.names)))
+        self._k = 0
+        self._sp_prev: dict[str, float] | None = None
+
+    def _row(self, k: int) -> dict[str, float]:
+        """NC set points of tick k and every axis's signals at t_k."""
+        values = self.program.values(k)
+        for a, drive in self.drives.items():
+            values.update(self.modules[a].axis_signals(f"feed_{a}", drive.state, drive.params))
+        return values
+
+    def run(self, *, bag: bool = True, overwrite: bool = False, chunk_ticks: int = 1000) -> RunResult:
+        """Run all ticks; record every tick; write the bag in chunks of ``chunk_ticks``.
+
+        Raises:
+            SimulationError: a state became NaN/inf; the bag holds every tick before it.
+        """
+        scn = self.scenario
+        require_tick_period(scn)
+        rec = Recording(topics=FIVE_AXIS_TOPICS, metadata=bag_metadata(scn, "lockstep", comm_step=repr(scn.comm_step)),
+                        events=[], measured=measured_channels(scn), sample_rate=1.0 / scn.comm_step,
+                        chunk_rows=chunk_ticks)
+        return record_run(scn, self, rec, bag=bag, overwrite=overwrite)
+
+    def advance(self, hi: int) -> tuple[int, SimulationError | None]:
+        """Ticks up to ``hi`` (exclusive); see :class:`~.recording.Stepper`."""
+        scn = self.scenario
+        n, dt = scn.substeps, scn.dt
+        for k in range(self._k, hi):
+            if k > 0:
+                sp = self._sp_prev
+                for a, drive in self.drives.items():
+                    v = sp[f"nc.{a}_rate"]
+                    drive.advance_ramp(n, sp[f"nc.{a}_set"] - v * dt, v, 0.0)
+            row = self._row(k)
+            self._sp_prev = row
+            vals = np.fromiter((row[name] for name in self.names), float, len(self.names))
+            bad = np.flatnonzero(~np.isfinite(vals))
+            if bad.size:
+                name = self.names[int(bad[0])]
+                self._k = k
+                model, _, state = name.partition(".")
+                return k, SimulationError(model, state, k * scn.comm_step, float(vals[bad[0]]))
+            self.rec[k] = vals
+        self._k = max(self._k, hi)
+        return hi, None
+
+    def signals(self, lo: int, hi: int) -> dict[str, np.ndarray]:
+        return {name: self.rec[lo:hi, i] for i, name in enumerate(self.names)}
+
+    def extra(self, n: int) -> dict[str, Any]:
+        return {"t": np.arange(n) * self.scenario.comm_step, "h": np.zeros((n, 0)), "passes": np.zeros((0, 5))}
+
+
+def five_axis_engine(scn: Scenario, name: str) -> tuple[FiveAxisEngine, str]:
+    """The five-axis engine for ``direct`` or ``lockstep``: one loop (the axes are not coupled)."""
+    return FiveAxisEngine(scn), "five-axis engine (node-graph scheme, no ROS; the axes are not coupled, so " \
+        f"'{name}' is exact)"
+

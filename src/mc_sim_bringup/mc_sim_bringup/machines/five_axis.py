@@ -1,0 +1,241 @@
+"""The table-tilting B/C five-axis machining center of paper C as machine kind ``five_axis``.
+
+What the registry entry (:mod:`mc_sim_core.machines`) names for this machine besides its
+models (:mod:`mc_sim_drives.ballscrew_axis`, ``twin_drive_axis``, ``direct_drive_axis``,
+:mod:`mc_sim_process.five_axis_path`, :mod:`mc_sim_process.tool_marks`) and its engine
+(:mod:`mc_sim_bringup.engines.five_axis`):
+
+* the machine file (``config/machines/five_axis.yaml``): ``axes`` with one mapping per
+  axis x, y, z, b, c (:func:`mc_sim_drives.five_axis_params.parse_five_axis_axes`);
+* the scenario: ``process`` names a path preset (``path``, default ``cone_frustum``:
+  ``config/five_axis/cone_frustum.yaml``) and overrides any of its keys except
+  ``T_ipo`` and ``dt_servo``, which are the scenario's ``comm_step`` and ``dt``; the
+  scenario's own key ``axes`` overrides axis parameters per axis (S1-matched, S3);
+* the node graph: ``nc_program`` playing the path (``program: cone_frustum``),
+  ``feed_axes`` hosting the five axes, each with its model and starting in static
+  equilibrium at the first IK point, sim_clock and the recorder; no spindle drive (the
+  spindle turns at its nominal speed, spec C.8) and no cutting process (forces are
+  negligible in paper C and not coupled, spec C.2);
+* the evaluation of a run (:func:`evaluate`): forward kinematics of the actual axis
+  positions, the ball bar and the TCP deviation along the surface normal (spec C.7), the
+  machined surface's tool marks (spec C.8), and the summary rows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mc_sim_core.errors import ConfigError, McSimError
+from mc_sim_core.params import from_mapping
+from mc_sim_core.topics import FIVE_AXIS_JOINTS, FIVE_AXIS_TOPICS
+from mc_sim_core.yamlio import check_keys, load_yaml, require_mapping
+from mc_sim_drives.five_axis_params import MODELS, parse_five_axis_axes
+from mc_sim_process.five_axis_path import FiveAxisParams, PathProgram
+from mc_sim_process.timeline import Timeline
+
+from mc_sim_bringup.graph import add_recorder, fields_of
+from mc_sim_bringup.scenario import Machine, Scenario, finish_scenario, resolve_ref
+
+#: the machine measures no motor current (ideal current loops): no current sensors
+MEASURED: tuple[str, ...] = ()
+#: path parameters a scenario may not set: they are its comm_step and dt
+RUN_KEYS = ("T_ipo", "dt_servo")
+#: participant -> the topic it publishes last in every tick (watched by sim_clock)
+WATCHED = {"nc_program": "nc/setpoints", "feed_axes": f"feed/{FIVE_AXIS_JOINTS[-1]}/joint_states"}
+
+
+@dataclass(frozen=True)
+class PathSetup:
+    """The process section of a five-axis scenario: the path followed (spec C.2-C.4)."""
+
+    path: FiveAxisParams
+    preset: str  #: the preset file's name (``cone_frustum``) or its path
+
+
+def load_five_axis_machine(data: dict, src: str, path: Path) -> Machine:
+    """The five-axis machine file: ``axes`` (x, y, z, b, c), optional ``machine``, ``description``."""
+    check_keys(data, src, "", {"axes"}, {"machine", "description"})
+    return Machine(name=str(data.get("machine", path.stem)), source=src, spindle=None, feed_x=None,
+                   kind="five_axis", axes=parse_five_axis_axes(data["axes"], src))
+
+
+def model_name(params: Any) -> str:
+    """The axis-model name (``feed_axes``' ``models`` entry) of one axis's parameters."""
+    return next(name for name, entry in MODELS.items() if type(params) is entry.params)
+
+
+def _axis_overrides(machine: Machine, data: Any, src: str) -> dict[str, Any]:
+    """The machine's axes with the scenario's ``axes`` overrides applied and validated."""
+    over = require_mapping(data if data is not None else {}, src, "axes")
+    out = dict(machine.axes)
+    for a, section in over.items():
+        if a not in out:
+            raise ConfigError(src, f"axes.{a}", f"unknown axis; allowed axes: {', '.join(out)}")
+        section = require_mapping(section, src, f"axes.{a}")
+        fields = {f.name for f in dataclasses.fields(out[a])}
+        for key in section:
+            if key not in fields:
+                raise ConfigError(src, f"axes.{a}.{key}", f"unknown key of axis model {model_name(out[a])}; allowed "
+                                  f"keys here: {', '.join(sorted(fields))}")
+        merged = {**dataclasses.asdict(out[a]), **section}
+        out[a] = from_mapping(type(out[a]), merged, src, f"axes.{a}")
+    return out
+
+
+def load_five_axis_scenario(path: Path, data: dict, machine: Machine, proc: dict, name: str, namespace: str,
+                            duration: float, dt: float, bag: Any, storage: str | None) -> Scenario:
+    """The five-axis part of :func:`~mc_sim_bringup.scenario.load_scenario` (spec C)."""
+    src = str(path)
+    for key in ("setpoints", "faults"):
+        if data.get(key):
+            raise ConfigError(src, key, "the five-axis machine follows its path program (process.path): no "
+                              f"{key} (allowed keys: process, axes)")
+    fields = [f.name for f in dataclasses.fields(FiveAxisParams)]
+    check_keys(proc, src, "process", set(), {"path", *[f for f in fields if f not in RUN_KEYS]})
+    ref = proc.pop("path", "cone_frustum")
+    if not isinstance(ref, str):
+        raise ConfigError(src, "process.path", f"expected a path preset name or file, got {ref!r}")
+    preset = resolve_ref(ref, path.parent, "five_axis")
+    base = dict(require_mapping(load_yaml(preset), str(preset), ""))
+    comm_step = data.get("comm_step", 1.0e-3)
+    merged = {**base, **proc, "T_ipo": comm_step, "dt_servo": dt}
+    params = FiveAxisParams.from_config(merged, src, "process")
+    axes = _axis_overrides(machine, data.get("axes"), src)
+    for a, p in axes.items():
+        MODELS[model_name(p)].model.check_step(p, dt, src, "dt")
+    try:
+        PathProgram(params)  # the IK of the whole path, refused outside the B range
+    except McSimError as exc:
+        raise ConfigError(src, "process", f"{exc}") from None
+    machine = dataclasses.replace(machine, axes=axes)
+    return finish_scenario(path, data, name, namespace, duration, dt, machine, PathSetup(params, ref), "",
+                           Timeline((), (), (), ()), bag, storage)
+
+
+def describe_five_axis(scn: Scenario) -> str:
+    """``mc-sim check``'s phrase: the path and its length."""
+    p = scn.process.path
+    return f"cone frustum {p.n_rev:g} rev, R_TCP {p.R_TCP * 1e3:g} mm, F {p.F * 6e4:g} mm/min"
+
+
+def path_metadata(scn: Scenario) -> str:
+    """``mc_sim.material`` of a five-axis bag: the path parameters (no cutting process)."""
+    return json.dumps({"path": scn.process.preset, **dataclasses.asdict(scn.process.path)}, sort_keys=True)
+
+
+def no_spindle_speed(params: Any) -> tuple[float, str]:
+    """The spindle is not modelled (it turns at its nominal speed): no speed limit to check."""
+    return math.inf, "no spindle drive modelled"
+
+
+def no_spindle_ratio(params: Any) -> float:
+    """No spindle drive: motor speed / spindle speed is 1 by definition."""
+    return 1.0
+
+
+def five_axis_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, timeout: float,
+                         real_time_factor: float, autostart: bool, diagnosis: bool) -> dict[str, dict[str, Any]]:
+    """The five-axis graph: nc_program (the path), feed_axes (x, y, z, b, c), sim_clock."""
+    if diagnosis:
+        raise ConfigError(scn.source, "diagnosis", "the five-axis machine has no tool diagnosis (no cutting process)")
+    p = scn.process.path
+    start = PathProgram(p).start
+    feed: dict[str, Any] = {**common, "axes": list(FIVE_AXIS_JOINTS),
+                            "models": [model_name(scn.machine.axes[a]) for a in FIVE_AXIS_JOINTS], "load_axes": []}
+    for a in FIVE_AXIS_JOINTS:
+        feed.update(fields_of(scn.machine.axes[a], f"feed_{a}"))
+        feed[f"feed_{a}.start"] = start[a]
+    out: dict[str, dict[str, Any]] = {
+        "nc_program": {**common, "kind": scn.kind, "program": "cone_frustum", **fields_of(p, "path")},
+        "feed_axes": feed,
+        "sim_clock": {"comm_step": scn.comm_step, "end_time": scn.duration, "participants": list(WATCHED.values()),
+                      "timeout": timeout, "real_time_factor": real_time_factor, "autostart": autostart,
+                      "lockstep_qos": common["lockstep_qos"]},
+    }
+    if bag is not None:
+        add_recorder(scn, out, bag, [tp.name for tp in FIVE_AXIS_TOPICS] + ["/clock"], common["share_clock"])
+    return out
+
+
+# --- evaluation of a run (spec C.7, C.8) -----------------------------------------------------
+@dataclass(frozen=True)
+class Evaluation:
+    """What the paper evaluates, from the actual axis positions after ``t_eval``.
+
+    Attributes:
+        t: sample times (s), shape (n,); theta: TCP angle about z_W (rad, unwrapped).
+        dL: ball-bar deviation L - R_TCP (m); d_n: TCP deviation along the surface normal (m).
+        marks: :class:`mc_sim_process.tool_marks.ToolMarks` of the window (None if too short).
+        following: axis -> largest |following error| in the window (m or rad).
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    dL: np.ndarray
+    d_n: np.ndarray
+    marks: Any
+    following: dict[str, float]
+
+
+def evaluation_window(p: FiveAxisParams, t_end: float) -> tuple[float, float]:
+    """The window the run is judged in (s): from ``t_eval`` (the start ramp's transient
+    gone) for one revolution of the path, or to the end of the run or of the path if that
+    comes first. One revolution: the surface is cut once (1.1 revolutions cut the first
+    0.1 again), and the path's end (a stop without deceleration ramp) stays outside."""
+    return p.t_eval, min(t_end, p.t_eval + p.period, p.duration)
+
+
+def evaluate(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray]) -> Evaluation:
+    """Ball bar, normal deviation, tool marks and following errors of a run's signals
+    (``feed_<a>.position`` and ``feed_<a>.following_error``) in :func:`evaluation_window`."""
+    from mc_sim_process.five_axis_path import ball_bar
+    from mc_sim_process.tool_marks import tool_marks_from_axes
+
+    p = scn.process.path
+    q = np.column_stack([signals[f"feed_{a}.position"] for a in FIVE_AXIS_JOINTS])
+    t0, t1 = evaluation_window(p, float(t[-1]) if t.size else 0.0)
+    m = (t >= t0) & (t <= t1)
+    bb = ball_bar(p, *q[m].T)
+    marks = None
+    if m.sum() > 2 and t1 - t0 > 4 * p.tooth_period:
+        marks = tool_marks_from_axes(p, t, q, t_start=t0, t_end=t1)
+    following = {a: float(np.max(np.abs(signals[f"feed_{a}.following_error"][m]))) if m.any() else float("nan")
+                 for a in FIVE_AXIS_JOINTS}
+    return Evaluation(t[m], bb.theta, bb.dL, bb.d_n, marks, following)
+
+
+def five_axis_rows(res: Any) -> list[str]:
+    """The run summary: following errors, ball bar, normal deviation and tool marks after t_eval."""
+    ev = evaluate(res.scenario, res.t, res.signals)
+    p = res.scenario.process.path
+    if ev.t.size == 0:
+        return [f"(the run ends before t_eval = {p.t_eval:g} s: nothing to evaluate)"]
+    # angles of the path (theta decreases along a CW run) at which each axis's command reverses
+    from mc_sim_process.five_axis_path import commands, reversal_angles
+
+    cmd = commands(p)
+    span = (ev.theta.min(), ev.theta.max())
+    unit = {a: ("urad", 1e6) if a in ("b", "c") else ("um", 1e6) for a in FIVE_AXIS_JOINTS}
+    rows = [f"evaluated {ev.t[0]:.3f}-{ev.t[-1]:.3f} s ({abs(ev.theta[-1] - ev.theta[0]) / (2 * math.pi):.3f} rev)",
+            "max |following error|: " + ", ".join(f"{a} {ev.following[a] * unit[a][1]:.1f} {unit[a][0]}"
+                                                 for a in FIVE_AXIS_JOINTS),
+            f"ball bar dL: {ev.dL.min() * 1e6:+.2f} .. {ev.dL.max() * 1e6:+.2f} um; normal deviation d_n: "
+            f"{ev.d_n.min() * 1e6:+.2f} .. {ev.d_n.max() * 1e6:+.2f} um"]
+    revs = []
+    for j, a in enumerate(FIVE_AXIS_JOINTS):
+        th = np.degrees(reversal_angles(cmd.theta, cmd.q[:, j]))
+        inside = [f"{v % 360:.1f}" for v in th if span[0] <= math.radians(v) <= span[1]]
+        revs.append(f"{a} {', '.join(inside) if inside else '-'}")
+    rows.append("commanded reversals in the window (path angle, deg): " + "; ".join(revs))
+    if ev.marks is not None:
+        for label, prof in (("bottom z_W = 0", ev.marks.bottom), (f"upper z_W = {p.a_p * 1e3:g} mm", ev.marks.upper)):
+            rows.append(f"tool marks {label}: {prof.psi.size} marks, {prof.n_disturbed} disturbed, "
+                        f"{prof.n_superseded} circles superseded, spacing nominal {prof.spacing_nominal * 1e6:.2f} um")
+    return rows

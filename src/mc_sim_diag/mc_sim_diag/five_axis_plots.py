@@ -1,0 +1,173 @@
+"""PNG figures of a five-axis run in the style of paper C (Sato et al. 2014), Figs. 9-11.
+
+From the recorded actual axis positions (``feed/<a>/joint_states``) through the forward
+kinematics (:mod:`mc_sim_process.five_axis_path`), with the path parameters the bag's
+metadata carries (``mc_sim.material``):
+
+* ``a_ball_bar``: the ball-bar deviation dL = |P_W| - R_TCP polar against the path angle,
+  5 um per division around the nominal circle (paper Fig. 10);
+* ``b_tcp_deviation``: dL and the TCP deviation along the surface normal d_n against the
+  path angle, with the commanded reversal angles of X, Y, Z and B marked (Fig. 11);
+* ``c_following``: the following error of each axis against time;
+* ``d_tool_marks``: the machined surface's marks in the bottom and upper profile planes:
+  spacing against the angle about the cone axis, disturbed marks highlighted (Fig. 9).
+
+Window: from the path's ``t_eval`` on (the start ramp left out, as the paper evaluates),
+or the ``--window`` given; the figure titles say which window they show.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from mc_sim_diag.bagio import BagData, BagError
+
+JOINTS = ("x", "y", "z", "b", "c")
+Window = tuple[float, float]
+
+
+def path_params(data: BagData) -> Any:
+    """The :class:`~mc_sim_process.five_axis_path.FiveAxisParams` of the run (bag metadata)."""
+    from mc_sim_core.errors import ConfigError
+    from mc_sim_process.five_axis_path import FiveAxisParams
+
+    try:
+        raw = json.loads(data.metadata.get("mc_sim.material", ""))
+        fields = {f.name for f in dataclasses.fields(FiveAxisParams)}
+        return FiveAxisParams.from_config({k: v for k, v in raw.items() if k in fields}, "bag metadata",
+                                          "mc_sim.material")
+    except (ValueError, AttributeError, ConfigError) as exc:
+        raise BagError(data.path, f"no five-axis path parameters in the metadata (mc_sim.material): {exc}") from None
+
+
+def _axes(data: BagData, win: Window) -> tuple[np.ndarray, np.ndarray]:
+    """Sample times (s) and actual axis positions (n, 5) inside ``win``, on common ticks."""
+    t = data.t("feed_x.position")
+    q = [data["feed_x.position"]]
+    for a in JOINTS[1:]:
+        ta = data.t(f"feed_{a}.position")
+        if ta.shape != t.shape or not np.array_equal(ta, t):
+            raise BagError(data.path, f"feed/{a}/joint_states and feed/x/joint_states are not on the same ticks")
+        q.append(data[f"feed_{a}.position"])
+    m = (t >= win[0]) & (t <= win[1])
+    return t[m], np.column_stack(q)[m]
+
+
+def _figure(nrows: int, height: float, polar: bool = False) -> tuple[Any, list[Any]]:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10.0, height), dpi=110, layout="constrained")
+    axes = fig.subplots(nrows, 1, subplot_kw={"projection": "polar"} if polar else None)
+    return fig, list(np.atleast_1d(axes))
+
+
+def _title(fig: Any, data: BagData, what: str, win: Window) -> None:
+    name = (data.scenario or {}).get("name") or data.path.name
+    fig.suptitle(f"{name}: {what} ({win[0]:.3g}-{win[1]:.3g} s)", fontsize=12, fontweight="bold")
+
+
+def fig_ball_bar(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Window) -> Any:
+    """Ball-bar trace, polar: radius = 25 um + dL at 5 um per division (paper Fig. 10)."""
+    from mc_sim_process.five_axis_path import ball_bar
+
+    bb = ball_bar(p, *q.T)
+    fig, (ax,) = _figure(1, 8.0, polar=True)
+    base = 25.0
+    ax.plot(bb.theta, base + bb.dL * 1e6, color="C0", lw=0.8, label="measured L - R$_{TCP}$")
+    ax.plot(np.linspace(0, 2 * math.pi, 361), np.full(361, base), color="0.5", lw=0.6, ls="--", label="nominal")
+    ax.set_ylim(0.0, base + 25.0)
+    ax.set_yticks(np.arange(0.0, base + 26.0, 5.0))
+    ax.set_yticklabels([f"{v - base:+.0f}" if v >= base - 20 else "" for v in np.arange(0.0, base + 26.0, 5.0)])
+    ax.set_title("ball-bar deviation dL (um, 5 um/div) against the path angle", fontsize=10)
+    ax.legend(loc="lower left", fontsize=8)
+    _title(fig, data, "ball bar", win)
+    return fig
+
+
+def fig_tcp_deviation(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Window) -> Any:
+    """dL and d_n against the path angle with the commanded reversals of X, Y, Z, B."""
+    from mc_sim_process.five_axis_path import ball_bar, commands, reversal_angles
+
+    bb = ball_bar(p, *q.T)
+    cmd = commands(p)
+    fig, (ax1, ax2) = _figure(2, 6.5)
+    deg = np.degrees(bb.theta)
+    ax1.plot(deg, bb.dL * 1e6, color="C0", lw=0.8, label="ball bar dL")
+    ax2.plot(deg, bb.d_n * 1e6, color="C3", lw=0.8, label="deviation along the surface normal d_n")
+    lo, hi = float(deg.min()), float(deg.max())
+    for j, a in enumerate(JOINTS[:4]):
+        for th in np.degrees(reversal_angles(cmd.theta, cmd.q[:, j])):
+            for k in range(-3, 4):
+                v = th + 360.0 * k
+                if lo <= v <= hi:
+                    for ax in (ax1, ax2):
+                        ax.axvline(v, color=f"C{j + 4}", lw=0.7, ls=":")
+                    ax1.text(v, 1.0, a.upper(), transform=ax1.get_xaxis_transform(), ha="center", va="bottom",
+                             fontsize=8, color=f"C{j + 4}")
+    for ax, lab in ((ax1, "dL (um)"), (ax2, "d_n (um)")):
+        ax.set_ylabel(lab)
+        ax.legend(loc="best", fontsize=8)
+        ax.set_xlim(hi, lo)  # CW: the path angle decreases along the run
+    ax2.set_xlabel("path angle theta (deg), in the order run; dotted: commanded reversal of the axis named")
+    _title(fig, data, "TCP deviation", win)
+    return fig
+
+
+def fig_following(data: BagData, t_all: np.ndarray, win: Window) -> Any:
+    """Following error (command - position) of each axis against time."""
+    fig, axes = _figure(5, 9.0)
+    for ax, a in zip(axes, JOINTS):
+        sig = f"feed_{a}.following_error"
+        ts = data.t(sig)
+        m = (ts >= win[0]) & (ts <= win[1])
+        rot = a in ("b", "c")
+        ax.plot(ts[m], data[sig][m] * (1e3 if rot else 1e6), color="C0", lw=0.7)
+        ax.set_ylabel(f"{a.upper()} ({'mrad' if rot else 'um'})")
+    axes[-1].set_xlabel("time t (s)")
+    _title(fig, data, "following errors", win)
+    return fig
+
+
+def fig_tool_marks(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Window) -> Any:
+    """Mark spacing in both profile planes against the angle about the cone axis."""
+    from mc_sim_process.tool_marks import tool_marks_from_axes
+
+    marks = tool_marks_from_axes(p, t, q, t_start=float(t[0]), t_end=float(t[-1]))
+    fig, axes = _figure(2, 6.5)
+    for ax, prof, lab in ((axes[0], marks.bottom, "bottom z_W = 0"),
+                          (axes[1], marks.upper, f"upper z_W = {p.a_p * 1e3:g} mm")):
+        psi = np.degrees(prof.psi[:-1])
+        ax.plot(psi, prof.spacing * 1e6, color="C0", lw=0.6, label=f"mark spacing ({lab})")
+        bad = prof.disturbed[:-1]
+        ax.plot(psi[bad], prof.spacing[bad] * 1e6, "o", ms=3, color="C3",
+                label=f"disturbed ({prof.n_disturbed} of {prof.psi.size})")
+        ax.axhline(prof.spacing_nominal * 1e6, color="0.5", lw=0.6, ls="--", label="nominal")
+        ax.set_ylabel("spacing (um)")
+        ax.legend(loc="best", fontsize=8)
+        if psi.size:
+            ax.set_xlim(psi.max(), psi.min())
+    axes[1].set_xlabel("angle about the cone axis psi (deg), in the order cut")
+    _title(fig, data, "tool marks on the machined surface", win)
+    return fig
+
+
+def build_five_axis_figures(data: BagData, *, window: Window | None = None, zoom: Window | None = None) -> dict:
+    """The five-axis figures of ``data`` (see the module doc); ``zoom`` is not used."""
+    p = path_params(data)
+    t_all = data.t("feed_x.position")
+    if t_all.size < 2:
+        raise BagError(data.path, "fewer than two samples of feed/x/joint_states")
+    win = window or (min(p.t_eval, float(t_all[-1])), float(t_all[-1]))
+    t, q = _axes(data, win)
+    if t.size < 2:
+        raise BagError(data.path, f"window {win[0]:g}..{win[1]:g} s holds fewer than two samples")
+    figs = {"a_ball_bar": fig_ball_bar(data, p, t, q, win), "b_tcp_deviation": fig_tcp_deviation(data, p, t, q, win),
+            "c_following": fig_following(data, t_all, win)}
+    if t[-1] - t[0] > 4 * p.tooth_period:
+        figs["d_tool_marks"] = fig_tool_marks(data, p, t, q, win)
+    return figs
