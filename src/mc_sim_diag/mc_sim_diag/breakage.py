@@ -77,20 +77,20 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.params import from_mapping, param
+from mc_sim_diag.detector import ERROR, OK, WARN, Alarm, DetectorMixin, DetectorStatus, MachineInfo
 
 TWO_PI = 2.0 * math.pi
 CHANNELS = ("spindle.I_A", "feed_x.I_MF")
 SHORT = {"spindle.I_A": "I_A", "feed_x.I_MF": "I_MF", "combined": "I_A+I_MF"}
 REQUIRED = ("spindle.I_A", "feed_x.I_MF", "spindle.phi_SH", "nc.omega_M_set", "nc.v_set")
 
-OK, WARN, ERROR = "OK", "WARN", "ERROR"
 
 
 @dataclass(frozen=True)
@@ -232,19 +232,6 @@ class DetectionEvent:
         return asdict(self)
 
 
-@dataclass
-class DetectorStatus:
-    """Diagnostic status: ``level`` OK / WARN / ERROR, a message and key-values."""
-
-    level: str = OK
-    message: str = "idle"
-    values: dict[str, Any] = field(default_factory=dict)
-
-    def key_values(self) -> list[tuple[str, str]]:
-        """(key, value) strings, as in ``diagnostic_msgs/KeyValue``."""
-        return [(k, f"{v:.6g}" if isinstance(v, float) else str(v)) for k, v in self.values.items()]
-
-
 def _median(values: deque) -> float:
     srt = sorted(values)
     n = len(srt)
@@ -326,8 +313,13 @@ class _Channel:
         return 1.4826 * _median(self.air) * math.sqrt(self.air_T / T_sector)
 
 
-class BreakageDetector:
+class BreakageDetector(DetectorMixin):
     """Streaming tool-breakage detector for a z-tooth cutter.
+
+    Implements :class:`mc_sim_diag.detector.Detector`; its :attr:`score` is the largest
+    decision value of the sectors closed by the last sample: ``max(s, total / k_combined)``
+    of every deciding sector (``s`` its channel's score, ``total`` the two channels' sum for
+    the same tooth pass once both are scored), so ``score >= 1`` is the alarm rule.
 
     Args:
         params: detector settings.
@@ -335,6 +327,21 @@ class BreakageDetector:
         motor_per_spindle: ratio main motor speed / spindle speed (i_B i_G; 1.5 for the MC5).
         trace: keep every sector's values in :attr:`trace` (tuning, plots).
     """
+
+    requires = REQUIRED
+    optional = ("spindle.omega_SH",)
+    params_class = BreakageDetectorParams
+    config_section = "detector"
+    tool_kind = "cutter"
+    machine_data = ("z", "gear_ratio")
+
+    @classmethod
+    def create(cls, params: BreakageDetectorParams | None, machine: MachineInfo) -> "BreakageDetector":
+        """A detector for the cutter ``machine.z`` on a spindle with ``machine.gear_ratio``."""
+        if machine.z is None or machine.gear_ratio is None:
+            raise ConfigError("detector", "z" if machine.z is None else "gear_ratio",
+                              "missing: the tooth breakage detector needs the tooth count and the gear ratio")
+        return cls(params, machine.z, machine.gear_ratio)
 
     def __init__(self, params: BreakageDetectorParams | None = None, z: int = 6, motor_per_spindle: float = 1.5,
                  *, trace: bool = False) -> None:
@@ -366,6 +373,7 @@ class BreakageDetector:
         self._relearn = False
         self._w_set = 0.0
         self._t_unsteady = math.inf
+        self._score_now = math.nan
 
     # ------------------------------------------------------------------
     def _rearm(self, w_set: float) -> None:
@@ -401,6 +409,7 @@ class BreakageDetector:
         except KeyError as exc:
             raise KeyError(f"sample lacks {exc.args[0]!r}; needed: {', '.join(REQUIRED)}") from None
         p = self.p
+        self._score_now = math.nan
         w_set = w_m_set / self.ratio  # spindle speed set point, rad/s
         omega = sample.get("spindle.omega_SH")
         if omega is None and self.prev is not None and t > self.prev[0]:
@@ -467,6 +476,16 @@ class BreakageDetector:
         """Current diagnostic status (built on demand: level, message, key-values)."""
         return self._build_status(self._t, self._event_now)
 
+    @property
+    def score(self) -> float:
+        """Decision score of the last sample (alarm at >= 1); NaN if it closed no deciding sector."""
+        return self._score_now
+
+    def alarms(self) -> list[Alarm]:
+        """The detections as :class:`~mc_sim_diag.detector.Alarm` (tooth as refined)."""
+        return [Alarm(t=e.t, score=e.score, tooth=e.tooth, channel=e.channel)
+                for e in self.events]
+
     def _sector(self, ch: _Channel, k: int, F: float, t_end: float, t: float, phi: float, mode: str):
         p = self.p
         z = self.z
@@ -513,6 +532,9 @@ class BreakageDetector:
                 pend = self._pending.setdefault(q, {})
                 pend[ch.name] = score
                 total = sum(pend.values()) if len(pend) == len(CHANNELS) else -math.inf
+                value = max(score, total / p.k_combined)
+                if not value <= self._score_now:  # also replaces NaN
+                    self._score_now = value
                 for old_q in [j for j in self._pending if j < q - z]:
                     del self._pending[old_q]
                 if self._ident is not None:

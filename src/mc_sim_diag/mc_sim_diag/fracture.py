@@ -100,7 +100,7 @@ import numpy as np
 
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.params import from_mapping, param
-from mc_sim_diag.breakage import ERROR, OK, WARN, DetectorStatus
+from mc_sim_diag.detector import ERROR, OK, WARN, Alarm, DetectorMixin, DetectorStatus, MachineInfo
 
 __all__ = ["ERROR", "OK", "WARN", "REQUIRED", "DetectorStatus", "FractureDetector", "FractureDetectorParams",
            "FractureEvent", "detect_fracture", "load_params", "load_params_file"]
@@ -252,13 +252,31 @@ def _median(values) -> float:
     return srt[n // 2] if n % 2 else 0.5 * (srt[n // 2 - 1] + srt[n // 2])
 
 
-class FractureDetector:
+class FractureDetector(DetectorMixin):
     """Streaming insert-fracture detector for a lathe spindle (see the module docstring).
+
+    Implements :class:`mc_sim_diag.detector.Detector`. Its :attr:`score` is the persisted
+    step score: ``max(min(s), min(-s))`` over the last ``persist_s`` of step scores ``s =
+    dev / thr`` (so ``score >= 1`` is the step alarm rule), or, at the no-cut check, the
+    ratio ``limit / L`` of the expected to the found cutting share (alarm at >= 1, at most
+    1000); NaN for a sample without a decision.
 
     Args:
         params: detector settings (default :class:`FractureDetectorParams`).
         trace: keep every decision sample's values in :attr:`trace` (tuning, plots).
     """
+
+    requires = REQUIRED
+    optional = ()
+    params_class = FractureDetectorParams
+    config_section = "fracture_detector"
+    tool_kind = "insert"
+    machine_data = ()
+
+    @classmethod
+    def create(cls, params: FractureDetectorParams | None, machine: MachineInfo) -> "FractureDetector":
+        """A detector with settings ``params`` (the machine data are settings of its own: k_J, k_v)."""
+        return cls(params)
 
     def __init__(self, params: FractureDetectorParams | None = None, *, trace: bool = False) -> None:
         self.p = params or FractureDetectorParams()
@@ -292,9 +310,11 @@ class FractureDetector:
         self._event_now: FractureEvent | None = None
         self._last: dict[str, float] = {}
         self._refine: dict | None = None
+        self._score_now = math.nan
         self._new_segment()
 
     def _new_segment(self) -> None:
+        self._recent: deque = deque(maxlen=self.persist_n)  # last step scores (the persistence rule)
         self.base: float | None = None
         self.n_base = 0
         self.ref: deque = deque(maxlen=self.n_ref)  # (window mean, acceleration)
@@ -358,6 +378,7 @@ class FractureDetector:
         p = self.p
         t = float(t)
         event = None
+        self._score_now = math.nan
         # --- set-point changes: a new segment, blind for the settling time
         sp = (w_m_set, d, f)
         if sp != self.sp:
@@ -473,6 +494,9 @@ class FractureDetector:
                     self._t_exc = t - 1.0 / p.sample_rate_hz
             else:
                 self._t_exc = None
+            self._recent.append(score)
+            if len(self._recent) == self.persist_n:
+                self._score_now = max(min(self._recent), -max(self._recent))
             sign = 1 if score >= 1.0 else (-1 if score <= -1.0 else 0)
             if sign != 0 and sign == self._run_sign:
                 self._run += 1
@@ -521,6 +545,9 @@ class FractureDetector:
         else:
             expected = math.nan
             limit = p.no_cut_abs_A
+        value = min(limit / L, 1000.0) if L > 0 else 1000.0
+        if not value <= self._score_now:
+            self._score_now = value
         if not L < limit:
             return None
         step = L - expected if math.isfinite(expected) else -limit
@@ -555,6 +582,15 @@ class FractureDetector:
         self._refine = None
 
     # ------------------------------------------------------------------
+    @property
+    def score(self) -> float:
+        """Decision score of the last sample (alarm at >= 1); NaN if it decided nothing."""
+        return self._score_now
+
+    def alarms(self) -> list[Alarm]:
+        """The detections as :class:`~mc_sim_diag.detector.Alarm` (insert 1, onset estimate)."""
+        return [Alarm(t=e.t, score=abs(e.score), tooth=1, channel=e.check, t_onset=e.t_onset) for e in self.events]
+
     @property
     def status(self) -> DetectorStatus:
         """Current diagnostic status (built on demand: level, message, key-values)."""
