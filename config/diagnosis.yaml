@@ -67,3 +67,15 @@ dataset:
   exit_s: 0.3        # s, simulated time after the exit starts
   record_rate: 10000.0    # Hz, engine recording rate (sensor-model input)
   sample_rate: 1000.0     # Hz, ADC / bag sampling rate of the data set
+
+# Baseline detector (mc_sim_diag.baseline.RevolutionStepParams, `--detector revolution_step`):
+# a fixed threshold on the revolution-to-revolution change of the spindle current's
+# tooth-sector means. Every key is optional; all values are [PROP] choices, not tuned.
+baseline_detector:
+  threshold_A: 0.5        # A, alarm when a tooth sector's mean spindle current dropped by at least this within one revolution [PROP]
+  engage_center_deg: 270.0      # deg, tooth angle at the middle of the engagement arc (spec A.7)
+  lag_deg: 90.0       # deg, fixed angle by which the sector grid trails the tooth in the middle of its arc [PROP]
+  settle_s: 0.35       # s, suspension after a change of the spindle speed or feed set point [PROP]
+  min_sector_samples: 2          # -, fewest samples of a sector that give a feature
+  warn_ratio: 0.6        # -, score above which the status is WARN
+  latch: true       # -, stay in ERROR after the first alarm (scoring sets false: every alarm counts)
