@@ -25,44 +25,24 @@ the detector's [PROP] thresholds were tuned.
 from __future__ import annotations
 
 import argparse
-import math
 import multiprocessing as mp
 import sys
 import time
 from dataclasses import replace
 
-import numpy as np
 
-from mc_sim_diag.breakage import BreakageDetectorParams, detect
-from mc_sim_bringup.dataset import DatasetConfig, RunRecord, generate, load_sensor_profile
+from mc_sim_diag.breakage import BreakageDetector, BreakageDetectorParams
+from mc_sim_diag.scoring import evaluate_run, summarize, truth_from_labels
+from mc_sim_bringup.dataset import DatasetConfig, RunRecord, generate, labels_row, load_sensor_profile
 
 
-def evaluate(rec: RunRecord, params: BreakageDetectorParams) -> dict:
-    """Detector outcome of one run: events, detection, delays, false alarms, cut time."""
+def evaluate(rec: RunRecord, params: BreakageDetectorParams):
+    """Detector outcome of one run (:func:`mc_sim_diag.scoring.evaluate_run`, the evaluation
+    of ``mc-sim score``): alarms, detection and delays, false alarms, cut time."""
     sp = rec.spec
-    events = detect(rec.t, rec.signals, sp.z, params)
-    phi = rec.signals["spindle.phi_SH"]
-
-    def angle(t: float) -> float:
-        return float(np.interp(t, rec.t, phi))
-
-    t_end_ok = sp.t_break if sp.broken else math.inf
-    false = [e for e in events if e.t < t_end_ok]
-    out = {"spec": sp, "events": events, "false": false, "detected": None}
-    c0 = sp.t_first_contact if sp.t_first_contact is not None else sp.t_feed
-    c1 = sp.t_cut_end if sp.t_cut_end is not None else sp.duration
-    out["cut_s"] = max(0.0, min(c1, t_end_ok) - c0)
-    if sp.broken:
-        hits = [e for e in events if e.t >= sp.t_break]
-        if hits:
-            e = hits[0]
-            raw = (angle(e.t) - angle(sp.t_onset)) / (2 * math.pi)
-            rev_on = max(0.0, raw)
-            rev_b = (angle(e.t) - angle(sp.t_break)) / (2 * math.pi)
-            out["detected"] = {"event": e, "rev": rev_on, "passes": rev_on * sp.z, "rev_from_break": rev_b,
-                               "passes_from_break": rev_b * sp.z, "tooth_ok": e.tooth == sp.tooth,
-                               "partial": raw < 0}
-    return out
+    res = evaluate_run(BreakageDetector(params, sp.z, 1.5), rec.t, rec.signals, truth_from_labels(labels_row(sp)))
+    res.info = sp
+    return res
 
 
 def _eval_job(job):
@@ -82,67 +62,57 @@ def conditions(sp) -> str:
     return s
 
 
-def report(results: list[dict], wall: dict) -> int:
-    broken = [r for r in results if r["spec"].broken]
-    healthy = [r for r in results if not r["spec"].broken]
-    det = [r for r in broken if r["detected"] is not None]
-    miss = [r for r in broken if r["detected"] is None]
-    rev = np.array([r["detected"]["rev"] for r in det])
-    pas = np.array([r["detected"]["passes"] for r in det])
-    rev_b = np.array([r["detected"]["rev_from_break"] for r in det])
-    pas_b = np.array([r["detected"]["passes_from_break"] for r in det])
-    late = [r for r in det if r["detected"]["rev"] > 1.0]
-    tooth_ok = sum(r["detected"]["tooth_ok"] for r in det)
-    fa = [(r, e) for r in results for e in r["false"]]
-    cut_h = sum(r["cut_s"] for r in results) / 3600.0
-    fa_runs = {id(r) for r, _ in fa}
+def report(results: list, wall: dict) -> int:
+    s = summarize(results)
+    broken = [r for r in results if r.truth.broken]
+    det = [r for r in broken if r.detected is not None]
+    miss = [r for r in broken if r.detected is None]
+    late = [r for r in det if not r.within_1_rev]
+    fa = [(r, e) for r in results for e in r.false]
 
-    def stat(a: np.ndarray) -> str:
-        return f"{np.median(a):6.2f} | {a.max():6.2f}" if a.size else "   n/a |    n/a"
+    def stat(key: str) -> str:
+        d = s[key]
+        return f"{d['median']:6.2f} | {d['max']:6.2f}" if d["median"] is not None else "   n/a |    n/a"
 
-    n_b = len(broken)
-    print(f"\nTool-breakage detection benchmark: {len(results)} runs ({len(healthy)} healthy, {n_b} broken)")
+    n_b = s["broken"]
+    print(f"\nTool-breakage detection benchmark: {s['runs']} runs ({s['healthy']} healthy, {n_b} broken)")
     print(f"generation {wall['gen']:.1f} s, detection {wall['det']:.1f} s on {wall['workers']} workers\n")
     print("| metric | value | target |")
     print("|---|---|---|")
-    print(f"| detection rate | {len(det)}/{n_b} = {len(det) / max(n_b, 1):.1%} | 100 % |")
-    print(f"| detected within 1 spindle revolution of the onset | {len(det) - len(late)}/{n_b} | all |")
-    print(f"| delay, tooth passes from onset (median / max) | {stat(pas)} | median <= 2 |")
-    print(f"| delay, revolutions from onset (median / max) | {stat(rev)} | max <= 1 |")
-    print(f"| delay, tooth passes from breakage time (median / max) | {stat(pas_b)} | (info) |")
-    print(f"| delay, revolutions from breakage time (median / max) | {stat(rev_b)} | (info) |")
-    n_part = sum(r["detected"]["partial"] for r in det)
-    print(f"| detected already in the partially missed pass (delay 0) | {n_part}/{len(det)} | (info) |")
-    print(f"| estimated tooth correct | {tooth_ok}/{len(det)} | (info) |")
-    print(f"| false alarms | {len(fa)} in {len(fa_runs)} runs | 0 |")
-    print(f"| cutting time monitored | {cut_h * 3600:.1f} s = {cut_h:.4f} h | |")
-    rate = len(fa) / cut_h if cut_h > 0 else math.nan
-    bound = 3.0 / cut_h if cut_h > 0 else math.nan
-    print(f"| false alarms per hour of cutting | {rate:.1f} /h (95 % upper bound {bound:.0f} /h) | 0 |")
-    chans = {}
-    for r in det:
-        chans[r["detected"]["event"].channel] = chans.get(r["detected"]["event"].channel, 0) + 1
-    print(f"| deciding channel | {', '.join(f'{k}: {v}' for k, v in sorted(chans.items()))} | (info) |")
+    print(f"| detection rate | {s['detected']}/{n_b} = {s['detected'] / max(n_b, 1):.1%} | 100 % |")
+    print(f"| detected within 1 spindle revolution of the onset | {s['detected_within_1_rev']}/{n_b} | all |")
+    print(f"| delay, tooth passes from onset (median / max) | {stat('delay_passes')} | median <= 2 |")
+    print(f"| delay, revolutions from onset (median / max) | {stat('delay_rev')} | max <= 1 |")
+    print(f"| delay, tooth passes from breakage time (median / max) | {stat('delay_from_fault_passes')} | (info) |")
+    print(f"| delay, revolutions from breakage time (median / max) | {stat('delay_from_fault_rev')} | (info) |")
+    print(f"| detected already in the partially missed pass (delay 0) | {s['partial']}/{s['detected']} | (info) |")
+    print(f"| estimated tooth correct | {s['tooth_correct']}/{s['detected']} | (info) |")
+    print(f"| false alarms | {s['false_alarms']} in {s['false_alarm_runs']} runs | 0 |")
+    cut_h = s["cutting_h"]
+    print(f"| cutting time monitored | {s['cutting_s']:.1f} s = {cut_h:.4f} h | |")
+    print(f"| false alarms per hour of cutting | {s['false_alarms_per_h']:.1f} /h (95 % upper bound "
+          f"{s['false_alarms_per_h_upper95']:.0f} /h) | 0 |")
+    print(f"| deciding channel | {', '.join(f'{k}: {v}' for k, v in s['deciding_channel'].items())} | (info) |")
     if miss:
         print("\nMisses:")
         for r in miss:
-            print("  " + conditions(r["spec"]))
+            print("  " + conditions(r.info))
     if late:
         print("\nDetected later than one revolution after the onset:")
         for r in late:
-            d = r["detected"]
-            print(f"  {conditions(r['spec'])} -> {d['rev']:.2f} rev ({d['passes']:.1f} passes)")
+            d = r.detected
+            print(f"  {conditions(r.info)} -> {d['rev']:.2f} rev ({d['passes']:.1f} passes)")
     if fa:
         print("\nFalse alarms:")
         for r, e in fa:
-            print(f"  {conditions(r['spec'])} -> alarm at {e.t:.4f} s, tooth {e.tooth}, {e.channel}, score {e.score:.2f}")
-    wrong = [r for r in det if not r["detected"]["tooth_ok"]]
+            print(f"  {conditions(r.info)} -> alarm at {e.t:.4f} s, tooth {e.tooth}, {e.channel}, score {e.score:.2f}")
+    wrong = [r for r in det if not r.detected["tooth_ok"]]
     if wrong:
         print("\nWrong tooth estimate (true -> estimated):")
         for r in wrong:
-            sp = r["spec"]
-            print(f"  run {sp.index:3d}: z={sp.z} tooth {sp.tooth} -> {r['detected']['event'].tooth}")
-    ok = not miss and not late and not fa and (pas.size == 0 or np.median(pas) <= 2)
+            sp = r.info
+            print(f"  run {sp.index:3d}: z={sp.z} tooth {sp.tooth} -> {r.detected['alarm'].tooth}")
+    ok = not miss and not late and not fa and (not det or s["delay_passes"]["median"] <= 2)
     print("\nall targets met" if ok else "\nTARGETS NOT MET")
     return 0 if ok else 1
 

@@ -97,8 +97,12 @@ def lathe_run(sp: dict) -> lathe_sim.LatheRun:
                               noise_rms=0.05 * sp["noise"], seed=sp["seed"], entry_ramp_s=sp["ramp"])
 
 
-def evaluate(job: tuple[dict, dict]) -> dict:
-    from mc_sim_diag.fracture import FractureDetector, detect_fracture, load_params
+def evaluate(job: tuple[dict, dict]):
+    """Simulate one run and score the detector on it with :func:`mc_sim_diag.scoring.evaluate_run`
+    (the evaluation of ``mc-sim score``); the benchmark's own extras (healthy score margin,
+    speed droop, blind windows) go into ``result.info``."""
+    from mc_sim_diag.fracture import FractureDetector, load_params
+    from mc_sim_diag.scoring import RunTruth, evaluate_run
 
     sp, overrides = job
     t0 = time.perf_counter()
@@ -106,110 +110,104 @@ def evaluate(job: tuple[dict, dict]) -> dict:
     t1 = time.perf_counter()
     params = replace(load_params({**overrides}), latch=False)
     det = FractureDetector(params, trace=True)
-    events = detect_fracture(res["t"], res["signals"], detector=det)
+    t_on, t_off = round(sp["t_on"], 3), round(sp["t_off"], 3)
+    frac = sp["fracture"]
+    truth = RunTruth(index=sp["index"], broken=bool(frac), t_fault=frac[0] if frac else None,
+                     t_onset=frac[0] if frac else None, tooth=None, z=1, t_cut_start=t_on, t_cut_end=t_off)
+    out = evaluate_run(det, res["t"], res["signals"], truth)
     t2 = time.perf_counter()
     t = res["t"]
     sig = res["signals"]
     w = sig["spindle.omega_S"]
-    phi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))])
-    t_on, t_off = round(sp["t_on"], 3), round(sp["t_off"], 3)
-    frac = sp["fracture"]
     t_end_ok = frac[0] if frac else math.inf
-    false = [e for e in events if e.t < t_end_ok]
-    out = {"spec": sp, "false": false, "detected": None, "cut_s": max(0.0, min(t_off, t_end_ok) - t_on),
-           "wall": (t1 - t0, t2 - t1)}
+    info = {"spec": sp, "wall": (t1 - t0, t2 - t1)}
     # margin: largest |score| while healthy (alarm at 1), with its time
     healthy = [(abs(r["score"]), r["t"]) for r in det.trace if r["t"] < t_end_ok]
-    out["max_score"] = max(healthy) if healthy else (0.0, math.nan)
+    info["max_score"] = max(healthy) if healthy else (0.0, math.nan)
     # speed droop: largest shortfall of the spindle speed below its set point in the cut
     w_set = sig["nc.omega_M_set"] * 0.5
     m = (t >= t_on + 0.2) & (t < t_off)
-    out["droop"] = float(np.max((w_set[m] - w[m]) / w_set[m])) if m.any() else 0.0
+    info["droop"] = float(np.max((w_set[m] - w[m]) / w_set[m])) if m.any() else 0.0
     if frac:
-        hits = [e for e in events if e.t >= frac[0]]
-        if hits:
-            e = hits[0]
-            rev = float((np.interp(e.t, t, phi) - np.interp(frac[0], t, phi)) / (2 * math.pi))
-            out["detected"] = {"event": e, "ms": (e.t - frac[0]) * 1e3, "rev": rev}
         # blind windows: within settle + 2 windows + learn_min after the entry or a set-point change
         p = params
         marks = [(t_on, p.settle_load_s)]
         if sp["change"] != "none":
             marks.append((round(sp["t_change"], 3), p.settle_speed_s if sp["change"] == "speed" else p.settle_load_s))
-        out["blind"] = any(0.0 <= frac[0] - tm < st + 2 * p.window_s + p.learn_min_s for tm, st in marks)
+        info["blind"] = any(0.0 <= frac[0] - tm < st + 2 * p.window_s + p.learn_min_s for tm, st in marks)
+    out.info = info
     return out
 
 
-def conditions(r: dict) -> str:
-    sp = r["spec"]
+def event(r):
+    """The detector's own event (FractureEvent, step refined) of a detected run."""
+    return r.events[r.detected["index"]]
+
+
+def conditions(r) -> str:
+    sp = r.info["spec"]
     s = (f"run {sp['index']:3d}: n={sp['rpm']:6.1f} rpm d={sp['d']:.2f} mm f={sp['f']:.3f} mm/rev "
          f"noise x{sp['noise']:.2f} cut {sp['t_on']:.3f}..{sp['t_off']:.3f} s")
     if sp["change"] != "none":
         unit = {"depth": "mm", "feed": "mm/rev", "speed": "rpm"}[sp["change"]]
         s += f", {sp['change']} -> {sp['new']:.3f} {unit} at {sp['t_change']:.3f} s"
-    if r["droop"] > 0.02:
-        s += f", droop {r['droop']:.0%}"
+    if r.info["droop"] > 0.02:
+        s += f", droop {r.info['droop']:.0%}"
     if sp["fracture"]:
         s += f" | fracture x{sp['fracture'][1]:.2f} at {sp['fracture'][0]:.3f} s"
-        if r.get("blind"):
+        if r.info.get("blind"):
             s += " (in a blind window)"
     return s
 
 
-def report(results: list[dict], wall: float, workers: int) -> None:
-    faulty = [r for r in results if r["spec"]["fracture"]]
-    healthy = [r for r in results if not r["spec"]["fracture"]]
-    det = [r for r in faulty if r["detected"] is not None]
-    miss = [r for r in faulty if r["detected"] is None]
-    ms = np.array([r["detected"]["ms"] for r in det])
-    rev = np.array([r["detected"]["rev"] for r in det])
-    fa = [(r, e) for r in results for e in r["false"]]
-    cut_s = sum(r["cut_s"] for r in results)
-    cut_h = cut_s / 3600.0
-    n_f = len(faulty)
-    sim_s = sum(r["wall"][0] for r in results)
-    det_s = sum(r["wall"][1] for r in results)
-    print(f"\nInsert-fracture detection benchmark (lathe, spec B): {len(results)} runs "
-          f"({len(healthy)} healthy, {n_f} with a fracture)")
+def report(results: list, wall: float, workers: int) -> None:
+    from mc_sim_diag.scoring import stats, summarize
+
+    s = summarize(results)
+    faulty = [r for r in results if r.truth.broken]
+    det = [r for r in faulty if r.detected is not None]
+    miss = [r for r in faulty if r.detected is None]
+    fa = [(r, ev) for r in results for ev, a in zip(r.events, r.alarms)
+          if a.t < (r.truth.t_fault if r.truth.broken else math.inf)]
+    n_f = s["broken"]
+    sim_s = sum(r.info["wall"][0] for r in results)
+    det_s = sum(r.info["wall"][1] for r in results)
+    print(f"\nInsert-fracture detection benchmark (lathe, spec B): {s['runs']} runs "
+          f"({s['healthy']} healthy, {n_f} with a fracture)")
     print(f"wall {wall:.1f} s on {workers} workers (simulation {sim_s:.1f} s, detection {det_s:.1f} s CPU)\n")
     print("| metric | value |")
     print("|---|---|")
-    print(f"| detection rate | {len(det)}/{n_f} = {len(det) / max(n_f, 1):.1%} |")
-    n_blind = sum(bool(r.get("blind")) for r in faulty)
-    n_blind_det = sum(bool(r.get("blind")) for r in det)
+    print(f"| detection rate | {s['detected']}/{n_f} = {s['detected'] / max(n_f, 1):.1%} |")
+    n_blind = sum(bool(r.info.get("blind")) for r in faulty)
+    n_blind_det = sum(bool(r.info.get("blind")) for r in det)
     print(f"| fractures inside a blind window (entry / set-point change) | {n_blind} ({n_blind_det} detected) |")
-    out_blind = [r for r in det if not r.get("blind")]
-    n_ob = sum(not r.get("blind") for r in faulty)
+    out_blind = [r for r in det if not r.info.get("blind")]
+    n_ob = sum(not r.info.get("blind") for r in faulty)
     print(f"| detection rate outside the blind windows | {len(out_blind)}/{n_ob} |")
 
-    def stat(a: np.ndarray, fmt: str) -> str:
-        return f"{np.median(a):{fmt}} / {a.max():{fmt}}" if a.size else "n/a"
+    def stat(d: dict, fmt: str, scale: float = 1.0) -> str:
+        return f"{d['median'] * scale:{fmt}} / {d['max'] * scale:{fmt}}" if d["median"] is not None else "n/a"
 
-    print(f"| delay from the fracture, ms (median / max) | {stat(ms, '.1f')} |")
-    print(f"| delay, spindle revolutions (median / max) | {stat(rev, '.3f')} |")
-    ob = np.array([r["detected"]["ms"] for r in out_blind])
-    print(f"| delay outside the blind windows, ms (median / max) | {stat(ob, '.1f')} |")
-    steps = [r for r in det if r["detected"]["event"].check == "step"]
-    err = np.array([r["detected"]["event"].factor_est - r["spec"]["fracture"][1] for r in steps])
+    print(f"| delay from the fracture, ms (median / max) | {stat(s['delay_from_fault_s'], '.1f', 1e3)} |")
+    print(f"| delay, spindle revolutions (median / max) | {stat(s['delay_from_fault_rev'], '.3f')} |")
+    ob = stats([r.detected["delay_from_fault_s"] for r in out_blind])
+    print(f"| delay outside the blind windows, ms (median / max) | {stat(ob, '.1f', 1e3)} |")
+    steps = [r for r in det if event(r).check == "step"]
+    err = np.array([event(r).factor_est - r.info["spec"]["fracture"][1] for r in steps])
     if err.size:
         print(f"| force factor estimate error (step alarms; median abs / max abs) | "
               f"{np.median(np.abs(err)):.3f} / {np.abs(err).max():.3f} |")
-    dirs_ok = sum((r["detected"]["event"].direction == "up") == (r["spec"]["fracture"][1] > 1) for r in det)
+    dirs_ok = sum((event(r).direction == "up") == (r.info["spec"]["fracture"][1] > 1) for r in det)
     print(f"| direction correct | {dirs_ok}/{len(det)} |")
-    checks = {}
-    for r in det:
-        c = r["detected"]["event"].check
-        checks[c] = checks.get(c, 0) + 1
-    print(f"| deciding check | {', '.join(f'{k}: {v}' for k, v in sorted(checks.items()))} |")
-    print(f"| false alarms | {len(fa)} in {len({id(r) for r, _ in fa})} runs |")
-    print(f"| cutting time monitored | {cut_s:.1f} s = {cut_h:.4f} h |")
-    rate = len(fa) / cut_h if cut_h > 0 else math.nan
-    bound = 3.0 / cut_h if cut_h > 0 else math.nan
-    print(f"| false alarms per hour of cutting | {rate:.1f} /h (95 % upper bound {bound:.0f} /h) |")
-    top = max(results, key=lambda r: r["max_score"][0])
-    print(f"| largest healthy score (alarm at 1) | {top['max_score'][0]:.2f} (run {top['spec']['index']}, "
-          f"t = {top['max_score'][1]:.3f} s) |")
-    n_droop = sum(r["droop"] > 0.02 for r in results)
+    print(f"| deciding check | {', '.join(f'{k}: {v}' for k, v in s['deciding_channel'].items())} |")
+    print(f"| false alarms | {s['false_alarms']} in {s['false_alarm_runs']} runs |")
+    print(f"| cutting time monitored | {s['cutting_s']:.1f} s = {s['cutting_h']:.4f} h |")
+    print(f"| false alarms per hour of cutting | {s['false_alarms_per_h']:.1f} /h (95 % upper bound "
+          f"{s['false_alarms_per_h_upper95']:.0f} /h) |")
+    top = max(results, key=lambda r: r.info["max_score"][0])
+    print(f"| largest healthy score (alarm at 1) | {top.info['max_score'][0]:.2f} (run {top.truth.index}, "
+          f"t = {top.info['max_score'][1]:.3f} s) |")
+    n_droop = sum(r.info["droop"] > 0.02 for r in results)
     print(f"| runs with speed droop > 2 % (drive at its voltage limit) | {n_droop}/{len(results)} |")
     if miss:
         print("\nMisses:")
@@ -222,10 +220,10 @@ def report(results: list[dict], wall: float, workers: int) -> None:
                   f"threshold {e.threshold_A:.3f} A, score {e.score:+.2f})")
     print("\nDetections:")
     for r in det:
-        d = r["detected"]
-        e = d["event"]
-        print(f"  {conditions(r)} -> {d['ms']:5.1f} ms = {d['rev']:.3f} rev, {e.check} {e.direction}, "
-              f"factor est. {e.factor_est:.2f}")
+        d = r.detected
+        e = event(r)
+        print(f"  {conditions(r)} -> {d['delay_from_fault_s'] * 1e3:5.1f} ms = {d['rev_from_fault']:.3f} rev, "
+              f"{e.check} {e.direction}, factor est. {e.factor_est:.2f}")
 
 
 def main(argv: list[str] | None = None) -> int:
