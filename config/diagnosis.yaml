@@ -74,7 +74,7 @@ dataset:
 baseline_detector:
   threshold_A: 0.5        # A, alarm when a tooth sector's mean spindle current dropped by at least this within one revolution [PROP]
   engage_center_deg: 270.0      # deg, tooth angle at the middle of the engagement arc (spec A.7)
-  lag_deg: 90.0       # deg, fixed angle by which the sector grid trails the tooth in the middle of its arc [PROP]
+  lag_deg: 60.0       # deg, fixed angle by which the sector grid trails the tooth in the middle of its arc (response lag of the current; fits about 1200 rpm) [PROP]
   settle_s: 0.35       # s, suspension after a change of the spindle speed or feed set point [PROP]
   min_sector_samples: 2          # -, fewest samples of a sector that give a feature
   warn_ratio: 0.6        # -, score above which the status is WARN

@@ -55,7 +55,7 @@ class RevolutionStepParams:
     engage_center_deg: float = param("deg", "tooth angle at the middle of the engagement arc (270: cutter axis "
                                      "centred on the workpiece, spec A.7)", ge=0, lt=360, default=270.0)
     lag_deg: float = param("deg", "fixed angle by which the sector grid trails the tooth in the middle of its "
-                           "arc (response lag of the current) [PROP]", ge=0, lt=360, default=90.0)
+                           "arc (response lag of the current; fits about 1200 rpm) [PROP]", ge=0, lt=360, default=60.0)
     settle_s: float = param("s", "suspension after a change of the spindle speed or feed set point [PROP]", ge=0,
                             le=10, default=0.35)
     min_sector_samples: int = param("-", "fewest samples of a sector that give a feature", ge=1, le=1000, kind=int,

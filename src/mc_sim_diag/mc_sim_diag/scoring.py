@@ -656,7 +656,8 @@ def score_dataset(dataset: str | Path, detector: str, config: str | Path | None 
     cls = load_detector_class(detector, "--detector", "")
     params = without_latch(params_from_file(cls, config))
     results = [score_run(cls, params, root, row) for row in doc["runs"]]
-    rep = build_report(results, class_name(cls), params, {"path": str(dataset), "seed": doc.get("seed"),
+    name = detector if detector.rpartition(":")[0].endswith(".py") else class_name(cls)
+    rep = build_report(results, name, params, {"path": str(dataset), "seed": doc.get("seed"),
                                                           "n": len(doc["runs"]), "config": doc.get("config")})
     dest = Path(out) if out is not None else root / "score"
     dest.mkdir(parents=True, exist_ok=True)
