@@ -30,8 +30,8 @@ docs/diagnosis.md):
   (:attr:`Detector.score`; ``lambda = 1`` is the detector's own threshold, ``lambda``
   scales it): a broken run is detected at ``lambda`` when its score reaches ``lambda``
   between ``t_fault`` and one revolution after the onset; a healthy run is a false positive
-  when its score reaches ``lambda`` anywhere; false alarms per hour count the upward
-  crossings of ``lambda`` before ``t_fault``. Exact for a detector whose state does not
+  when its score reaches ``lambda`` anywhere; false alarms per hour count the decisions
+  with ``score >= lambda`` before ``t_fault``. Exact for a detector whose state does not
   depend on its own alarms (the baseline); for the built-ins an approximation away from
   ``lambda = 1`` (after an alarm they re-learn, and their noise estimates freeze above the
   warning level).
@@ -172,7 +172,7 @@ class RunResult:
             ``rev_from_fault``, ``passes_from_fault``, ``partial``, ``tooth_ok``; None if none.
         healthy_max: largest score before ``t_fault`` (NaN: none).
         window_max: largest score from ``t_fault`` to one revolution after the onset.
-        fa_counts: upward crossings of each ``LAMBDAS`` value before ``t_fault``.
+        fa_counts: decisions with ``score >= lambda`` before ``t_fault``, per ``LAMBDAS`` value.
         info: the caller's own data about the run (e.g. a benchmark's run spec).
     """
 
@@ -253,10 +253,7 @@ def evaluate_run(detector: Detector, t: Sequence[float] | np.ndarray, signals: M
         window_max = _nanmax(score[win])
     healthy = score[tt < t_end_ok]
     healthy = healthy[~np.isnan(healthy)]
-    fa_counts = []
-    for lam in lambdas:
-        above = healthy >= lam
-        fa_counts.append(int(np.count_nonzero(above[1:] & ~above[:-1]) + (1 if above.size and above[0] else 0)))
+    fa_counts = [int(np.count_nonzero(healthy >= lam)) for lam in lambdas]
     return RunResult(truth=truth, alarms=alarms, events=list(getattr(detector, "events", alarms)), false=false,
                      cut_s=cut_s, detected=detected, healthy_max=_nanmax(healthy), window_max=window_max,
                      fa_counts=fa_counts)

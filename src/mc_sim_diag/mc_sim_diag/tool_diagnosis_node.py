@@ -1,16 +1,20 @@
-"""``tool_diagnosis`` node: the tool-breakage detector on the machine's measured signals.
+"""``tool_diagnosis`` node: a fault detector on the machine's measured signals.
 
-Subscribes only to what a real control knows: ``spindle/current`` (I_A), ``feed/x/current``
-(I_MF), ``spindle/joint_states`` (spindle angle and speed from the encoder) and
-``nc/setpoints``; never to forces or ground truth. Samples of one stamp are joined and fed
-to :class:`mc_sim_diag.breakage.BreakageDetector` (the same code as offline ``detect``).
-Publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, one status per monitored tool:
-OK / WARN / ERROR with key-values) on every change and once per ``status_period`` s of sim
-time, and ``diagnosis/events`` (diagnostic_msgs/DiagnosticStatus) once per detection.
-Parameters: ``detector_kind`` (``tooth_breakage``: the milling detector above; or
-``insert_fracture``: :class:`mc_sim_diag.fracture.FractureDetector` for the lathe, on
-``spindle/current`` (I_S), ``spindle/joint_states`` (spindle speed), ``nc/setpoints`` and
-``nc/cut``), ``z`` and ``gear_ratio`` (tooth_breakage: required, no default), ``tool_name``, ``status_period``, ``detector.*``.
+Runs any detector that implements :class:`mc_sim_diag.detector.Detector`: parameter
+``detector`` (``module:Class`` on the Python path, or ``path/to/file.py:Class``), or, when
+that is empty, the built-in ``detector_kind``: ``tooth_breakage``
+(:class:`mc_sim_diag.breakage.BreakageDetector`, milling, the default), ``insert_fracture``
+(:class:`mc_sim_diag.fracture.FractureDetector`, turning) or ``revolution_step`` (the baseline,
+:class:`mc_sim_diag.baseline.RevolutionStepDetector`). It subscribes only to the topics of the
+channels the detector asks for (:data:`mc_sim_diag.detector.CHANNELS`: currents, encoder, NC
+set points; never forces or ground truth), joins the samples of one stamp and feeds them to
+the detector (the same code as offline). Publishes ``/diagnostics``
+(diagnostic_msgs/DiagnosticArray, one status per monitored tool: OK / WARN / ERROR with
+key-values) on every change and once per ``status_period`` s of sim time, and
+``diagnosis/events`` (diagnostic_msgs/DiagnosticStatus) once per detection. Parameters:
+``detector``, ``detector_kind``, ``z`` and ``gear_ratio`` (for detectors that need them:
+required, no default), ``tool_name``, ``status_period``, ``detector.*`` (the detector's
+settings, from its ``params_class``).
 """
 
 from __future__ import annotations
@@ -27,10 +31,10 @@ from mc_sim_core.cdr import parse_doubles, parse_joint_state
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, declare, declare_schema, exit_at_end, node_source, number, \
     pin_use_sim_time, read_schema, set_stamp, spin_node, with_sim_time
-from mc_sim_diag.breakage import BreakageDetector, BreakageDetectorParams
+from mc_sim_diag.detector import BUILTIN, CHANNELS, MachineInfo, load_detector_class
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR}
-INPUTS = ("spindle/current", "feed/x/current", "spindle/joint_states", "nc/setpoints")
+VECTOR = {"vector.x": 0, "vector.y": 1, "vector.z": 2}
 
 
 class ToolDiagnosisNode(Node):
@@ -40,34 +44,73 @@ class ToolDiagnosisNode(Node):
         overrides = with_sim_time(kwargs)
         super().__init__(kwargs.pop("node_name", "tool_diagnosis"), parameter_overrides=overrides, **kwargs)
         pin_use_sim_time(self)
-        declare(self, "detector_kind", "tooth_breakage", "tooth_breakage (milling) or insert_fracture (turning)")
+        declare(self, "detector_kind", "tooth_breakage", "built-in detector when `detector` is empty: "
+                "tooth_breakage (milling), insert_fracture (turning) or revolution_step (milling baseline)")
+        declare(self, "detector", "", "detector class, module:Class (importable) or path/to/file.py:Class, "
+                "implementing mc_sim_diag.detector.Detector; empty: detector_kind")
         self.kind = self.get_parameter("detector_kind").value
-        if self.kind not in ("tooth_breakage", "insert_fracture"):
+        spec = self.get_parameter("detector").value
+        if spec:
+            cls = load_detector_class(str(spec), node_source(self), "detector")
+        elif self.kind in BUILTIN:
+            cls = load_detector_class(BUILTIN[self.kind], node_source(self), "detector_kind")
+        else:
             raise ConfigError(node_source(self), "detector_kind",
-                              f"unknown detector {self.kind!r}; allowed: tooth_breakage, insert_fracture")
-        if self.kind == "insert_fracture":
-            self._init_fracture()
-            return
-        # tool and machine data: no default, a wrong guess would mis-time every tooth period
-        declare(self, "z", None, "number of teeth of the monitored cutter, [1, 64] (required)")
-        declare(self, "gear_ratio", None, "main motor speed / spindle speed (i_B i_G), (0, 100] (required)")
-        declare(self, "tool_name", "cutter", "name of the monitored tool in the diagnostic status")
+                              f"unknown detector {self.kind!r}; allowed: {', '.join(BUILTIN)} (or set `detector` "
+                              "to module:Class)")
+        self.detector_class = cls
+        need = set(cls.machine_data)
+        z = ratio = None
+        if "z" in need:
+            # tool and machine data: no default, a wrong guess would mis-time every tooth period
+            declare(self, "z", None, "number of teeth of the monitored cutter, [1, 64] (required)")
+        if "gear_ratio" in need:
+            declare(self, "gear_ratio", None, "main motor speed / spindle speed (i_B i_G), (0, 100] (required)")
+        declare(self, "tool_name", cls.tool_kind, "name of the monitored tool in the diagnostic status")
         declare(self, "status_period", 0.1, "sim-time period of the /diagnostics heartbeat [s], (0, 10]")
-        declare_schema(self, BreakageDetectorParams, "detector")
-        _require(self, "z", "the tooth count of the monitored cutter (e.g. -p z:=6, or the params file of "
-                 "`mc-sim ros-params --diagnosis`)")
-        _require(self, "gear_ratio", "main motor speed / spindle speed i_B i_G of the machine (e.g. -p "
-                 "gear_ratio:=1.5, or the params file of `mc-sim ros-params --diagnosis`)")
-        z = number(self, "z", ge=1, le=64)
-        if not z.is_integer():
-            raise ConfigError(node_source(self), "z", f"expected a whole number of teeth in [1, 64], got {z:g}")
-        self.detector = BreakageDetector(read_schema(self, BreakageDetectorParams, "detector"), int(z),
-                                         number(self, "gear_ratio", gt=0.0, le=100.0))
-        self.n_parts = 6
-        self._common({"spindle/current": (Vector3Stamped, self._on_current_sp),
-                      "feed/x/current": (Vector3Stamped, self._on_current_x),
-                      "spindle/joint_states": (JointState, self._on_spindle),
-                      "nc/setpoints": (JointState, self._on_setpoints)})
+        if cls.params_class is not None:
+            declare_schema(self, cls.params_class, "detector")
+        if "z" in need:
+            _require(self, "z", "the tooth count of the monitored cutter (e.g. -p z:=6, or the params file of "
+                     "`mc-sim ros-params --diagnosis`)")
+            zv = number(self, "z", ge=1, le=64)
+            if not zv.is_integer():
+                raise ConfigError(node_source(self), "z", f"expected a whole number of teeth in [1, 64], got {zv:g}")
+            z = int(zv)
+        if "gear_ratio" in need:
+            _require(self, "gear_ratio", "main motor speed / spindle speed i_B i_G of the machine (e.g. -p "
+                     "gear_ratio:=1.5, or the params file of `mc-sim ros-params --diagnosis`)")
+            ratio = number(self, "gear_ratio", gt=0.0, le=100.0)
+        params = read_schema(self, cls.params_class, "detector") if cls.params_class is not None else None
+        self.detector = cls.create(params, MachineInfo(z=z, gear_ratio=ratio))
+        channels = [c for c in dict.fromkeys((*self.detector.requires, *self.detector.optional))]
+        self.n_parts = len(channels)
+        by_topic: dict[str, list[str]] = {}
+        for c in channels:
+            by_topic.setdefault(CHANNELS[c].topic, []).append(c)
+        self._common({topic: self._subscriber(topic, names) for topic, names in by_topic.items()})
+
+    def _subscriber(self, topic: str, names: list[str]) -> tuple[type, Any]:
+        """(message type, raw callback) of ``topic`` that adds the channels ``names`` to the sample."""
+        paths = [CHANNELS[c].path for c in names]
+        if all(p in VECTOR for p in paths):
+            idx = [VECTOR[p] for p in paths]
+
+            def on_vector(data: bytes) -> None:
+                v = parse_doubles(data, 3)
+                self._add(v.stamp_ns, {c: v.values[i] for c, i in zip(names, idx)})
+
+            return Vector3Stamped, on_vector
+        fields = []
+        for p in paths:
+            name, _, rest = p.partition("[")
+            fields.append((name, int(rest.rstrip("]"))))
+
+        def on_joints(data: bytes) -> None:
+            j = parse_joint_state(data)
+            self._add(j.stamp_ns, {c: getattr(j, f)[i] for c, (f, i) in zip(names, fields)})
+
+        return JointState, on_joints
 
     def _common(self, subs: dict[str, tuple[type, Any]]) -> None:
         """State and publishers of both detectors; raw subscriptions ``{topic: (type, callback)}``."""
@@ -105,53 +148,6 @@ class ToolDiagnosisNode(Node):
                 self.get_logger().warning(f"run finished at t = {self._end_ns / NS:.6f} s, last complete sample "
                                           f"at {self._processed_ns / NS:.6f} s; exiting")
                 self.done.set_result(True)
-
-    def _init_fracture(self) -> None:
-        """The lathe: insert fracture from the spindle motor current (turning, no teeth)."""
-        from mc_sim_diag.fracture import FractureDetector, FractureDetectorParams
-
-        declare(self, "tool_name", "insert", "name of the monitored tool in the diagnostic status")
-        declare(self, "status_period", 0.1, "sim-time period of the /diagnostics heartbeat [s], (0, 10]")
-        declare_schema(self, FractureDetectorParams, "detector")
-        self.detector = FractureDetector(read_schema(self, FractureDetectorParams, "detector"))
-        self.n_parts = 5
-        self._common({"spindle/current": (Vector3Stamped, self._on_current_is),
-                      "spindle/joint_states": (JointState, self._on_spindle_lathe),
-                      "nc/setpoints": (JointState, self._on_setpoints_lathe),
-                      "nc/cut": (Vector3Stamped, self._on_cut)})
-
-    def _on_current_is(self, data: bytes) -> None:
-        v = parse_doubles(data, 3)
-        self._add(v.stamp_ns, {"spindle.I_S": v.values[0]})
-
-    def _on_spindle_lathe(self, data: bytes) -> None:
-        j = parse_joint_state(data)
-        self._add(j.stamp_ns, {"spindle.omega_S": j.velocity[1]})
-
-    def _on_setpoints_lathe(self, data: bytes) -> None:
-        j = parse_joint_state(data)
-        self._add(j.stamp_ns, {"nc.omega_M_set": j.velocity[0]})
-
-    def _on_cut(self, data: bytes) -> None:
-        v = parse_doubles(data, 3)
-        self._add(v.stamp_ns, {"nc.d": v.values[0], "nc.f": v.values[1]})
-
-    # --- message -> sample parts ---------------------------------------------------------
-    def _on_current_sp(self, data: bytes) -> None:
-        v = parse_doubles(data, 3)
-        self._add(v.stamp_ns, {"spindle.I_A": v.values[0]})
-
-    def _on_current_x(self, data: bytes) -> None:
-        v = parse_doubles(data, 3)
-        self._add(v.stamp_ns, {"feed_x.I_MF": v.values[0]})
-
-    def _on_spindle(self, data: bytes) -> None:
-        j = parse_joint_state(data)
-        self._add(j.stamp_ns, {"spindle.phi_SH": j.position[1], "spindle.omega_SH": j.velocity[1]})
-
-    def _on_setpoints(self, data: bytes) -> None:
-        j = parse_joint_state(data)
-        self._add(j.stamp_ns, {"nc.omega_M_set": j.velocity[0], "nc.v_set": j.velocity[1]})
 
     def _add(self, t_ns: int, values: dict[str, float]) -> None:
         part = self._parts.setdefault(t_ns, {})

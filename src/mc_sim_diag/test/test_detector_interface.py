@@ -25,7 +25,7 @@ from mc_sim_drives.measurement import CHANNELS as SENSORS, DEFAULTS, CurrentSens
 
 ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = ROOT / "examples" / "my_detector.py"
-SPECS = [*BUILTIN.values(), f"{EXAMPLE}:RevolutionMeanDrop"]
+SPECS = [*BUILTIN.values(), f"{EXAMPLE}:RevolutionRippleRise"]
 MACHINE = MachineInfo(z=6, gear_ratio=1.5)
 _CACHE: dict = {}
 
@@ -108,9 +108,9 @@ def test_bad_module_class_names_the_parameter_and_what_is_wrong(spec, what):
 def test_example_loads_from_the_python_path_too(monkeypatch):
     """``module:Class`` with examples/ on sys.path (PYTHONPATH=examples) or the file path."""
     monkeypatch.syspath_prepend(str(EXAMPLE.parent))
-    a = load_detector_class("my_detector:RevolutionMeanDrop")
-    b = load_detector_class(f"{EXAMPLE}:RevolutionMeanDrop")
-    assert a.__name__ == b.__name__ == "RevolutionMeanDrop" and a.params_class().drop_A == 0.3
+    a = load_detector_class("my_detector:RevolutionRippleRise")
+    b = load_detector_class(f"{EXAMPLE}:RevolutionRippleRise")
+    assert a.__name__ == b.__name__ == "RevolutionRippleRise" and a.params_class().rise_A == 1.0
     sys.modules.pop("my_detector", None)
 
 

@@ -1,0 +1,166 @@
+"""`mc-sim score` on a tiny data set of `mc-sim dataset` (4 short runs, bags): the same
+report twice byte for byte, report fields consistent with the labels, the user's example
+detector scored by file path, error cases; and the tool_diagnosis node running the example
+detector in the real rclpy node graph, alarming at the sample the offline detector does."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+
+from mc_sim_bringup.cli import main as cli_main
+from mc_sim_bringup.graph import InProcessGraph, _to_ros, graph_parameters
+from mc_sim_core.errors import ConfigError
+from mc_sim_diag.bagio import read_bag
+from mc_sim_diag.baseline import RevolutionStepDetector
+from mc_sim_diag.detector import MachineInfo, load_detector_class
+from mc_sim_diag.tool_diagnosis_node import ToolDiagnosisNode
+
+from graph_helpers import ROOT, fresh_domain, short
+
+EXAMPLE = f"{ROOT / 'examples' / 'my_detector.py'}:RevolutionRippleRise"
+SMALL = {"stationary_min_s": 0.1, "stationary_min_rev": 3.0, "v_min_mm_s": 10.0, "exit_s": 0.1}
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    """4 runs (2 healthy, 2 broken) of about 2 s, with bags (about 4 s to generate)."""
+    root = tmp_path_factory.mktemp("score")
+    cfg = root / "small.yaml"
+    cfg.write_text("dataset:\n" + "".join(f"  {k}: {v}\n" for k, v in SMALL.items()))
+    out = root / "set"
+    assert cli_main(["dataset", "--n", "4", "--seed", "5", "--out", str(out), "--workers", "1",
+                     "--config", str(cfg)]) == 0
+    return out
+
+
+def score(dataset: Path, out: Path, detector: str, *extra: str) -> dict:
+    assert cli_main(["score", "--dataset", str(dataset), "--detector", detector, "--out", str(out), *extra]) == 0
+    return json.loads((out / "report.json").read_text())
+
+
+def test_scoring_twice_gives_identical_reports(dataset, tmp_path):
+    a = score(dataset, tmp_path / "a", "tooth_breakage")
+    score(dataset, tmp_path / "b", "tooth_breakage")
+    for name in ("report.json", "report.md"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    for png in ("roc.png", "snr.png", "delay.png"):
+        assert (tmp_path / "a" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert a["detector"] == "mc_sim_diag.breakage:BreakageDetector" and a["settings"]["latch"] is False
+    text = (tmp_path / "a" / "report.md").read_text()
+    assert "| detected within 1 spindle revolution of the onset | 2/2 |" in text and "## By z" in text
+
+
+def test_report_fields_agree_with_the_labels(dataset, tmp_path):
+    """Counts from labels.json; the built-in detector finds both breakages within one
+    revolution, with no false alarm; the baseline's one-pass ROC at lambda = 1 equals its own
+    alarms (its state does not depend on them)."""
+    labels = json.loads((dataset / "labels.json").read_text())["runs"]
+    rep = score(dataset, tmp_path / "bd", "tooth_breakage", "--no-figures")
+    s = rep["summary"]
+    broken = [r for r in labels if r["broken"]]
+    assert (s["runs"], s["broken"], s["healthy"]) == (4, len(broken), 4 - len(broken)) == (4, 2, 2)
+    assert s["detected_within_1_rev"] == 2 and s["tooth_correct"] == 2 and s["false_alarms"] == 0
+    assert 0 <= s["delay_rev"]["median"] <= s["delay_rev"]["p95"] <= s["delay_rev"]["max"] <= 1.0
+    assert s["delay_passes"]["max"] == pytest.approx(max(r["delay_rev"] * r["label_z"] for r in rep["runs"]
+                                                         if r["broken"]), rel=1e-5)
+    cut_h = sum(min(r["t_cut_end"], r["t_break"] or 1e9) - r["t_first_contact"] for r in labels) / 3600
+    assert s["cutting_h"] == pytest.approx(cut_h, rel=1e-5)
+    assert s["false_alarms_per_h_upper95"] == pytest.approx(2.995732 / cut_h, rel=1e-4)
+    assert set(rep["by"]) == {"z", "rpm", "a_p_mm", "noise_scale", "change"}
+    assert sum(g["runs"] for g in rep["by"]["rpm"]) == 4 and sum(g["broken"] for g in rep["by"]["z"]) == 2
+    assert [r["snr_db"] is not None for r in rep["runs"]] == [r["broken"] for r in labels]
+    assert sum(b["runs"] for b in rep["snr_curve"]) == 2
+    assert (tmp_path / "bd" / "report.md").exists() and not (tmp_path / "bd" / "roc.png").exists()
+    base = score(dataset, tmp_path / "base", "revolution_step", "--config", str(ROOT / "config" / "diagnosis.yaml"),
+                 "--no-figures")
+    (at1,) = [r for r in base["roc"] if r["lambda"] == 1.0]
+    bs = base["summary"]
+    assert (at1["detected_within_1_rev"], at1["false_alarms"]) == (bs["detected_within_1_rev"], bs["false_alarms"])
+    tprs = [r["tpr"] for r in base["roc"]]
+    assert tprs == sorted(tprs, reverse=True)  # a higher threshold never detects more
+
+
+def test_the_example_detector_is_scored_by_its_file_path(dataset, tmp_path):
+    rep = score(dataset, tmp_path / "ex", EXAMPLE, "--no-figures")
+    assert rep["detector"] == EXAMPLE and rep["settings"] == {"rise_A": 1.0, "settle_s": 0.4, "latch": False}
+    assert rep["summary"]["tooth_named"] == 0  # it names no tooth
+    assert len(rep["runs"]) == 4
+
+
+def test_errors_name_the_option_and_the_key(dataset, tmp_path, capsys):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("baseline_detector:\n  threshold_a: 0.4\n")
+    assert cli_main(["score", "--dataset", str(dataset), "--detector", "revolution_step", "--config", str(cfg),
+                     "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert str(cfg) in err and "baseline_detector.threshold_a: unknown key" in err and "threshold_A" in err
+    assert cli_main(["score", "--dataset", str(dataset), "--detector", "my_detector:Nope",
+                     "--out", str(tmp_path / "x")]) == 2
+    assert "--detector: 'my_detector:Nope': module 'my_detector' not found" in capsys.readouterr().err
+    assert cli_main(["score", "--dataset", str(tmp_path), "--detector", "tooth_breakage"]) == 2
+    assert "no labels.json" in capsys.readouterr().err
+
+
+@pytest.fixture
+def ctx():
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=fresh_domain())
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def test_node_builds_any_detector_and_refuses_bad_names(ctx):
+    """``detector_kind`` keeps the built-ins (plus revolution_step); ``detector`` takes a
+    class; a bad name is a ConfigError naming the node and the parameter."""
+    p = graph_parameters(short("example2", 0.1), diagnosis=True)["tool_diagnosis"]
+    for extra, cls in (({}, "BreakageDetector"), ({"detector_kind": "revolution_step"}, "RevolutionStepDetector"),
+                       ({"detector": EXAMPLE, "detector.rise_A": 0.7}, "RevolutionRippleRise")):
+        node = ToolDiagnosisNode(context=ctx, namespace="mc5", parameter_overrides=_to_ros({**p, **extra}))
+        try:
+            assert type(node.detector).__name__ == cls
+            if cls == "RevolutionStepDetector":
+                assert node.detector.z == 6 and node.tool == "cutter"
+            if cls == "RevolutionRippleRise":
+                assert node.detector.p.rise_A == 0.7 and node.n_parts == 4
+        finally:
+            node.destroy_node()
+    for extra, key, what in (({"detector": "no_such_mod:Det"}, "detector", "module 'no_such_mod' not found"),
+                             ({"detector": "mc_sim_diag.breakage"}, "detector", "expected module:Class"),
+                             ({"detector_kind": "wear"}, "detector_kind", "unknown detector 'wear'"),
+                             ({"detector": EXAMPLE, "detector.rise_A": -1.0}, "detector.rise_A", "outside")):
+        with pytest.raises(ConfigError) as info:
+            ToolDiagnosisNode(context=ctx, namespace="mc5", parameter_overrides=_to_ros({**p, **extra}))
+        assert info.value.key == key and what in str(info.value), str(info.value)
+        assert "node '/mc5/tool_diagnosis'" in str(info.value)
+
+
+def test_node_runs_the_example_detector_in_the_graph(tmp_path):
+    """Example 2 (tooth 5 breaks at 1.0 s) as a node graph with the example detector in
+    tool_diagnosis: ERROR on /diagnostics after the breakage only, at the very sample the
+    same class flags offline on the recorded bag's signals."""
+    scn = short("example2", 1.15)
+    bag = tmp_path / "bag"
+    with InProcessGraph(scn, bag=bag, diagnosis=True, domain_id=fresh_domain(),
+                        overrides={"tool_diagnosis": {"detector": EXAMPLE}}) as g:
+        res = g.run(wall_limit=300)
+        node = g.nodes["tool_diagnosis"]
+        detections, cls = node.detections, type(node.detector)
+    assert res.exit_code == 0 and cls.__name__ == "RevolutionRippleRise"
+    data = read_bag(bag)
+    (status,) = data.diagnostics().values()
+    assert status.name == "mc_sim/tool/cutter" and status.level[status.t < 1.0].max() < 2
+    t_error = status.t[np.argmax(status.level >= 2)]
+    assert 1.0 < t_error < 1.15 and detections == 1
+    offline = load_detector_class(EXAMPLE).create(None, MachineInfo())
+    sig = {k: data[k] for k in offline.requires}
+    offline.update_block(data.t("spindle.I_A"), sig)
+    assert [a.t for a in offline.alarms()] == [t_error]
+    # the baseline offline on the same bag, for comparison: it fires too, after the breakage
+    base = RevolutionStepDetector(None, 6, 1.5)
+    base.update_block(data.t("spindle.I_A"), {k: data[k] for k in base.requires})
+    assert base.alarms() and base.alarms()[0].t > 1.0
