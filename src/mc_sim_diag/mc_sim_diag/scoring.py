@@ -435,8 +435,13 @@ def bag_of(root: Path, row: Mapping[str, Any]) -> Path:
 def score_run(cls: type, params: Any, root: Path, row: Mapping[str, Any]) -> RunResult:
     """Read one run's bag, build a fresh detector and evaluate it."""
     from mc_sim_diag.bagio import read_bag
+    from mc_sim_diag.detector import CHANNELS
 
-    data = read_bag(bag_of(root, row))
+    # only the topics the detector, the spindle angle and (broken runs) the SNR need
+    topics = {CHANNELS[c].topic for c in (*cls.requires, *cls.optional)} | {"spindle/joint_states"}
+    if row.get("broken"):
+        topics |= {"spindle/current", "process/teeth"}
+    data = read_bag(bag_of(root, row), topics=sorted(topics))
     drive = (data.machine or {}).get("main_drive") or {}
     ratio = float(drive["i_B"]) * float(drive["i_G"]) if "i_B" in drive and "i_G" in drive else None
     machine = MachineInfo(z=int(row["z"]), gear_ratio=ratio, sample_rate_hz=1.0 / data.tick_period())
