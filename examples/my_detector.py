@@ -4,9 +4,9 @@ node and into ``mc-sim score`` by name, with no edit of mc-sim.
 ``RevolutionRippleRise`` alarms when the ripple (max - min) of the spindle current over one
 spindle revolution exceeds that of the revolution before by more than ``rise_A``: after a
 tooth is lost, its successor cuts a chip twice as thick, so the current's peaks grow (its
-mean hardly changes: the successor removes the lost tooth's material). No tooth is named. It implements :class:`mc_sim_diag.detector.Detector`
-structurally (no base class needed; :class:`~mc_sim_diag.detector.DetectorMixin` would add
-``update_block``, written out here)::
+mean hardly changes: the successor removes the lost tooth's material). No tooth is named.
+It implements :class:`mc_sim_diag.detector.Detector` structurally (no base class needed;
+:class:`~mc_sim_diag.detector.DetectorMixin` would add ``update_block``, written out here)::
 
     # score it on a data set of `mc-sim dataset`
     PYTHONPATH=examples mc-sim score --dataset runs/dataset --detector my_detector:RevolutionRippleRise

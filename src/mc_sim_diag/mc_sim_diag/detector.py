@@ -34,7 +34,6 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import importlib.util
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -321,8 +320,3 @@ def without_latch(params: Any) -> Any:
         return dataclasses.replace(params, latch=False)
     return params
 
-
-def nan_max(values: Sequence[float], default: float = math.nan) -> float:
-    """Largest non-NaN value (``default`` for none)."""
-    vals = [v for v in values if v == v]
-    return max(vals) if vals else default

@@ -575,7 +575,8 @@ def markdown(rep: dict) -> str:
               ""]
     for key, rows in rep["by"].items():
         lines += [f"## By {key}", "", "| group | runs | broken | detected <= 1 rev | median delay, rev | tooth right "
-                  "| false alarms | cutting h | false alarms /h (95 % upper) |", "|---|---|---|---|---|---|---|---|---|"]
+                  "| false alarms | cutting h | false alarms /h (95 % upper) |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             lines.append(f"| {r['group']} | {r['runs']} | {r['broken']} | {r['detected_within_1_rev']} | "
                          f"{_f(r['delay_rev_median'], '.2f')} | {r['tooth_correct']}/{r['tooth_named']} | "
