@@ -198,3 +198,19 @@ def test_poisson_upper_bound():
     assert math.isnan(rate_with_bound(0, 0.0)[1])
     with pytest.raises(ValueError):
         poisson_upper(-1)
+
+
+def test_block_updates_equal_the_offline_detector():
+    """The built-in breakage detector fed in blocks (interface) gives the events of
+    ``breakage.detect`` bit for bit (its numbers are unchanged by the interface)."""
+    from mc_sim_diag.breakage import detect
+
+    t, sig = run()
+    params = replace(BreakageDetector.params_class(), latch=False)
+    offline = detect(t, sig, 6, params)
+    det = BreakageDetector.create(params, MACHINE)
+    returned = det.update_block(t[:700], {k: v[:700] for k, v in sig.items()})
+    returned += det.update_block(t[700:], {k: v[700:] for k, v in sig.items()})
+    assert [e.as_dict() for e in det.events] == [e.as_dict() for e in offline] and len(returned) == len(offline) >= 1
+    assert [(a.t, a.tooth, a.channel, a.score) for a in det.alarms()] == [(e.t, e.tooth, e.channel, e.score)
+                                                                           for e in offline]
