@@ -361,6 +361,8 @@ def breakdown(results: Sequence[RunResult], key: str, edges: Sequence[float] | N
         s = summarize(rs)
         rows.append({"group": g, "runs": s["runs"], "broken": s["broken"], "detected": s["detected"],
                      "detected_within_1_rev": s["detected_within_1_rev"], "delay_rev_median": s["delay_rev"]["median"],
+                     "delay_rev_max": s["delay_rev"]["max"], "delay_passes_median": s["delay_passes"]["median"],
+                     "delay_s_median": s["delay_s"]["median"],
                      "tooth_correct": s["tooth_correct"], "tooth_named": s["tooth_named"],
                      "false_alarms": s["false_alarms"], "cutting_h": s["cutting_h"],
                      "false_alarms_per_h": s["false_alarms_per_h"],
