@@ -2,10 +2,11 @@
 
 Pure Python / numpy, no rclpy: a diagnosis node feeds :meth:`FractureDetector.update` one
 sample per message; :func:`detect_fracture` runs the very same code over recorded arrays, so
-streaming and offline results are identical. The API mirrors the milling tool-breakage
-detector (:mod:`mc_sim_diag.breakage`): ``update(t, sample) -> event | None``, ``.status``
-(the same :class:`~mc_sim_diag.breakage.DetectorStatus`, OK / WARN / ERROR with key-values),
-``.events``, ``.reset()``; so a ROS node can drive either detector the same way.
+streaming and offline results are identical. Like the milling tool-breakage detector
+(:mod:`mc_sim_diag.breakage`) it implements the detector interface
+(:class:`mc_sim_diag.detector.Detector`): ``update(t, sample) -> event | None``, ``.status``
+(a :class:`~mc_sim_diag.detector.DetectorStatus`, OK / WARN / ERROR with key-values),
+``.score``, ``.alarms()``, ``.events``, ``.reset()``; so a ROS node drives either the same way.
 
 **Inputs** (what a CNC monitor knows; never forces or ground truth), keyed by signal name:
 
