@@ -13,7 +13,7 @@ It implements :class:`mc_sim_diag.detector.Detector` structurally (no base class
     mc-sim score --dataset runs/dataset --detector examples/my_detector.py:RevolutionRippleRise
 
     # run it in the node graph
-    ros2 run mc_sim_diag tool_diagnosis --ros-args -p detector:=examples/my_detector.py:RevolutionRippleRise \\
+    ros2 run mc_sim_diag tool_diagnosis --ros-args -p detector_class:=examples/my_detector.py:RevolutionRippleRise \\
         -p detector.rise_A:=1.0 -r __ns:=/mc5
 """
 

@@ -115,11 +115,11 @@ def ctx():
 
 
 def test_node_builds_any_detector_and_refuses_bad_names(ctx):
-    """``detector_kind`` keeps the built-ins (plus revolution_step); ``detector`` takes a
+    """``detector_kind`` keeps the built-ins (plus revolution_step); ``detector_class`` takes a
     class; a bad name is a ConfigError naming the node and the parameter."""
     p = graph_parameters(short("example2", 0.1), diagnosis=True)["tool_diagnosis"]
     for extra, cls in (({}, "BreakageDetector"), ({"detector_kind": "revolution_step"}, "RevolutionStepDetector"),
-                       ({"detector": EXAMPLE, "detector.rise_A": 0.7}, "RevolutionRippleRise")):
+                       ({"detector_class": EXAMPLE, "detector.rise_A": 0.7}, "RevolutionRippleRise")):
         node = ToolDiagnosisNode(context=ctx, namespace="mc5", parameter_overrides=_to_ros({**p, **extra}))
         try:
             assert type(node.detector).__name__ == cls
@@ -129,10 +129,10 @@ def test_node_builds_any_detector_and_refuses_bad_names(ctx):
                 assert node.detector.p.rise_A == 0.7 and node.n_parts == 4
         finally:
             node.destroy_node()
-    for extra, key, what in (({"detector": "no_such_mod:Det"}, "detector", "module 'no_such_mod' not found"),
-                             ({"detector": "mc_sim_diag.breakage"}, "detector", "expected module:Class"),
+    for extra, key, what in (({"detector_class": "no_such_mod:Det"}, "detector_class", "module 'no_such_mod' not found"),
+                             ({"detector_class": "mc_sim_diag.breakage"}, "detector_class", "expected module:Class"),
                              ({"detector_kind": "wear"}, "detector_kind", "unknown detector 'wear'"),
-                             ({"detector": EXAMPLE, "detector.rise_A": -1.0}, "detector.rise_A", "outside")):
+                             ({"detector_class": EXAMPLE, "detector.rise_A": -1.0}, "detector.rise_A", "outside")):
         with pytest.raises(ConfigError) as info:
             ToolDiagnosisNode(context=ctx, namespace="mc5", parameter_overrides=_to_ros({**p, **extra}))
         assert info.value.key == key and what in str(info.value), str(info.value)
@@ -146,7 +146,7 @@ def test_node_runs_the_example_detector_in_the_graph(tmp_path):
     scn = short("example2", 1.15)
     bag = tmp_path / "bag"
     with InProcessGraph(scn, bag=bag, diagnosis=True, domain_id=fresh_domain(),
-                        overrides={"tool_diagnosis": {"detector": EXAMPLE}}) as g:
+                        overrides={"tool_diagnosis": {"detector_class": EXAMPLE}}) as g:
         res = g.run(wall_limit=300)
         node = g.nodes["tool_diagnosis"]
         detections, cls = node.detections, type(node.detector)

@@ -1,7 +1,7 @@
 """``tool_diagnosis`` node: a fault detector on the machine's measured signals.
 
 Runs any detector that implements :class:`mc_sim_diag.detector.Detector`: parameter
-``detector`` (``module:Class`` on the Python path, or ``path/to/file.py:Class``), or, when
+``detector_class`` (``module:Class`` on the Python path, or ``path/to/file.py:Class``), or, when
 that is empty, the built-in ``detector_kind``: ``tooth_breakage``
 (:class:`mc_sim_diag.breakage.BreakageDetector`, milling, the default), ``insert_fracture``
 (:class:`mc_sim_diag.fracture.FractureDetector`, turning) or ``revolution_step`` (the baseline,
@@ -12,7 +12,7 @@ the detector (the same code as offline). Publishes ``/diagnostics``
 (diagnostic_msgs/DiagnosticArray, one status per monitored tool: OK / WARN / ERROR with
 key-values) on every change and once per ``status_period`` s of sim time, and
 ``diagnosis/events`` (diagnostic_msgs/DiagnosticStatus) once per detection. Parameters:
-``detector``, ``detector_kind``, ``z`` and ``gear_ratio`` (for detectors that need them:
+``detector_class``, ``detector_kind``, ``z`` and ``gear_ratio`` (for detectors that need them:
 required, no default), ``tool_name``, ``status_period``, ``detector.*`` (the detector's
 settings, from its ``params_class``).
 """
@@ -44,19 +44,19 @@ class ToolDiagnosisNode(Node):
         overrides = with_sim_time(kwargs)
         super().__init__(kwargs.pop("node_name", "tool_diagnosis"), parameter_overrides=overrides, **kwargs)
         pin_use_sim_time(self)
-        declare(self, "detector_kind", "tooth_breakage", "built-in detector when `detector` is empty: "
+        declare(self, "detector_kind", "tooth_breakage", "built-in detector when `detector_class` is empty: "
                 "tooth_breakage (milling), insert_fracture (turning) or revolution_step (milling baseline)")
-        declare(self, "detector", "", "detector class, module:Class (importable) or path/to/file.py:Class, "
+        declare(self, "detector_class", "", "detector class, module:Class (importable) or path/to/file.py:Class, "
                 "implementing mc_sim_diag.detector.Detector; empty: detector_kind")
         self.kind = self.get_parameter("detector_kind").value
-        spec = self.get_parameter("detector").value
+        spec = self.get_parameter("detector_class").value
         if spec:
-            cls = load_detector_class(str(spec), node_source(self), "detector")
+            cls = load_detector_class(str(spec), node_source(self), "detector_class")
         elif self.kind in BUILTIN:
             cls = load_detector_class(BUILTIN[self.kind], node_source(self), "detector_kind")
         else:
             raise ConfigError(node_source(self), "detector_kind",
-                              f"unknown detector {self.kind!r}; allowed: {', '.join(BUILTIN)} (or set `detector` "
+                              f"unknown detector {self.kind!r}; allowed: {', '.join(BUILTIN)} (or set `detector_class` "
                               "to module:Class)")
         self.detector_class = cls
         need = set(cls.machine_data)

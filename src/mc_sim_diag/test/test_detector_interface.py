@@ -101,8 +101,8 @@ def test_channel_table_matches_the_topic_tables():
 ])
 def test_bad_module_class_names_the_parameter_and_what_is_wrong(spec, what):
     with pytest.raises(ConfigError) as info:
-        load_detector_class(spec, "node '/mc5/tool_diagnosis' parameters", "detector")
-    assert info.value.key == "detector" and what in str(info.value), str(info.value)
+        load_detector_class(spec, "node '/mc5/tool_diagnosis' parameters", "detector_class")
+    assert info.value.key == "detector_class" and what in str(info.value), str(info.value)
 
 
 def test_example_loads_from_the_python_path_too(monkeypatch):
