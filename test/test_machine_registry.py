@@ -57,9 +57,9 @@ def test_register_refuses_an_incomplete_entry_and_lookups_name_the_source():
                              hooks={h: "mc_sim_core.topics:TOPICS" for h in HOOKS if h != "topics"}))
     assert "half" not in MACHINES
     with pytest.raises(ConfigError) as exc:
-        machine_kind("five_axis", "scenario.yaml", "machine")
-    assert "scenario.yaml" in str(exc.value) and "unknown machine kind 'five_axis'" in str(exc.value)
-    assert "mc5, lathe" in str(exc.value)
+        machine_kind("gantry", "scenario.yaml", "machine")
+    assert "scenario.yaml" in str(exc.value) and "unknown machine kind 'gantry'" in str(exc.value)
+    assert "mc5, lathe, five_axis" in str(exc.value)
 
 
 def test_a_registered_kind_is_known_to_the_topic_registry():

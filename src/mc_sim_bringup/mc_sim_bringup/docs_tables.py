@@ -17,17 +17,24 @@ import shlex
 from pathlib import Path
 
 #: what ``mc-sim params`` prints: model parameter tables, topic tables, node parameters
-WHAT = ("params", "topics", "lathe-params", "lathe-topics", "nodes")
+WHAT = ("params", "topics", "lathe-params", "lathe-topics", "five_axis-params", "five_axis-topics", "nodes")
 
 _BLOCK = re.compile(r"(<!-- generated: mc-sim params(?P<args>[^>]*?)-->\n)(?P<body>.*?)(<!-- end generated -->)",
                     re.DOTALL)
 
 
-def model_parameter_table(lathe: bool = False) -> str:
-    """Every model parameter of the MC5 (or the lathe) with unit, range, default, meaning."""
+def model_parameter_table(lathe: bool = False, five_axis: bool = False) -> str:
+    """Every model parameter of the MC5 (or the lathe, or the five-axis machine) with unit,
+    range, default, meaning."""
     from mc_sim_core.params import schema_rows
 
-    if lathe:
+    if five_axis:
+        from mc_sim_drives.five_axis_params import MODELS
+        from mc_sim_process.five_axis_path import FiveAxisParams
+
+        sets = tuple((entry.params, f"axes.<{name}>.") for name, entry in MODELS.items()) + \
+            ((FiveAxisParams, "<path preset>."),)
+    elif lathe:
         from mc_sim_drives.pwm_dc_spindle_drive import PwmDcSpindleDriveParams
         from mc_sim_process.turning import TurningForceParams
 
@@ -89,13 +96,13 @@ def render(what: str, names: list[str] | None = None) -> str:
     """The output of ``mc-sim params WHAT [NAMES]``."""
     from mc_sim_core.topics import topic_table_markdown
 
-    if what in ("topics", "lathe-topics"):
+    if what.endswith("topics"):
         from mc_sim_core.machines import machine_kind
 
         kind = machine_kind(what.split("-")[0] if "-" in what else "mc5")
         return topic_table_markdown(kind.namespace, kind.name)
-    if what in ("params", "lathe-params"):
-        return model_parameter_table(lathe=what == "lathe-params")
+    if what.endswith("params"):
+        return model_parameter_table(lathe=what == "lathe-params", five_axis=what == "five_axis-params")
     if what == "nodes":
         return node_parameter_tables(names)
     raise ValueError(f"{what!r}: not one of {', '.join(WHAT)}")

@@ -12,8 +12,9 @@ metadata carries (``mc_sim.material``):
 * ``d_tool_marks``: the machined surface's marks in the bottom and upper profile planes:
   spacing against the angle about the cone axis, disturbed marks highlighted (Fig. 9).
 
-Window: from the path's ``t_eval`` on (the start ramp left out, as the paper evaluates),
-or the ``--window`` given; the figure titles say which window they show.
+Window: from the path's ``t_eval`` on (the start ramp left out, as the paper evaluates;
+a run that ends before it is shown whole), or the ``--window`` given; the figure titles
+say which window they show.
 """
 
 from __future__ import annotations
@@ -162,7 +163,9 @@ def build_five_axis_figures(data: BagData, *, window: Window | None = None, zoom
     t_all = data.t("feed_x.position")
     if t_all.size < 2:
         raise BagError(data.path, "fewer than two samples of feed/x/joint_states")
-    win = window or (min(p.t_eval, float(t_all[-1])), float(t_all[-1]))
+    t_end = float(t_all[-1])
+    # from t_eval (the start ramp left out); a run that ends before it is shown whole
+    win = window or ((p.t_eval, t_end) if t_end > p.t_eval + 0.1 else (float(t_all[0]), t_end))
     t, q = _axes(data, win)
     if t.size < 2:
         raise BagError(data.path, f"window {win[0]:g}..{win[1]:g} s holds fewer than two samples")
