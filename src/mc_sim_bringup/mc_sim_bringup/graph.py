@@ -249,7 +249,7 @@ def help_samples(make: Any) -> list[tuple[str, dict[str, Any], Any]]:
     import shutil
     import tempfile
 
-    from mc_sim_bringup.cli import builtin_config_dir
+    from mc_sim_bringup.share import config_dir
     from mc_sim_bringup.scenario import load_scenario
 
     target = f"{getattr(make, '__module__', '')}:{getattr(make, '__qualname__', '')}"
@@ -259,7 +259,7 @@ def help_samples(make: Any) -> list[tuple[str, dict[str, Any], Any]]:
     out: list[tuple[str, dict[str, Any], Any]] = []
     for scenario in ("example1", "lathe_b8"):
         try:
-            scn = load_scenario(builtin_config_dir() / "scenarios" / f"{scenario}.yaml")
+            scn = load_scenario(config_dir() / "scenarios" / f"{scenario}.yaml")
         except Exception:  # noqa: BLE001 - help without the config files: what can be declared
             continue
         tmp = Path(tempfile.mkdtemp(prefix="mc-sim-help-"))

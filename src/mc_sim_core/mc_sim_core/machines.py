@@ -120,7 +120,7 @@ register(MachineKind(
         "load_machine": "mc_sim_bringup.machines.mc5:load_mc5_machine",
         "load_scenario": "mc_sim_bringup.machines.mc5:load_milling_scenario",
         "graph_parameters": "mc_sim_bringup.machines.mc5:mc5_parameters",
-        "engine": "mc_sim_bringup.engines.mc5_direct:mc5_engine",
+        "engine": "mc_sim_bringup.machines.mc5:mc5_engine",
         "process_metadata": "mc_sim_bringup.engines.mc5_direct:milling_metadata",
         "summary_rows": "mc_sim_bringup.summary:mc5_rows",
         "measured": "mc_sim_drives.measurement:CHANNELS",

@@ -29,6 +29,8 @@ yet.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +40,7 @@ from mc_sim_core.params import param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
 from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, comp_offset, dead_zone, direction_update, \
-    in_contact, omega_vc, speed_pi
+    in_contact, omega_vc, signal_value, speed_pi
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
 MODEL_NAME = "ballscrew_2dof"
@@ -163,6 +165,27 @@ def advance_ramp(s, p, n, q0, v, load, dt):  # type: ignore[no-untyped-def]
         step_inline(s, p, q0 + v * ((k + 1) * dt), v, load, dt)
 
 
+@kernel
+def follow_hold(s, p, k0, k1, n, dt, pos, vel, rec):  # type: ignore[no-untyped-def]
+    """Ticks ``k0 <= k < k1`` of a linear-hold command (``pos``, ``vel``: the set point and
+    rate of each tick): at tick k > 0 the ``n`` steps of :func:`advance_ramp` from
+    ``pos[k-1] - vel[k-1] dt`` with rate ``vel[k-1]`` (what ``feed_axes`` does with the set
+    point of tick k-1), then the state into ``rec[k]``. Returns the first tick with a
+    non-finite state + 1, or 0."""
+    for k in range(k0, k1):
+        if k > 0:
+            v = vel[k - 1]
+            q0 = pos[k - 1] - v * dt
+            for j in range(n):
+                step_inline(s, p, q0 + v * ((j + 1) * dt), v, 0.0, dt)
+        for i in range(s.shape[0]):
+            x = s[i]
+            if not math.isfinite(x):
+                return k + 1
+            rec[k, i] = x
+    return 0
+
+
 def lead_ratio(params: BallscrewAxisParams) -> float:
     """``k = lead/(2 pi)``, m/rad."""
     return params.lead / TWO_PI
@@ -237,7 +260,7 @@ def check_step(params: BallscrewAxisParams, dt: float, source: str, key: str) ->
 
 
 def axis_signals(prefix: str, state: np.ndarray, params: BallscrewAxisParams) -> dict[str, float]:
-    """Named signals in SI units, keys ``<prefix>.<name>``:
+    """Named signals in SI units (scalars of one state (N,), or arrays (n,) of a recorded (n, N) matrix), keys ``<prefix>.<name>``:
 
     ``command`` (m), ``command_velocity`` (m/s), ``position`` = x_t (m), ``velocity`` (m/s),
     ``following_error`` = command - position (m), ``comp_offset`` (compensator offset at
@@ -245,22 +268,22 @@ def axis_signals(prefix: str, state: np.ndarray, params: BallscrewAxisParams) ->
     (N·m), ``servo_error`` = theta_ref + Delta_bc - theta_m (rad), ``F_a`` (N),
     ``F_f_t`` (N).
     """
-    s = state
+    s = np.asarray(state).T  # (N,) or, for a recorded (n, N) matrix, (N, n): s[i] is one state
     k = lead_ratio(params)
     return {
-        f"{prefix}.command": float(s[Q_REF]),
-        f"{prefix}.command_velocity": float(s[V_REF]),
-        f"{prefix}.position": float(s[X_T]),
-        f"{prefix}.velocity": float(s[V_T]),
-        f"{prefix}.following_error": float(s[Q_REF] - s[X_T]),
-        f"{prefix}.comp_offset": float(s[DELTA_BC] * k),
-        f"{prefix}.theta_m": float(s[THETA_M]),
-        f"{prefix}.omega_m": float(s[OMEGA_M]),
-        f"{prefix}.omega_ref": float(s[OMEGA_REF]),
-        f"{prefix}.tau": float(s[TAU]),
-        f"{prefix}.servo_error": float(s[Q_REF] / k + s[DELTA_BC] - s[THETA_M]),
-        f"{prefix}.F_a": float(s[F_A]),
-        f"{prefix}.F_f_t": float(s[F_F_T]),
+        f"{prefix}.command": signal_value(s[Q_REF]),
+        f"{prefix}.command_velocity": signal_value(s[V_REF]),
+        f"{prefix}.position": signal_value(s[X_T]),
+        f"{prefix}.velocity": signal_value(s[V_T]),
+        f"{prefix}.following_error": signal_value(s[Q_REF] - s[X_T]),
+        f"{prefix}.comp_offset": signal_value(s[DELTA_BC] * k),
+        f"{prefix}.theta_m": signal_value(s[THETA_M]),
+        f"{prefix}.omega_m": signal_value(s[OMEGA_M]),
+        f"{prefix}.omega_ref": signal_value(s[OMEGA_REF]),
+        f"{prefix}.tau": signal_value(s[TAU]),
+        f"{prefix}.servo_error": signal_value(s[Q_REF] / k + s[DELTA_BC] - s[THETA_M]),
+        f"{prefix}.F_a": signal_value(s[F_A]),
+        f"{prefix}.F_f_t": signal_value(s[F_F_T]),
     }
 
 

@@ -55,6 +55,11 @@ from mc_sim_drives.wrapper import DriveModel
 TWO_PI = 2.0 * math.pi
 
 
+def signal_value(x: Any) -> Any:
+    """A signal of ``axis_signals``: a float for one state, the array for a recorded matrix."""
+    return float(x) if np.ndim(x) == 0 else x
+
+
 @dataclass(frozen=True)
 class ServoParams:
     """Servo, compensator-filter and friction-window values every axis has (spec C.6, C.9, §0).

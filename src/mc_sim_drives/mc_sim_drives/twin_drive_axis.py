@@ -46,6 +46,8 @@ holding torques ``tau_j = k F_aj``. Without gravity everything is relaxed at ``q
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,7 +57,7 @@ from mc_sim_core.params import param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
 from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, comp_offset, dead_zone, direction_update, \
-    in_contact, omega_vc, speed_pi
+    in_contact, omega_vc, signal_value, speed_pi
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
 MODEL_NAME = "twin_drive_4dof"
@@ -243,6 +245,27 @@ def advance_ramp(s, p, n, q0, v, load, dt):  # type: ignore[no-untyped-def]
         step_inline(s, p, q0 + v * ((k + 1) * dt), v, load, dt)
 
 
+@kernel
+def follow_hold(s, p, k0, k1, n, dt, pos, vel, rec):  # type: ignore[no-untyped-def]
+    """Ticks ``k0 <= k < k1`` of a linear-hold command (``pos``, ``vel``: the set point and
+    rate of each tick): at tick k > 0 the ``n`` steps of :func:`advance_ramp` from
+    ``pos[k-1] - vel[k-1] dt`` with rate ``vel[k-1]`` (what ``feed_axes`` does with the set
+    point of tick k-1), then the state into ``rec[k]``. Returns the first tick with a
+    non-finite state + 1, or 0."""
+    for k in range(k0, k1):
+        if k > 0:
+            v = vel[k - 1]
+            q0 = pos[k - 1] - v * dt
+            for j in range(n):
+                step_inline(s, p, q0 + v * ((j + 1) * dt), v, 0.0, dt)
+        for i in range(s.shape[0]):
+            x = s[i]
+            if not math.isfinite(x):
+                return k + 1
+            rec[k, i] = x
+    return 0
+
+
 def lead_ratio(params: TwinDriveAxisParams) -> float:
     """``k = lead/(2 pi)``, m/rad."""
     return params.lead / TWO_PI
@@ -333,7 +356,7 @@ def check_step(params: TwinDriveAxisParams, dt: float, source: str, key: str) ->
 
 
 def axis_signals(prefix: str, state: np.ndarray, params: TwinDriveAxisParams) -> dict[str, float]:
-    """Named signals in SI units, keys ``<prefix>.<name>``:
+    """Named signals in SI units (scalars of one state (N,), or arrays (n,) of a recorded (n, N) matrix), keys ``<prefix>.<name>``:
 
     ``command`` (m), ``command_velocity`` (m/s), ``position`` = q_t (m), ``velocity``
     (m/s), ``following_error`` = command - position (m), ``comp_offset`` (motor 1's
@@ -342,30 +365,30 @@ def axis_signals(prefix: str, state: np.ndarray, params: TwinDriveAxisParams) ->
     ``tau_j`` (N·m), ``servo_error_j`` = theta_ref + Delta_bcj - theta_mj (rad),
     ``comp_offset_j`` (m), ``F_aj`` (N); ``F_f_t`` (N, guides' Coulomb/stick force).
     """
-    s = state
+    s = np.asarray(state).T  # (N,) or, for a recorded (n, N) matrix, (N, n): s[i] is one state
     k = lead_ratio(params)
     th_ref = s[Q_REF] / k
     out = {
-        f"{prefix}.command": float(s[Q_REF]),
-        f"{prefix}.command_velocity": float(s[V_REF]),
-        f"{prefix}.position": float(s[Q_T]),
-        f"{prefix}.velocity": float(s[V_T]),
-        f"{prefix}.following_error": float(s[Q_REF] - s[Q_T]),
-        f"{prefix}.comp_offset": float(s[DELTA_BC1] * k),
-        f"{prefix}.yaw": float(s[PSI]),
-        f"{prefix}.yaw_rate": float(s[OMEGA_PSI]),
-        f"{prefix}.F_f_t": float(s[F_F_T]),
+        f"{prefix}.command": signal_value(s[Q_REF]),
+        f"{prefix}.command_velocity": signal_value(s[V_REF]),
+        f"{prefix}.position": signal_value(s[Q_T]),
+        f"{prefix}.velocity": signal_value(s[V_T]),
+        f"{prefix}.following_error": signal_value(s[Q_REF] - s[Q_T]),
+        f"{prefix}.comp_offset": signal_value(s[DELTA_BC1] * k),
+        f"{prefix}.yaw": signal_value(s[PSI]),
+        f"{prefix}.yaw_rate": signal_value(s[OMEGA_PSI]),
+        f"{prefix}.F_f_t": signal_value(s[F_F_T]),
     }
     for j, (th, w, wr, tau, dlt, fa) in enumerate(
         ((THETA_M1, OMEGA_M1, OMEGA_REF_1, TAU_1, DELTA_BC1, F_A1),
          (THETA_M2, OMEGA_M2, OMEGA_REF_2, TAU_2, DELTA_BC2, F_A2)), start=1):
-        out[f"{prefix}.theta_m{j}"] = float(s[th])
-        out[f"{prefix}.omega_m{j}"] = float(s[w])
-        out[f"{prefix}.omega_ref_{j}"] = float(s[wr])
-        out[f"{prefix}.tau_{j}"] = float(s[tau])
-        out[f"{prefix}.servo_error_{j}"] = float(th_ref + s[dlt] - s[th])
-        out[f"{prefix}.comp_offset_{j}"] = float(s[dlt] * k)
-        out[f"{prefix}.F_a{j}"] = float(s[fa])
+        out[f"{prefix}.theta_m{j}"] = signal_value(s[th])
+        out[f"{prefix}.omega_m{j}"] = signal_value(s[w])
+        out[f"{prefix}.omega_ref_{j}"] = signal_value(s[wr])
+        out[f"{prefix}.tau_{j}"] = signal_value(s[tau])
+        out[f"{prefix}.servo_error_{j}"] = signal_value(th_ref + s[dlt] - s[th])
+        out[f"{prefix}.comp_offset_{j}"] = signal_value(s[dlt] * k)
+        out[f"{prefix}.F_a{j}"] = signal_value(s[fa])
     return out
 
 

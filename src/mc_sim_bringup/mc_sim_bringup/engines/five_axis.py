@@ -9,9 +9,12 @@ At tick k (time t_k, ticks of ``comm_step`` = the path's interpolation period T_
   no command delay); it publishes its state at t_k.
 
 The axes are not coupled (no cutting force, spec C.2), so the graph's Jacobi scheme adds
-no coupling error: ``direct`` and ``lockstep`` are the same loop, and the node graph
-equals it bit for bit. Every axis starts at rest in static equilibrium at q_0. Records
-every tick through the one recording loop (:func:`~mc_sim_bringup.engines.recording.record_run`).
+no coupling error, and each axis can run a whole chunk of ticks alone: ``direct``
+(:class:`FiveAxisEngine` with ``compiled=True``) runs each axis's ticks in one compiled
+kernel (``follow_hold`` of its model), ``lockstep`` makes the graph's calls tick by tick
+in Python. Both give the same numbers bit for bit, and the node graph equals them. Every
+axis starts at rest in static equilibrium at q_0. Records every tick through the one
+recording loop (:func:`~mc_sim_bringup.engines.recording.record_run`).
 """
 
 from __future__ import annotations
@@ -32,10 +35,17 @@ from mc_sim_bringup.scenario import Scenario
 
 
 class FiveAxisEngine:
-    """Runs a five-axis scenario (see the module docstring)."""
+    """Runs a five-axis scenario (see the module docstring).
 
-    def __init__(self, scenario: Scenario) -> None:
+    Args:
+        scenario: a validated scenario of kind ``five_axis``.
+        compiled: each axis's ticks in one compiled kernel per chunk (the ``direct``
+            engine) instead of the graph's calls tick by tick; same numbers.
+    """
+
+    def __init__(self, scenario: Scenario, *, compiled: bool = False) -> None:
         self.scenario = scn = scenario
+        self.compiled = compiled
         self.program = PathProgram(scn.process.path)
         self.drives = {}
         self.modules = {}
@@ -47,9 +57,19 @@ class FiveAxisEngine:
         self.n_rows = scn.n_ticks + 1
         self.period_ns = round(scn.comm_step * 1e9)
         self.names = list(self._row(0).keys())
-        self.rec = np.zeros((self.n_rows, len(self.names)))
         self._k = 0
         self._sp_prev: dict[str, float] | None = None
+        if compiled:
+            hold = self.program.hold
+            rows = np.minimum(np.arange(self.n_rows), hold.position.shape[0] - 1)
+            self.pos = {a: np.ascontiguousarray(hold.position[rows, j]) for j, a in enumerate(FIVE_AXIS_JOINTS)}
+            self.vel = {a: np.ascontiguousarray(hold.velocity[rows, j]) for j, a in enumerate(FIVE_AXIS_JOINTS)}
+            self.states = {a: np.zeros((self.n_rows, d.state.shape[0])) for a, d in self.drives.items()}
+            for a, d in self.drives.items():  # load (or compile) the kernels outside the timing
+                self.modules[a].follow_hold(d.state.copy(), d.p, 0, 0, scn.substeps, scn.dt, self.pos[a],
+                                            self.vel[a], self.states[a])
+        else:
+            self.rec = np.zeros((self.n_rows, len(self.names)))
 
     def _row(self, k: int) -> dict[str, float]:
         """NC set points of tick k and every axis's signals at t_k."""
@@ -73,6 +93,23 @@ class FiveAxisEngine:
 
     def advance(self, hi: int) -> tuple[int, SimulationError | None]:
         """Ticks up to ``hi`` (exclusive); see :class:`~.recording.Stepper`."""
+        return self._advance_compiled(hi) if self.compiled else self._advance_ticks(hi)
+
+    def _advance_compiled(self, hi: int) -> tuple[int, SimulationError | None]:
+        scn = self.scenario
+        first_bad, error = hi, None
+        for a, drive in self.drives.items():
+            bad = self.modules[a].follow_hold(drive.state, drive.p, self._k, hi, scn.substeps, scn.dt, self.pos[a],
+                                              self.vel[a], self.states[a])
+            if bad and bad - 1 < first_bad:
+                k = bad - 1
+                i = int(np.flatnonzero(~np.isfinite(drive.state))[0])
+                first_bad = k
+                error = SimulationError(f"feed_{a}", drive.STATE_NAMES[i], k * scn.comm_step, float(drive.state[i]))
+        self._k = first_bad if error is not None else max(self._k, hi)
+        return first_bad, error
+
+    def _advance_ticks(self, hi: int) -> tuple[int, SimulationError | None]:
         scn = self.scenario
         n, dt = scn.substeps, scn.dt
         for k in range(self._k, hi):
@@ -95,14 +132,25 @@ class FiveAxisEngine:
         return hi, None
 
     def signals(self, lo: int, hi: int) -> dict[str, np.ndarray]:
-        return {name: self.rec[lo:hi, i] for i, name in enumerate(self.names)}
+        if not self.compiled:
+            return {name: self.rec[lo:hi, i] for i, name in enumerate(self.names)}
+        out: dict[str, np.ndarray] = {}
+        for a in FIVE_AXIS_JOINTS:
+            out[f"nc.{a}_set"] = self.pos[a][lo:hi]
+        for a in FIVE_AXIS_JOINTS:
+            out[f"nc.{a}_rate"] = self.vel[a][lo:hi]
+        for a, drive in self.drives.items():
+            out.update(self.modules[a].axis_signals(f"feed_{a}", self.states[a][lo:hi], drive.params))
+        return {name: np.asarray(out[name], dtype=float) for name in self.names}
 
     def extra(self, n: int) -> dict[str, Any]:
         return {"t": np.arange(n) * self.scenario.comm_step, "h": np.zeros((n, 0)), "passes": np.zeros((0, 5))}
 
 
 def five_axis_engine(scn: Scenario, name: str) -> tuple[FiveAxisEngine, str]:
-    """The five-axis engine for ``direct`` or ``lockstep``: one loop (the axes are not coupled)."""
-    return FiveAxisEngine(scn), "five-axis engine (node-graph scheme, no ROS; the axes are not coupled, so " \
-        f"'{name}' is exact)"
+    """The five-axis engine ``direct`` (each axis compiled over a chunk) or ``lockstep``
+    (the graph's calls tick by tick); the same numbers (the axes are not coupled)."""
+    if name == "direct":
+        return FiveAxisEngine(scn, compiled=True), "five-axis engine, compiled per axis (the graph's numbers)"
+    return FiveAxisEngine(scn), "five-axis engine, the node graph's calls tick by tick (no ROS)"
 

@@ -214,12 +214,3 @@ def scenario_events(scn: Scenario, period: float) -> Events:
 def milling_metadata(scn: Scenario) -> str:
     """``mc_sim.material`` of a milling bag: the material's name and Kienzle constants."""
     return json.dumps({"name": scn.material_name, **scn.process.material.__dict__})
-
-
-def mc5_engine(scn: Scenario, name: str) -> tuple[Any, str]:
-    """The MC5's engine ``direct`` (tight coupling) or ``lockstep`` (the graph's, no ROS), and its label."""
-    if name == "direct":
-        return DirectEngine(scn), "direct engine (tight coupling)"
-    from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
-
-    return LockstepEngine(scn), "lockstep engine (node-graph coupling, no ROS)"

@@ -211,31 +211,68 @@ def evaluate(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray]) -> Ev
     return Evaluation(t[m], bb.theta, bb.dL, bb.d_n, marks, following)
 
 
+def _clusters(deg: np.ndarray, gap: float = 1.0) -> str:
+    """Angles (deg) grouped into ranges no more than ``gap`` apart: ``66.6-67.3, 316.2-318.3``."""
+    out: list[list[float]] = []
+    for v in np.sort(deg):
+        if out and v - out[-1][1] < gap:
+            out[-1][1] = v
+        else:
+            out.append([v, v])
+    return ", ".join(f"{lo:.1f}-{hi:.1f}" for lo, hi in out) or "none"
+
+
+def reversal_steps(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray], axis: str) -> list[tuple[float, float]]:
+    """(path angle deg, step) of each commanded reversal of ``axis`` inside the evaluation
+    window: the change of the following error's residual e - v_cmd / K_pp from the 0.1 s
+    before the reversal to 0.3-0.45 s after it, when the glitch has settled (m or rad; with
+    the compensator mis-set it is B_c - b_m - 2 f_t / K_a at the table, C.6)."""
+    from mc_sim_process.five_axis_path import commands
+
+    p = scn.process.path
+    t0, t1 = evaluation_window(p, float(t[-1]))
+    params = scn.machine.axes[axis]
+    resid = signals[f"feed_{axis}.following_error"] - signals[f"nc.{axis}_rate"] / params.K_pp
+    cmd = commands(p)
+    j = FIVE_AXIS_JOINTS.index(axis)
+    dq = np.diff(cmd.q[:, j])
+    out = []
+    for i in np.flatnonzero(np.sign(dq[1:]) != np.sign(dq[:-1])) + 1:
+        t_r = float(cmd.t[i])
+        if t0 + 0.1 <= t_r <= t1 - 0.45:
+            before = resid[(t >= t_r - 0.1) & (t < t_r)].mean()
+            after = resid[(t >= t_r + 0.3) & (t <= t_r + 0.45)].mean()
+            out.append((math.degrees(float(cmd.theta[i])) % 360, float(after - before)))
+    return out
+
+
 def five_axis_rows(res: Any) -> list[str]:
-    """The run summary: following errors, ball bar, normal deviation and tool marks after t_eval."""
-    ev = evaluate(res.scenario, res.t, res.signals)
-    p = res.scenario.process.path
+    """The run summary in the evaluation window: per axis span, top speed, reversals, peak
+    following error and reversal step; ball-bar circularity and normal deviation; tool marks."""
+    scn = res.scenario
+    ev = evaluate(scn, res.t, res.signals)
+    p = scn.process.path
     if ev.t.size == 0:
         return [f"(the run ends before t_eval = {p.t_eval:g} s: nothing to evaluate)"]
-    # angles of the path (theta decreases along a CW run) at which each axis's command reverses
-    from mc_sim_process.five_axis_path import commands, reversal_angles
-
-    cmd = commands(p)
-    span = (ev.theta.min(), ev.theta.max())
-    unit = {a: ("urad", 1e6) if a in ("b", "c") else ("um", 1e6) for a in FIVE_AXIS_JOINTS}
-    rows = [f"evaluated {ev.t[0]:.3f}-{ev.t[-1]:.3f} s ({abs(ev.theta[-1] - ev.theta[0]) / (2 * math.pi):.3f} rev)",
-            "max |following error|: " + ", ".join(f"{a} {ev.following[a] * unit[a][1]:.1f} {unit[a][0]}"
-                                                 for a in FIVE_AXIS_JOINTS),
-            f"ball bar dL: {ev.dL.min() * 1e6:+.2f} .. {ev.dL.max() * 1e6:+.2f} um; normal deviation d_n: "
-            f"{ev.d_n.min() * 1e6:+.2f} .. {ev.d_n.max() * 1e6:+.2f} um"]
-    revs = []
-    for j, a in enumerate(FIVE_AXIS_JOINTS):
-        th = np.degrees(reversal_angles(cmd.theta, cmd.q[:, j]))
-        inside = [f"{v % 360:.1f}" for v in th if span[0] <= math.radians(v) <= span[1]]
-        revs.append(f"{a} {', '.join(inside) if inside else '-'}")
-    rows.append("commanded reversals in the window (path angle, deg): " + "; ".join(revs))
+    m = (res.t >= ev.t[0]) & (res.t <= ev.t[-1])
+    rows = [f"evaluated {ev.t[0]:.3f}-{ev.t[-1]:.3f} s ({abs(ev.theta[-1] - ev.theta[0]) / (2 * math.pi):.3f} rev; "
+            "one revolution from t_eval, the start ramp and the path's final stop left out)",
+            "axis | span | top speed | reversals at theta (deg) | peak following error | reversal step (each)"]
+    for a in FIVE_AXIS_JOINTS:
+        rot = a in ("b", "c")
+        unit, scale, sp = ("deg", math.degrees(1.0), "deg/s") if rot else ("mm", 1e3, "mm/s")
+        eu, es = ("mdeg", math.degrees(1.0) * 1e3) if rot else ("um", 1e6)
+        pos, vel = res.signals[f"feed_{a}.position"][m], res.signals[f"feed_{a}.velocity"][m]
+        steps = reversal_steps(scn, res.t, res.signals, a)
+        rows.append(f"{a} | {pos.min() * scale:.2f} .. {pos.max() * scale:.2f} {unit} | {np.abs(vel).max() * scale:.2f} {sp} | "
+                    + (", ".join(f"{round(th, 1) % 360:.1f}" for th, _ in steps) or "none") + f" | {ev.following[a] * es:.1f} {eu} | "
+                    + (", ".join(f"{st * es:+.2f}" for _, st in steps) or "-") + f" {eu}")
+    L = ev.dL + p.R_TCP
+    rows.append(f"ball bar: circularity (max - min of L) {np.ptp(L) * 1e6:.2f} um, dL {ev.dL.min() * 1e6:+.2f} .. "
+                f"{ev.dL.max() * 1e6:+.2f} um; normal deviation d_n {ev.d_n.min() * 1e6:+.2f} .. {ev.d_n.max() * 1e6:+.2f} um")
     if ev.marks is not None:
         for label, prof in (("bottom z_W = 0", ev.marks.bottom), (f"upper z_W = {p.a_p * 1e3:g} mm", ev.marks.upper)):
-            rows.append(f"tool marks {label}: {prof.psi.size} marks, {prof.n_disturbed} disturbed, "
-                        f"{prof.n_superseded} circles superseded, spacing nominal {prof.spacing_nominal * 1e6:.2f} um")
+            bad = np.degrees(prof.psi[prof.disturbed]) % 360
+            rows.append(f"tool marks {label}: {prof.psi.size} marks, mean spacing {np.mean(prof.spacing) * 1e6:.2f} um "
+                        f"(nominal {prof.spacing_nominal * 1e6:.2f}), {prof.n_disturbed} disturbed at (deg) {_clusters(bad)}")
     return rows

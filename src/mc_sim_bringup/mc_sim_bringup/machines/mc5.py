@@ -155,3 +155,13 @@ def mc5_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, t
 
         add_recorder(scn, out, bag, DEFAULT_TOPICS + (["/diagnostics"] if diagnosis else []), common["share_clock"])
     return out
+
+
+def mc5_engine(scn: Scenario, name: str) -> tuple[Any, str]:
+    """The MC5's engine ``direct`` (tight coupling) or ``lockstep`` (the graph's, no ROS), and its label."""
+    from mc_sim_bringup.engines.mc5_direct import DirectEngine
+    from mc_sim_bringup.engines.mc5_lockstep import LockstepEngine
+
+    if name == "direct":
+        return DirectEngine(scn), "direct engine (tight coupling)"
+    return LockstepEngine(scn), "lockstep engine (node-graph coupling, no ROS)"
