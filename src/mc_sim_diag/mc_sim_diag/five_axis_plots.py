@@ -5,12 +5,19 @@ kinematics (:mod:`mc_sim_process.five_axis_path`), with the path parameters the 
 metadata carries (``mc_sim.material``):
 
 * ``a_ball_bar``: the ball-bar deviation dL = |P_W| - R_TCP polar against the path angle,
-  5 um per division around the nominal circle (paper Fig. 10);
+  5 um per division around the nominal circle, each axis's reversal angles marked (paper
+  Fig. 10);
 * ``b_tcp_deviation``: dL and the TCP deviation along the surface normal d_n against the
-  path angle, with the commanded reversal angles of X, Y, Z and B marked (Fig. 11);
+  path angle, with the commanded reversal angles of X, Y, Z and B marked;
 * ``c_following``: the following error of each axis against time;
 * ``d_tool_marks``: the machined surface's marks in the bottom and upper profile planes:
-  spacing against the angle about the cone axis, disturbed marks highlighted (Fig. 9).
+  spacing against the angle about the cone axis, disturbed marks highlighted;
+* ``e_axis_velocities``: the velocity of each axis against the path angle (paper Fig. 9);
+* ``f_torques``: the torque of every motor (twin drives: both) against time;
+* ``g_reversals``: one zoom per reversal, d_n against the path angle and the marks there
+  (paper Fig. 11);
+* ``h_surface_map``: the unrolled surface (angle about the cone axis by z_W), every tool
+  mark a line from the bottom to the upper plane, disturbed marks in red.
 
 Window: from the path's ``t_eval`` on (the start ramp left out, as the paper evaluates;
 a run that ends before it is shown whole), or the ``--window`` given; the figure titles
@@ -84,10 +91,26 @@ def fig_ball_bar(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Windo
     ax.set_ylim(0.0, base + 25.0)
     ax.set_yticks(np.arange(0.0, base + 26.0, 5.0))
     ax.set_yticklabels([f"{v - base:+.0f}" if v >= base - 20 else "" for v in np.arange(0.0, base + 26.0, 5.0)])
-    ax.set_title("ball-bar deviation dL (um, 5 um/div) against the path angle", fontsize=10)
+    _mark_reversals_polar(ax, p, base + 25.0)
+    ax.set_title("ball-bar deviation dL (um, 5 um/div) against the path angle; reversal angles marked", fontsize=10)
     ax.legend(loc="lower left", fontsize=8)
     _title(fig, data, "ball bar", win)
     return fig
+
+
+def _reversals(p: Any) -> dict[str, np.ndarray]:
+    """Commanded reversal angles (rad, as run) of X, Y, Z and B."""
+    from mc_sim_process.five_axis_path import commands, reversal_angles
+
+    cmd = commands(p)
+    return {a: reversal_angles(cmd.theta, cmd.q[:, j]) for j, a in enumerate(JOINTS[:4])}
+
+
+def _mark_reversals_polar(ax: Any, p: Any, r: float) -> None:
+    for j, (a, ths) in enumerate(_reversals(p).items()):
+        for th in ths:
+            ax.plot([th, th], [0.0, r], color=f"C{j + 4}", lw=0.6, ls=":")
+            ax.text(th, r * 1.02, a.upper(), color=f"C{j + 4}", fontsize=8, ha="center", va="center")
 
 
 def fig_tcp_deviation(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Window) -> Any:
@@ -134,11 +157,8 @@ def fig_following(data: BagData, t_all: np.ndarray, win: Window) -> Any:
     return fig
 
 
-def fig_tool_marks(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Window) -> Any:
+def fig_tool_marks(data: BagData, p: Any, marks: Any, win: Window) -> Any:
     """Mark spacing in both profile planes against the angle about the cone axis."""
-    from mc_sim_process.tool_marks import tool_marks_from_axes
-
-    marks = tool_marks_from_axes(p, t, q, t_start=float(t[0]), t_end=float(t[-1]))
     fig, axes = _figure(2, 6.5)
     for ax, prof, lab in ((axes[0], marks.bottom, "bottom z_W = 0"),
                           (axes[1], marks.upper, f"upper z_W = {p.a_p * 1e3:g} mm")):
@@ -157,6 +177,98 @@ def fig_tool_marks(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Win
     return fig
 
 
+def fig_axis_velocities(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Window) -> Any:
+    """Velocity of every axis against the path angle (paper Fig. 9)."""
+    from mc_sim_process.five_axis_path import ball_bar
+
+    theta = np.degrees(ball_bar(p, *q.T).theta)
+    fig, axes = _figure(5, 9.0)
+    for ax, a in zip(axes, JOINTS):
+        sig = f"feed_{a}.velocity"
+        ts = data.t(sig)
+        m = (ts >= win[0]) & (ts <= win[1])
+        rot = a in ("b", "c")
+        ax.plot(theta[: m.sum()], data[sig][m] * (math.degrees(1.0) if rot else 1e3), color="C0", lw=0.7)
+        ax.set_ylabel(f"{a.upper()} ({'deg/s' if rot else 'mm/s'})")
+        ax.set_xlim(theta.max(), theta.min())
+        ax.axhline(0.0, color="0.6", lw=0.5)
+    axes[-1].set_xlabel("path angle theta (deg), in the order run")
+    _title(fig, data, "axis velocities", win)
+    return fig
+
+
+def fig_torques(data: BagData, win: Window) -> Any:
+    """Torque of every motor against time (the twin drives' two motors together)."""
+    fig, axes = _figure(5, 9.0)
+    for ax, a in zip(axes, JOINTS):
+        names = [f"feed_{a}.tau_1", f"feed_{a}.tau_2"] if f"feed_{a}.tau_1" in data.signals else [f"feed_{a}.tau"]
+        for k, sig in enumerate(names):
+            ts = data.t(sig)
+            m = (ts >= win[0]) & (ts <= win[1])
+            ax.plot(ts[m], data[sig][m], color=f"C{k}", lw=0.7, label=sig.split(".")[1])
+        ax.set_ylabel(f"{a.upper()} (N·m)")
+        if len(names) > 1:
+            ax.legend(loc="best", fontsize=7)
+    axes[-1].set_xlabel("time t (s)")
+    _title(fig, data, "motor torques", win)
+    return fig
+
+
+def fig_reversals(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: Window, marks: Any) -> Any:
+    """One zoom per commanded reversal in the window: d_n and the mark spacing there."""
+    from mc_sim_process.five_axis_path import ball_bar
+
+    bb = ball_bar(p, *q.T)
+    theta = np.degrees(bb.theta)
+    revs = [(a, math.degrees(th)) for a, ths in _reversals(p).items() for th in ths
+            if theta.min() + 2 <= math.degrees(th) <= theta.max() - 6]
+    if not revs:
+        return None
+    fig, axes = _figure(len(revs), 2.4 * len(revs) + 1.0)
+    psi_b = np.degrees(marks.bottom.psi[:-1]) if marks is not None else np.zeros(0)
+    for ax, (a, th) in zip(axes, sorted(revs, key=lambda r: -r[1])):
+        sel = (theta <= th + 2) & (theta >= th - 6)
+        ax.plot(theta[sel], bb.d_n[sel] * 1e6, color="C3", lw=0.8, label="d_n (um)")
+        ax.axvline(th, color="0.4", lw=0.7, ls=":")
+        ax.set_ylabel(f"{a.upper()} reversal\nd_n (um)")
+        if psi_b.size:
+            ax2 = ax.twinx()
+            ms = (psi_b <= th + 2) & (psi_b >= th - 6)
+            bad = marks.bottom.disturbed[:-1] & ms
+            ax2.plot(psi_b[ms], marks.bottom.spacing[ms] * 1e6, color="C0", lw=0.5, label="mark spacing (um)")
+            ax2.plot(psi_b[bad], marks.bottom.spacing[bad] * 1e6, "o", ms=2.5, color="C1", label="disturbed")
+            ax2.set_ylabel("spacing (um)")
+            ax2.legend(loc="upper right", fontsize=7)
+        ax.set_xlim(th + 2, th - 6)
+        ax.legend(loc="upper left", fontsize=7)
+    axes[-1].set_xlabel("path angle theta (deg), in the order run; dotted: the commanded reversal")
+    _title(fig, data, "zooms at the reversals", win)
+    return fig
+
+
+def fig_surface_map(data: BagData, p: Any, marks: Any, win: Window) -> Any:
+    """The unrolled machined surface: each tool mark from the bottom to the upper plane."""
+    from matplotlib.collections import LineCollection
+
+    fig, (ax,) = _figure(1, 4.5)
+    b, u = marks.bottom, marks.upper
+    ib, iu = marks.joined[:, 0], marks.joined[:, 1]
+    segs = np.stack([np.stack([np.degrees(b.psi[ib]), np.zeros(ib.size)], -1),
+                     np.stack([np.degrees(u.psi[iu]), np.full(iu.size, p.a_p * 1e3)], -1)], axis=1)
+    bad = b.disturbed[ib] | u.disturbed[iu]
+    ax.add_collection(LineCollection(segs[~bad], colors="0.55", linewidths=0.3))
+    ax.add_collection(LineCollection(segs[bad], colors="C3", linewidths=0.8))
+    lone = np.degrees(b.psi[b.disturbed & ~np.isin(np.arange(b.psi.size), ib)])
+    ax.plot(lone, np.zeros(lone.size), "v", ms=3, color="C3")
+    ax.set_xlim(np.degrees(b.psi).max(), np.degrees(b.psi).min())
+    ax.set_ylim(-0.2, p.a_p * 1e3 + 0.2)
+    ax.set_xlabel(f"angle about the cone axis psi (deg), in the order cut; red: disturbed ({b.n_disturbed} bottom, "
+                  f"{u.n_disturbed} upper of {b.psi.size})")
+    ax.set_ylabel("z_W (mm)")
+    _title(fig, data, "unrolled surface, tool marks", win)
+    return fig
+
+
 def build_five_axis_figures(data: BagData, *, window: Window | None = None, zoom: Window | None = None) -> dict:
     """The five-axis figures of ``data`` (see the module doc); ``zoom`` is not used."""
     p = path_params(data)
@@ -169,8 +281,19 @@ def build_five_axis_figures(data: BagData, *, window: Window | None = None, zoom
     t, q = _axes(data, win)
     if t.size < 2:
         raise BagError(data.path, f"window {win[0]:g}..{win[1]:g} s holds fewer than two samples")
+    from mc_sim_process.tool_marks import tool_marks_from_axes
+
     figs = {"a_ball_bar": fig_ball_bar(data, p, t, q, win), "b_tcp_deviation": fig_tcp_deviation(data, p, t, q, win),
             "c_following": fig_following(data, t_all, win)}
+    marks = None
     if t[-1] - t[0] > 4 * p.tooth_period:
-        figs["d_tool_marks"] = fig_tool_marks(data, p, t, q, win)
+        marks = tool_marks_from_axes(p, t, q, t_start=float(t[0]), t_end=float(t[-1]))
+        figs["d_tool_marks"] = fig_tool_marks(data, p, marks, win)
+    figs["e_axis_velocities"] = fig_axis_velocities(data, p, t, q, win)
+    figs["f_torques"] = fig_torques(data, win)
+    zoom = fig_reversals(data, p, t, q, win, marks)
+    if zoom is not None:
+        figs["g_reversals"] = zoom
+    if marks is not None:
+        figs["h_surface_map"] = fig_surface_map(data, p, marks, win)
     return figs
