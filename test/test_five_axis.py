@@ -152,7 +152,8 @@ def test_graph_and_processes_equal_the_engine_bit_for_bit(tmp_path):
                           str(tmp_path / "plots")], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     names = sorted(p.name.removeprefix(f"{scn.name}_") for p in (tmp_path / "plots").glob("*.png"))
-    assert names == ["a_ball_bar.png", "b_tcp_deviation.png", "c_following.png", "d_tool_marks.png"]
+    assert names == ["a_ball_bar.png", "b_tcp_deviation.png", "c_following.png", "d_tool_marks.png",
+                     "e_axis_velocities.png", "f_torques.png", "h_surface_map.png"]  # 0.6 s: no reversal to zoom at
 
 
 # --- spec C.11 at system level (the compiled engine: whole runs in about a second each) --------

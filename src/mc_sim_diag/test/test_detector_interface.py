@@ -33,7 +33,7 @@ _CACHE: dict = {}
 def run(faults=None):
     """Example 2 (z = 6, tooth 5 breaks at 1.0 s) with the default sensor model at 1 kHz."""
     if faults not in _CACHE:
-        from mc_sim_bringup.engine import DirectEngine
+        from mc_sim_bringup.engines.mc5_direct import DirectEngine
         from mc_sim_bringup.scenario import load_scenario
 
         scn = load_scenario(ROOT / "config" / "scenarios" / "example2.yaml")
@@ -79,15 +79,17 @@ def test_every_detector_implements_the_interface(spec):
 
 
 def test_channel_table_matches_the_topic_tables():
-    """Every channel names the topic, field and unit the machines' topic tables give it."""
-    fields = {}
+    """Every channel names the topic, field and unit a machine's topic table gives it (a
+    signal name may sit elsewhere on another machine: the five-axis NC's ``nc.x_set`` is
+    joint 0 of five, the MC5's joint 1 of two)."""
+    fields: dict[str, set] = {}
     for kind in MACHINES:
         for tp in machine_topics(kind):
             for f in tp.fields:
                 if f.signal:
-                    fields[f.signal] = (tp.name, f.path, f.unit)
+                    fields.setdefault(f.signal, set()).add((tp.name, f.path, f.unit))
     for c in CHANNELS.values():
-        assert fields[c.name] == (c.topic, c.path, c.unit), c
+        assert (c.topic, c.path, c.unit) in fields[c.name], c
 
 
 @pytest.mark.parametrize("spec, what", [
