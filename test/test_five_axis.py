@@ -353,3 +353,26 @@ def test_halving_dt(tmp_path):
         out[label] = (d1.max(), d2.max(), float(np.sqrt(np.mean(d1 ** 2))))
     assert out["ideal"][0] < 0.05e-6 and out["ideal"][1] < 0.6 * out["ideal"][0]
     assert out["s1"][2] < 0.05e-6 and out["s1"][1] < 0.6 * out["s1"][0]
+
+
+def test_summary_reversal_steps_are_the_lost_motion(tmp_path):
+    """The run summary's reversal step of every axis in S1 is B_c - b_m - 2 f_t / K_a at the
+    table within 15 % (per motor of a twin drive; B: B_c, no screw), alternating in sign."""
+    from mc_sim_bringup.machines.five_axis import five_axis_rows, reversal_steps
+
+    scn, res, _ = full(tmp_path, "five_axis_s1")
+    for a in ("x", "y", "z", "b"):
+        p = scn.machine.axes[a]
+        if a == "x":
+            want = p.B_c - p.b_m - 2 * p.f_t / p.K_a
+        elif a in ("y", "z"):
+            want = p.B_c1 - p.b_m1 - 2 * p.f_t1 / p.K_a1
+        else:
+            want = p.B_c
+        steps = [st for _, st in reversal_steps(scn, res.t, res.signals, a)]
+        assert steps, a
+        for st in steps:
+            assert abs(st) == pytest.approx(want, rel=0.15), (a, steps)
+        assert all(s1 * s2 < 0 for s1, s2 in zip(steps, steps[1:]))
+    rows = five_axis_rows(res)
+    assert any(r.startswith("x | ") and "68.6, 317.9" in r for r in rows)

@@ -224,15 +224,18 @@ def _clusters(deg: np.ndarray, gap: float = 1.0) -> str:
 
 def reversal_steps(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray], axis: str) -> list[tuple[float, float]]:
     """(path angle deg, step) of each commanded reversal of ``axis`` inside the evaluation
-    window: the change of the following error's residual e - v_cmd / K_pp from the 0.1 s
-    before the reversal to 0.3-0.45 s after it, when the glitch has settled (m or rad; with
-    the compensator mis-set it is B_c - b_m - 2 f_t / K_a at the table, C.6)."""
+    window: the change of the following error's residual e - v_cmd / K_pp + a_cmd / K_pp^2
+    (the lag of a first-order loop to second order in the command's rate v_cmd and its
+    change a_cmd) from the 0.1 s before the reversal to 0.3-0.45 s after it, when the glitch
+    has settled (m or rad; with the compensator mis-set it is B_c - b_m - 2 f_t / K_a at
+    the table, C.6)."""
     from mc_sim_process.five_axis_path import commands
 
     p = scn.process.path
     t0, t1 = evaluation_window(p, float(t[-1]))
     params = scn.machine.axes[axis]
-    resid = signals[f"feed_{axis}.following_error"] - signals[f"nc.{axis}_rate"] / params.K_pp
+    rate = signals[f"nc.{axis}_rate"]
+    resid = signals[f"feed_{axis}.following_error"] - rate / params.K_pp + np.gradient(rate, t) / params.K_pp ** 2
     cmd = commands(p)
     j = FIVE_AXIS_JOINTS.index(axis)
     dq = np.diff(cmd.q[:, j])
