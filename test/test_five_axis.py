@@ -145,8 +145,11 @@ def test_graph_and_processes_equal_the_engine_bit_for_bit(tmp_path):
                     assert list(a.name) == list(b.name)
                     for f in ("position", "velocity", "effort"):
                         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f"{other} {topic} {f}")
-                else:
-                    assert (a.vector.x, a.vector.y, a.vector.z) == (b.vector.x, b.vector.y, b.vector.z), (other, topic)
+                else:  # Vector3Stamped, PointStamped: frame and the three doubles
+                    va, vb = getattr(a, "vector", None) or a.point, getattr(b, "vector", None) or b.point
+                    assert a.header.frame_id == b.header.frame_id, (other, topic)
+                    assert (va.x, va.y, va.z) == (vb.x, vb.y, vb.z), (other, topic)
+    assert {"/five_axis/truth/tcp", "/five_axis/truth/tool_axis", "/five_axis/truth/ball_bar"} <= set(ref)
     # the figures of paper C from the recorded bag
     out = subprocess.run([str(Path(sys.prefix) / "bin" / "mc-sim"), "plot", str(tmp_path / "graph"), "--out",
                           str(tmp_path / "plots")], capture_output=True, text=True, timeout=300)

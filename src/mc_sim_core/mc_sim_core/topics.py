@@ -328,8 +328,29 @@ def direct_drive_axis_topics(axis: str) -> tuple[Topic, ...]:
     )))
 
 
-#: the five-axis machine's per-tick topics (X ball screw, Y and Z twin drives, B and C direct drives)
+#: ground truth of the five-axis machine, from the forward kinematics of the actual axis
+#: positions at the stamp (frame ``workpiece`` = W); diagnosis never subscribes to it
+FIVE_AXIS_TRUTH_TOPICS: tuple[Topic, ...] = (
+    Topic("truth/tcp", "geometry_msgs/msg/PointStamped", "workpiece", (), (
+        Field("point.x", "truth.tcp_x", "m", "TCP in W, x (ground truth, forward kinematics)"),
+        Field("point.y", "truth.tcp_y", "m", "TCP in W, y"),
+        Field("point.z", "truth.tcp_z", "m", "TCP in W, z (0 in the cone's bottom plane)"),
+    )),
+    Topic("truth/tool_axis", "geometry_msgs/msg/Vector3Stamped", "workpiece", (), (
+        Field("vector.x", "truth.tool_x", "-", "unit tool axis in W, x"),
+        Field("vector.y", "truth.tool_y", "-", "unit tool axis in W, y"),
+        Field("vector.z", "truth.tool_z", "-", "unit tool axis in W, z"),
+    )),
+    Topic("truth/ball_bar", "geometry_msgs/msg/Vector3Stamped", "workpiece", (), (
+        Field("vector.x", "truth.L", "m", "ball-bar length L = |P_W| (table ball at the W origin)"),
+        Field("vector.y", "truth.dL", "m", "ball-bar deviation dL = L - R_TCP"),
+        Field("vector.z", "truth.d_n", "m", "TCP deviation along the surface normal e_n"),
+    )),
+)
+
+#: the five-axis machine's per-tick topics (X ball screw, Y and Z twin drives, B and C direct
+#: drives, then the ground truth)
 FIVE_AXIS_TOPICS: tuple[Topic, ...] = (
     five_axis_nc_topic(), *ballscrew_axis_topics("x"), *twin_drive_axis_topics("y"), *twin_drive_axis_topics("z"),
-    *direct_drive_axis_topics("b"), *direct_drive_axis_topics("c"),
+    *direct_drive_axis_topics("b"), *direct_drive_axis_topics("c"), *FIVE_AXIS_TRUTH_TOPICS,
 )

@@ -9,7 +9,10 @@ point ramps position + velocity (t - t_{k-1}) over the tick), outputs (tick k) t
 model's topics, e.g. ``feed/a/current`` and ``feed/a/joint_states`` (published last,
 watched by sim_clock). ``process/load`` is subscribed only when ``load_axes`` names axes:
 its force components x, y, z load the axes of those names (the MC5: ``[x]``); a machine
-without a cutting process leaves it empty.
+without a cutting process leaves it empty. ``kinematics`` (:data:`KINEMATICS_TABLE`, e.g.
+``cone_frustum`` with its ``path.*`` parameters) adds the machine's ground truth from the
+forward kinematics of the actual axis positions at the tick (``truth/tcp``,
+``truth/tool_axis``, ``truth/ball_bar``), published before the axes' topics.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable
 
+import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
@@ -69,6 +73,20 @@ AXIS_MODEL_TABLE: dict[str, AxisModel] = {
     direct_drive_axis.MODEL_NAME: _servo_axis(direct_drive_axis.MODEL_NAME, direct_drive_axis_topics),
 }
 MODELS = tuple(AXIS_MODEL_TABLE)
+
+#: kinematics -> (parameter dataclass "module:Class" declared as ``path.*``, truth function
+#: "module:function" (params, X, Y, Z, b, c) -> signals, its joints, its topics "module:NAME")
+KINEMATICS_TABLE: dict[str, tuple[str, str, tuple[str, ...], str]] = {
+    "cone_frustum": ("mc_sim_process.five_axis_path:FiveAxisParams", "mc_sim_process.five_axis_path:truth_signals",
+                     ("x", "y", "z", "b", "c"), "mc_sim_core.topics:FIVE_AXIS_TRUTH_TOPICS"),
+}
+
+
+def _named(spec: str) -> Any:
+    import importlib
+
+    module, _, attr = spec.partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 @dataclass
@@ -130,10 +148,35 @@ class FeedAxesNode(LockstepParticipant):
             sensor = declare_sensor(self, f"sensor_{a}", f"feed_{a}.{entry.current}") if entry.current else None
             self.axes.append(Axis(a, entry, params, drive, [TopicPublisher(self, tp) for tp in entry.topics(a)],
                                   sensor, LOAD_COMPONENTS[a] if a in loads else None))
+        self._init_kinematics(src)
         self.add_input("nc/setpoints", JointState, self.check_setpoint)
         self.loaded = bool(loads)
         if self.loaded:
             self.add_input("process/load", WrenchStamped, check_wrench)
+
+    def _init_kinematics(self, src: str) -> None:
+        """The ``kinematics`` ground truth (none by default)."""
+        from dataclasses import fields
+
+        declare(self, "kinematics", "", "ground truth from the forward kinematics of the actual axis positions: "
+                "'' (none) or one of " + ", ".join(KINEMATICS_TABLE) + " (with its path.* parameters)")
+        name = self.get_parameter("kinematics").value
+        self.truth = None
+        if not name:
+            return
+        if name not in KINEMATICS_TABLE:
+            raise ConfigError(src, "kinematics", f"unknown kinematics {name!r}; allowed: '' or "
+                              f"{', '.join(KINEMATICS_TABLE)}")
+        cls_spec, fn_spec, joints, topics_spec = KINEMATICS_TABLE[name]
+        cls = _named(cls_spec)
+        hosted = [ax.name for ax in self.axes]
+        if sorted(hosted) != sorted(joints):
+            raise ConfigError(src, "kinematics", f"{name} needs the axes {', '.join(joints)}; hosted: {hosted}")
+        declare_schema(self, cls, "path")
+        mapping = {f.name: self.get_parameter(f"path.{f.name}").value for f in fields(cls)}
+        params = cls.from_config({k: v for k, v in mapping.items() if v is not None}, src, "path")
+        order = [hosted.index(a) for a in joints]
+        self.truth = (params, _named(fn_spec), order, [TopicPublisher(self, tp) for tp in _named(topics_spec)])
 
     def check_setpoint(self, msg: JointStateView) -> str | None:
         """Refuse set points missing an axis, not finite, or faster than the axis can go."""
@@ -160,11 +203,20 @@ class FeedAxesNode(LockstepParticipant):
                 q0, v = sp.position[i], sp.velocity[i]
                 f = load[ax.load] if ax.load is not None else 0.0
                 ax.drive.advance_ramp(self.substeps, q0 - v * self.dt, v, f)
+        out = []
         for ax in self.axes:
             values = ax.model.signals(ax.name, ax.drive.state, ax.params)
             if ax.sensor is not None:
                 ch = f"feed_{ax.name}.{ax.model.current}"
                 values[ch] = ax.sensor.measure(values[ch])
+            out.append(values)
+        if self.truth is not None:
+            params, fn, order, pubs = self.truth
+            q = [np.array([out[i][f"feed_{self.axes[i].name}.position"]]) for i in order]
+            truth = {k: float(v[0]) for k, v in fn(params, *q).items()}
+            for pub in pubs:
+                pub.publish(t_ns, truth)
+        for ax, values in zip(self.axes, out):
             for pub in ax.pubs:
                 pub.publish(t_ns, values)
 

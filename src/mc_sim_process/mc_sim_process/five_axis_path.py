@@ -549,3 +549,20 @@ class PathProgram:
         out = {f"nc.{a}_set": float(q[j]) for j, a in enumerate(JOINTS)}
         out.update({f"nc.{a}_rate": float(v[j]) for j, a in enumerate(JOINTS)})
         return out
+
+
+def truth_signals(p: FiveAxisParams, X: Any, Y: Any, Z: Any, b: Any, c: Any) -> dict[str, np.ndarray]:
+    """Ground truth of actual axis positions (each (N,)), elementwise (the same numbers for
+    one sample or a whole run): the TCP ``truth.tcp_x/y/z`` (m) and the unit tool axis
+    ``truth.tool_x/y/z`` in W (FK), the ball-bar length ``truth.L``, ``truth.dL`` = L -
+    R_TCP and the deviation along the surface normal ``truth.d_n`` (m, spec C.7)."""
+    pose = forward_kinematics(p, X, Y, Z, b, c)
+    P, t = pose.P_W, pose.t_W
+    rho = np.hypot(P[:, 0], P[:, 1])
+    L = np.sqrt(rho * rho + P[:, 2] * P[:, 2])
+    out = {f"truth.tcp_{k}": P[:, i] for i, k in enumerate("xyz")}
+    out.update({f"truth.tool_{k}": t[:, i] for i, k in enumerate("xyz")})
+    out["truth.L"] = L
+    out["truth.dL"] = L - p.R_TCP
+    out["truth.d_n"] = (rho - p.R_TCP) * math.cos(p.beta) + P[:, 2] * math.sin(p.beta)
+    return out

@@ -26,7 +26,7 @@ import numpy as np
 from mc_sim_core.errors import SimulationError
 from mc_sim_core.topics import FIVE_AXIS_JOINTS, FIVE_AXIS_TOPICS
 from mc_sim_drives.five_axis_params import MODELS
-from mc_sim_process.five_axis_path import PathProgram
+from mc_sim_process.five_axis_path import PathProgram, truth_signals
 
 from mc_sim_bringup.engines.recording import Recording, RunResult, bag_metadata, measured_channels, record_run, \
     require_tick_period
@@ -72,10 +72,12 @@ class FiveAxisEngine:
             self.rec = np.zeros((self.n_rows, len(self.names)))
 
     def _row(self, k: int) -> dict[str, float]:
-        """NC set points of tick k and every axis's signals at t_k."""
+        """NC set points of tick k, every axis's signals and the ground truth at t_k."""
         values = self.program.values(k)
         for a, drive in self.drives.items():
             values.update(self.modules[a].axis_signals(f"feed_{a}", drive.state, drive.params))
+        q = [np.array([values[f"feed_{a}.position"]]) for a in FIVE_AXIS_JOINTS]
+        values.update({name: float(v[0]) for name, v in truth_signals(self.scenario.process.path, *q).items()})
         return values
 
     def run(self, *, bag: bool = True, overwrite: bool = False, chunk_ticks: int = 1000) -> RunResult:
@@ -141,6 +143,7 @@ class FiveAxisEngine:
             out[f"nc.{a}_rate"] = self.vel[a][lo:hi]
         for a, drive in self.drives.items():
             out.update(self.modules[a].axis_signals(f"feed_{a}", self.states[a][lo:hi], drive.params))
+        out.update(truth_signals(self.scenario.process.path, *(out[f"feed_{a}.position"] for a in FIVE_AXIS_JOINTS)))
         return {name: np.asarray(out[name], dtype=float) for name in self.names}
 
     def extra(self, n: int) -> dict[str, Any]:

@@ -148,7 +148,8 @@ def five_axis_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | N
     p = scn.process.path
     start = PathProgram(p).start
     feed: dict[str, Any] = {**common, "axes": list(FIVE_AXIS_JOINTS),
-                            "models": [model_name(scn.machine.axes[a]) for a in FIVE_AXIS_JOINTS], "load_axes": []}
+                            "models": [model_name(scn.machine.axes[a]) for a in FIVE_AXIS_JOINTS], "load_axes": [],
+                            "kinematics": "cone_frustum", **fields_of(p, "path")}
     for a in FIVE_AXIS_JOINTS:
         feed.update(fields_of(scn.machine.axes[a], f"feed_{a}"))
         feed[f"feed_{a}.start"] = start[a]
