@@ -5,6 +5,7 @@ and the recorder, and reads back from its bag, with no edit of mc-sim: a machine
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -68,3 +69,40 @@ def test_an_unregistered_kind_is_refused_with_the_file_named(toy, tmp_path):
     with pytest.raises(ConfigError) as exc:  # without the entry the file is not a machine file
         load_scenario(toy)
     assert "toy.yaml" in str(exc.value)
+
+
+@pytest.mark.slow
+def test_a_plugin_runs_one_process_per_node(toy, tmp_path, monkeypatch):
+    """The supervisor starts the plugin's own node (``python -m mc_sim_bringup.run_node``)
+    beside the shared ones; ``$MC_SIM_PLUGINS`` registers the kind in every node process.
+    The bag equals the in-process graph's, every tick once."""
+    import os
+
+    from mc_sim_bringup.supervisor import executable, run_processes
+
+    here = str(Path(__file__).resolve().parent)
+    monkeypatch.setenv("MC_SIM_PLUGINS", "toy_machine:KIND")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH", "")) if p))
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
+    assert executable("toy_axis", {"toy_axis": "toy_machine:ToyAxisNode"})[-2:] == ["mc_sim_bringup.run_node",
+                                                                                "toy_machine:ToyAxisNode"]
+    scn = load_scenario(toy)
+    run_processes(scn, bag=tmp_path / "procs", log_dir=tmp_path / "logs", wall_limit=300)
+    assert (tmp_path / "logs" / "toy_axis.log").exists()
+    ref, _ = machine_kind(scn.kind).hook("engine")(scn, "lockstep")
+    ref = ref.run(bag=False)
+    data = read_bag(tmp_path / "procs")
+    np.testing.assert_array_equal(np.round(data.t("toy.q") / scn.comm_step), np.arange(scn.n_ticks + 1))
+    np.testing.assert_array_equal(data["toy.q"], ref.signals["toy.q"])
+
+
+def test_plugins_register_from_the_environment_and_bad_ones_are_named(toy):
+    from mc_sim_core.machines import MACHINES, load_plugins
+
+    unregister("toy")
+    assert load_plugins("toy_machine:KIND") == ["toy"] and "toy" in MACHINES
+    with pytest.raises(ConfigError) as exc:
+        load_plugins("no_such_plugin_xyz:KIND")
+    assert "no_such_plugin_xyz" in str(exc.value) and "MC_SIM_PLUGINS" in str(exc.value)
+    with pytest.raises(ConfigError, match="expected a MachineKind"):
+        load_plugins("toy_machine:TOPICS")

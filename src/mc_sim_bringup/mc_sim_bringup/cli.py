@@ -249,8 +249,11 @@ def main(argv: list[str] | None = None) -> int:
     from mc_sim_bringup.recover import RecoveryError
     from mc_sim_diag.bagio import BagError
 
+    from mc_sim_core.machines import load_plugins
+
     args = build_parser().parse_args(argv)
     try:
+        load_plugins()  # plugin machine kinds ($MC_SIM_PLUGINS, entry points)
         return args.fn(args)
     except ConfigError as exc:
         print(f"mc-sim: configuration error: {exc}", file=sys.stderr)

@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from mc_sim_core.machines import machine_kind
 from mc_sim_core.errors import McSimError
 
 from mc_sim_bringup.graph import NODES, write_params_file
@@ -61,8 +62,12 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child
         pass
 
 
-def executable(name: str) -> list[str]:
-    """Command of node ``name``: its console script in this environment's bin/."""
+def executable(name: str, plugin_nodes: dict[str, str] | None = None) -> list[str]:
+    """Command of node ``name``: its console script in this environment's bin/, or for a
+    node a plugin machine kind names (``plugin_nodes``: name -> ``module:Class``)
+    ``python -m mc_sim_bringup.run_node module:Class``."""
+    if name not in NODES:
+        return [sys.executable, "-m", "mc_sim_bringup.run_node", (plugin_nodes or {})[name]]
     exe = Path(sys.prefix) / "bin" / NODES[name][1]
     return [str(exe)] if exe.exists() else [sys.executable, "-m", NODES[name][2].split(":")[0]]
 
@@ -83,14 +88,20 @@ def run_processes(scn: Scenario, *, bag: Path | None, log_dir: Path | None = Non
     from mc_sim_bringup.graph import graph_parameters
 
     graph = graph_parameters(scn, bag=bag, diagnosis=diagnosis)  # the nodes of this machine
-    names = [n for n in START_ORDER if n in graph]
+    plugin_nodes = dict(machine_kind(scn.kind).nodes)
+    # the recorder first, sim_clock last; a plugin's own nodes before sim_clock
+    names = [n for n in START_ORDER[:-1] if n in graph] + [n for n in graph if n in plugin_nodes] + ["sim_clock"]
+    unknown = [n for n in graph if n not in names]
+    if unknown:
+        raise NodeFailure(f"no command for node(s) {', '.join(unknown)}: neither an mc-sim node nor in machine kind "
+                          f"{scn.kind!r}'s nodes")
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
     t0 = time.perf_counter()
     try:
         for name in names:
             logs[name] = open(log_dir / f"{name}.log", "w")
-            cmd = executable(name) + ["--ros-args", "--params-file", str(params), "-r", f"__ns:=/{scn.namespace}",
+            cmd = executable(name, plugin_nodes) + ["--ros-args", "--params-file", str(params), "-r", f"__ns:=/{scn.namespace}",
                                       "-r", f"__node:={name}"]
             procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, env=env,
                                            stdin=subprocess.DEVNULL, start_new_session=True,

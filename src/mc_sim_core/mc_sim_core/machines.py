@@ -168,3 +168,44 @@ register(MachineKind(
         "figures": "mc_sim_diag.five_axis_plots:build_five_axis_figures",
     },
     scenario_keys=("axes",)))
+
+
+#: environment variable naming plugin machine kinds to register in every process:
+#: comma-separated ``module:ATTR`` (a MachineKind to register) or ``module`` (registers
+#: itself on import); every node process (:func:`mc_sim_core.ros.spin_node`) and the
+#: ``mc-sim`` command load them at start-up, and the supervisor's node processes inherit it
+PLUGINS_ENV = "MC_SIM_PLUGINS"
+#: entry-point group of installed plugin machine kinds (each names a MachineKind)
+ENTRY_POINTS = "mc_sim.machines"
+
+
+def load_plugins(spec: str | None = None) -> list[str]:
+    """Register the plugin kinds of the ``mc_sim.machines`` entry points and of ``spec``
+    (default: ``$MC_SIM_PLUGINS``); returns their names. A plugin that cannot be loaded
+    raises a ConfigError naming it."""
+    import os
+    from importlib.metadata import entry_points
+
+    names: list[str] = []
+    for ep in entry_points(group=ENTRY_POINTS):
+        names.append(_register_plugin(ep.value, f"entry point {ep.name!r} ({ENTRY_POINTS})"))
+    for item in (spec if spec is not None else os.environ.get(PLUGINS_ENV, "")).split(","):
+        if item.strip():
+            names.append(_register_plugin(item.strip(), f"${PLUGINS_ENV}"))
+    return names
+
+
+def _register_plugin(item: str, source: str) -> str:
+    module, _, attr = item.partition(":")
+    try:
+        mod = importlib.import_module(module)
+        if not attr:
+            return module
+        kind = getattr(mod, attr)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(source, item, f"cannot load the plugin machine kind: {exc}") from None
+    if not isinstance(kind, MachineKind):
+        raise ConfigError(source, item, f"expected a MachineKind, got {type(kind).__name__}")
+    register(kind)
+    return kind.name
+

@@ -497,7 +497,15 @@ def spin_node(make: Callable[[], Node], args: list[str] | None = None, *, defer_
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from mc_sim_core.errors import ConfigError
+    from mc_sim_core.machines import load_plugins
+
     argv = sys.argv if args is None else args
+    try:
+        load_plugins()  # plugin machine kinds ($MC_SIM_PLUGINS, entry points): their topics are valid here
+    except ConfigError as exc:
+        print(f"{argv[0] if argv else 'node'}: {exc}", file=sys.stderr)
+        return 2
     cli = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
     if "-h" in cli or "--help" in cli:
         print(node_help(make, argv[0] if argv else ""))
