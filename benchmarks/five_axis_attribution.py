@@ -20,23 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from mc_sim_bringup.engines.five_axis import FiveAxisEngine
-from mc_sim_bringup.machines.five_axis import evaluate, evaluation_window
+from mc_sim_bringup.machines.five_axis import angle_clusters, evaluate, evaluation_window
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_process.five_axis_path import commands, reversal_angles
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ("five_axis_s1", "five_axis_s1_matched", "five_axis_s3_x", "five_axis_s3_y", "five_axis_s3_z",
            "five_axis_s3_b", "five_axis_s3_c")
-
-
-def clusters(deg: np.ndarray, gap: float = 1.0) -> str:
-    out: list[list[float]] = []
-    for v in np.sort(deg):
-        if out and v - out[-1][1] < gap:
-            out[-1][1] = v
-        else:
-            out.append([v, v])
-    return ", ".join(f"{a:.1f}-{b:.1f}" for a, b in out) or "none"
 
 
 def main(names: list[str]) -> int:
@@ -60,7 +50,7 @@ def main(names: list[str]) -> int:
               f"{ev.d_n.max() * 1e6:+.2f} um; commanded reversals (deg): {'; '.join(revs)}")
         for label, prof in (("bottom", ev.marks.bottom), ("upper", ev.marks.upper)):
             bad = np.degrees(prof.psi[prof.disturbed]) % 360
-            print(f"  {label}: {prof.psi.size} marks, {prof.n_disturbed} disturbed at (deg) {clusters(bad)}")
+            print(f"  {label}: {prof.psi.size} marks, {prof.n_disturbed} disturbed at (deg) {angle_clusters(bad)}")
         sys.stdout.flush()
     return 0
 

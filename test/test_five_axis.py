@@ -46,20 +46,10 @@ def scenario_file(tmp_path: Path, base: str, *, duration: float, axes: dict | No
     return path
 
 
-def run(path: Path):
-    scn = load_scenario(path)
-    return scn, FiveAxisEngine(scn).run(bag=False)
-
-
 def reversal_deg(scn, axis: str) -> np.ndarray:
     """Path angles (deg, mod 360) at which the command of ``axis`` reverses."""
     cmd = commands(scn.process.path)
     return np.degrees(reversal_angles(cmd.theta, cmd.q[:, AXES.index(axis)])) % 360
-
-
-def disturbed_deg(ev) -> np.ndarray:
-    """Angles about the cone axis (deg, mod 360) of the disturbed marks of both planes."""
-    return np.concatenate([np.degrees(prof.psi[prof.disturbed]) % 360 for prof in (ev.marks.bottom, ev.marks.upper)])
 
 
 def near(angles: np.ndarray, targets: np.ndarray, before: float, after: float) -> np.ndarray:

@@ -5,9 +5,9 @@ scripts). Exit codes as every mc-sim node's (:func:`mc_sim_core.ros.spin_node`).
 
 from __future__ import annotations
 
-import importlib
 import sys
 
+from mc_sim_core.machines import named
 from mc_sim_core.ros import spin_node
 
 
@@ -16,9 +16,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args or ":" not in args[0]:
         print("usage: python -m mc_sim_bringup.run_node module:Class [--ros-args ...]", file=sys.stderr)
         return 2
-    module, _, name = args[0].partition(":")
     try:
-        cls = getattr(importlib.import_module(module), name)
+        cls = named(args[0])
     except (ImportError, AttributeError) as exc:
         print(f"mc_sim_bringup.run_node: {args[0]}: {exc}", file=sys.stderr)
         return 2

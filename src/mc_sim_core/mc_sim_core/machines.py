@@ -65,8 +65,14 @@ class MachineKind:
         """The object a hook names (imported on first use)."""
         if name not in self.hooks:
             raise KeyError(f"machine kind {self.name!r} has no hook {name!r}")
-        module, _, attr = self.hooks[name].partition(":")
-        return getattr(importlib.import_module(module), attr)
+        return named(self.hooks[name])
+
+
+def named(spec: str) -> Any:
+    """The object ``"module:attr"`` names, importing the module (ImportError or
+    AttributeError if there is none): hooks, plugin kinds, node classes."""
+    module, _, attr = spec.partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 MACHINES: dict[str, MachineKind] = {}
@@ -196,12 +202,11 @@ def load_plugins(spec: str | None = None) -> list[str]:
 
 
 def _register_plugin(item: str, source: str) -> str:
-    module, _, attr = item.partition(":")
     try:
-        mod = importlib.import_module(module)
-        if not attr:
-            return module
-        kind = getattr(mod, attr)
+        if ":" not in item:
+            importlib.import_module(item)
+            return item
+        kind = named(item)
     except (ImportError, AttributeError) as exc:
         raise ConfigError(source, item, f"cannot load the plugin machine kind: {exc}") from None
     if not isinstance(kind, MachineKind):

@@ -29,6 +29,7 @@ from sensor_msgs.msg import JointState
 
 from mc_sim_core.cdr import JointStateView
 from mc_sim_core.errors import ConfigError
+from mc_sim_core.machines import named
 from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, declare_schema, node_source, number, \
     read_schema, spin_node
 from mc_sim_core.topics import Topic, axis_topics, ballscrew_axis_topics, direct_drive_axis_topics, state_signals, \
@@ -80,13 +81,6 @@ KINEMATICS_TABLE: dict[str, tuple[str, str, tuple[str, ...], str]] = {
     "cone_frustum": ("mc_sim_process.five_axis_path:FiveAxisParams", "mc_sim_process.five_axis_path:truth_signals",
                      ("x", "y", "z", "b", "c"), "mc_sim_core.topics:FIVE_AXIS_TRUTH_TOPICS"),
 }
-
-
-def _named(spec: str) -> Any:
-    import importlib
-
-    module, _, attr = spec.partition(":")
-    return getattr(importlib.import_module(module), attr)
 
 
 @dataclass
@@ -168,7 +162,7 @@ class FeedAxesNode(LockstepParticipant):
             raise ConfigError(src, "kinematics", f"unknown kinematics {name!r}; allowed: '' or "
                               f"{', '.join(KINEMATICS_TABLE)}")
         cls_spec, fn_spec, joints, topics_spec = KINEMATICS_TABLE[name]
-        cls = _named(cls_spec)
+        cls = named(cls_spec)
         hosted = [ax.name for ax in self.axes]
         if sorted(hosted) != sorted(joints):
             raise ConfigError(src, "kinematics", f"{name} needs the axes {', '.join(joints)}; hosted: {hosted}")
@@ -176,7 +170,7 @@ class FeedAxesNode(LockstepParticipant):
         mapping = {f.name: self.get_parameter(f"path.{f.name}").value for f in fields(cls)}
         params = cls.from_config({k: v for k, v in mapping.items() if v is not None}, src, "path")
         order = [hosted.index(a) for a in joints]
-        self.truth = (params, _named(fn_spec), order, [TopicPublisher(self, tp) for tp in _named(topics_spec)])
+        self.truth = (params, named(fn_spec), order, [TopicPublisher(self, tp) for tp in named(topics_spec)])
 
     def check_setpoint(self, msg: JointStateView) -> str | None:
         """Refuse set points missing an axis, not finite, or faster than the axis can go."""

@@ -57,7 +57,7 @@ TWO_PI = 2.0 * math.pi
 
 def signal_value(x: Any) -> Any:
     """A signal of ``axis_signals``: a float for one state, the array for a recorded matrix."""
-    return float(x) if np.ndim(x) == 0 else x
+    return x if isinstance(x, np.ndarray) else float(x)
 
 
 @dataclass(frozen=True)

@@ -212,7 +212,7 @@ def evaluate(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray]) -> Ev
     return Evaluation(t[m], bb.theta, bb.dL, bb.d_n, marks, following)
 
 
-def _clusters(deg: np.ndarray, gap: float = 1.0) -> str:
+def angle_clusters(deg: np.ndarray, gap: float = 1.0) -> str:
     """Angles (deg) grouped into ranges no more than ``gap`` apart: ``66.6-67.3, 316.2-318.3``."""
     out: list[list[float]] = []
     for v in np.sort(deg):
@@ -223,30 +223,30 @@ def _clusters(deg: np.ndarray, gap: float = 1.0) -> str:
     return ", ".join(f"{lo:.1f}-{hi:.1f}" for lo, hi in out) or "none"
 
 
-def reversal_steps(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray], axis: str) -> list[tuple[float, float]]:
+def reversal_steps(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray], axis: str,
+                   cmd: Any = None) -> list[tuple[float, float]]:
     """(path angle deg, step) of each commanded reversal of ``axis`` inside the evaluation
     window: the change of the following error's residual e - v_cmd / K_pp + a_cmd / K_pp^2
     (the lag of a first-order loop to second order in the command's rate v_cmd and its
     change a_cmd) from the 0.1 s before the reversal to 0.3-0.45 s after it, when the glitch
     has settled (m or rad; with the compensator mis-set it is B_c - b_m - 2 f_t / K_a at
-    the table, C.6)."""
-    from mc_sim_process.five_axis_path import commands
+    the table, C.6). ``cmd``: the path's :func:`~mc_sim_process.five_axis_path.commands`,
+    if already at hand."""
+    from mc_sim_process.five_axis_path import commands, reversal_angles
 
     p = scn.process.path
     t0, t1 = evaluation_window(p, float(t[-1]))
     params = scn.machine.axes[axis]
     rate = signals[f"nc.{axis}_rate"]
     resid = signals[f"feed_{axis}.following_error"] - rate / params.K_pp + np.gradient(rate, t) / params.K_pp ** 2
-    cmd = commands(p)
-    j = FIVE_AXIS_JOINTS.index(axis)
-    dq = np.diff(cmd.q[:, j])
+    cmd = commands(p) if cmd is None else cmd
+    q = cmd.q[:, FIVE_AXIS_JOINTS.index(axis)]
     out = []
-    for i in np.flatnonzero(np.sign(dq[1:]) != np.sign(dq[:-1])) + 1:
-        t_r = float(cmd.t[i])
+    for t_r, th in zip(reversal_angles(cmd.t, q), reversal_angles(cmd.theta, q)):  # times, then angles
         if t0 + 0.1 <= t_r <= t1 - 0.45:
             before = resid[(t >= t_r - 0.1) & (t < t_r)].mean()
             after = resid[(t >= t_r + 0.3) & (t <= t_r + 0.45)].mean()
-            out.append((math.degrees(float(cmd.theta[i])) % 360, float(after - before)))
+            out.append((math.degrees(float(th)) % 360, float(after - before)))
     return out
 
 
@@ -258,6 +258,9 @@ def five_axis_rows(res: Any) -> list[str]:
     p = scn.process.path
     if ev.t.size == 0:
         return [f"(the run ends before t_eval = {p.t_eval:g} s: nothing to evaluate)"]
+    from mc_sim_process.five_axis_path import commands
+
+    cmd = commands(p)
     m = (res.t >= ev.t[0]) & (res.t <= ev.t[-1])
     rows = [f"evaluated {ev.t[0]:.3f}-{ev.t[-1]:.3f} s ({abs(ev.theta[-1] - ev.theta[0]) / (2 * math.pi):.3f} rev; "
             "one revolution from t_eval, the start ramp and the path's final stop left out)",
@@ -267,7 +270,7 @@ def five_axis_rows(res: Any) -> list[str]:
         unit, scale, sp = ("deg", math.degrees(1.0), "deg/s") if rot else ("mm", 1e3, "mm/s")
         eu, es = ("mdeg", math.degrees(1.0) * 1e3) if rot else ("um", 1e6)
         pos, vel = res.signals[f"feed_{a}.position"][m], res.signals[f"feed_{a}.velocity"][m]
-        steps = reversal_steps(scn, res.t, res.signals, a)
+        steps = reversal_steps(scn, res.t, res.signals, a, cmd)
         rows.append(f"{a} | {pos.min() * scale:.2f} .. {pos.max() * scale:.2f} {unit} | {np.abs(vel).max() * scale:.2f} {sp} | "
                     + (", ".join(f"{round(th, 1) % 360:.1f}" for th, _ in steps) or "none") + f" | {ev.following[a] * es:.1f} {eu} | "
                     + (", ".join(f"{st * es:+.2f}" for _, st in steps) or "-") + f" {eu}")
@@ -278,5 +281,5 @@ def five_axis_rows(res: Any) -> list[str]:
         for label, prof in (("bottom z_W = 0", ev.marks.bottom), (f"upper z_W = {p.a_p * 1e3:g} mm", ev.marks.upper)):
             bad = np.degrees(prof.psi[prof.disturbed]) % 360
             rows.append(f"tool marks {label}: {prof.psi.size} marks, mean spacing {np.mean(prof.spacing) * 1e6:.2f} um "
-                        f"(nominal {prof.spacing_nominal * 1e6:.2f}), {prof.n_disturbed} disturbed at (deg) {_clusters(bad)}")
+                        f"(nominal {prof.spacing_nominal * 1e6:.2f}), {prof.n_disturbed} disturbed at (deg) {angle_clusters(bad)}")
     return rows
