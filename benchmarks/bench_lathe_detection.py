@@ -22,6 +22,14 @@ spindle current measured at 1 kHz) draws, with a fixed seed:
   cut (entry .. exit - 50 ms; blind windows included), force factor uniform in [1.15, 1.6],
   or 0 (the tool stops cutting) for 10 % of the faulty runs.
 
+``--healthy-hours H`` adds long healthy runs until their cutting time reaches ``H`` hours, so
+that the false-alarm rate is bounded below 1 per hour (0 alarms in 3 h: 95 % upper bound
+1.0 /h). Each long run is one continuous pass of ``--long-s`` seconds (default 120 s: a
+600 mm shaft at 5 mm/s), entry and exit as above, with a set-point change (depth, feed or
+speed, equally likely, drawn as above) every 2 .. 8 s: a stepped shaft roughed in one pass.
+Their draws come from their own generator (seed ``seed + 1_000_003``), so the short runs of
+a given ``--runs`` and ``--seed`` are the same with or without them.
+
 The detector (:class:`mc_sim_diag.fracture.FractureDetector`, default settings, not latched
 so every alarm counts) sees only the measured current, the encoder speed and the NC set
 points. Printed: detection rate, delay (ms and spindle revolutions, from the fracture
@@ -79,17 +87,54 @@ def make_specs(n: int, seed: int) -> list[dict]:
             t_fr = float(rng.uniform(t_on, t_off - 0.05))
             factor = 0.0 if rng.random() < 0.1 else float(rng.uniform(1.15, 1.6))
             frac = (round(t_fr, 6), factor)
+        changes = [] if kind == "none" else [(t_ch, kind, new)]
         specs.append({"index": i, "rpm": rpm, "d": d, "f": f, "t_on": t_on, "t_off": t_off, "change": kind,
-                      "t_change": t_ch, "new": new, "noise": noise, "ramp": ramp, "fracture": frac,
-                      "seed": seed * 1000 + i})
+                      "t_change": t_ch, "new": new, "changes": changes, "noise": noise, "ramp": ramp,
+                      "fracture": frac, "seed": seed * 1000 + i})
+    return specs
+
+
+#: seed offset of the long healthy runs' own generator
+LONG_SEED_OFFSET = 1_000_003
+
+
+def make_long_specs(hours: float, long_s: float, seed: int, first_index: int) -> list[dict]:
+    """Long healthy runs (one pass of ``long_s`` s each with a set-point change every 2 .. 8 s)
+    until their cutting time reaches ``hours``; indices from ``first_index``."""
+    rng = np.random.default_rng(seed + LONG_SEED_OFFSET)
+    n = math.ceil(hours * 3600.0 / long_s - 1e-9)
+    ranges = {"depth": D_RANGE, "feed": F_RANGE, "speed": RPM_RANGE}
+    key = {"depth": "d", "feed": "f", "speed": "rpm"}
+    specs = []
+    for j in range(n):
+        cur = {"rpm": float(rng.uniform(*RPM_RANGE)), "d": float(rng.uniform(*D_RANGE)),
+               "f": float(rng.uniform(*F_RANGE))}
+        start = dict(cur)
+        t_on = float(rng.uniform(1.0, 1.2))
+        t_off = t_on + long_s
+        changes = []
+        t = t_on + float(rng.uniform(2.0, 8.0))
+        while t < t_off - 0.3:
+            kind = ["depth", "feed", "speed"][int(rng.integers(3))]
+            new = _other(rng, *ranges[kind], cur[key[kind]])
+            cur[key[kind]] = new
+            changes.append((t, kind, new))
+            t += float(rng.uniform(2.0, 8.0))
+        first = changes[0] if changes else (math.nan, "none", math.nan)
+        i = first_index + j
+        specs.append({"index": i, "rpm": start["rpm"], "d": start["d"], "f": start["f"],
+                      "t_on": t_on, "t_off": t_off, "change": first[1], "t_change": first[0], "new": first[2],
+                      "changes": changes, "noise": float(rng.uniform(0.5, 2.0)),
+                      "ramp": float(rng.uniform(0.0, 0.02)), "fracture": None, "seed": seed * 1000 + i,
+                      "long": True})
     return specs
 
 
 def lathe_run(sp: dict) -> lathe_sim.LatheRun:
     ch = [(0.0, {"rpm": sp["rpm"], "f": sp["f"]}), (sp["t_on"], {"d": sp["d"]}), (sp["t_off"], {"d": 0.0})]
-    if sp["change"] != "none":
-        key = {"depth": "d", "feed": "f", "speed": "rpm"}[sp["change"]]
-        ch.append((sp["t_change"], {key: sp["new"]}))
+    key = {"depth": "d", "feed": "f", "speed": "rpm"}
+    for t_ch, kind, new in sp["changes"]:
+        ch.append((t_ch, {key[kind]: new}))
     prog = lathe_sim.program(ch)
     # round the NC times to the 1 ms tick (the NC works on its interpolation clock)
     prog = tuple((round(b[0], 3), *b[1:]) for b in prog)
@@ -148,7 +193,9 @@ def conditions(r) -> str:
     sp = r.info["spec"]
     s = (f"run {sp['index']:3d}: n={sp['rpm']:6.1f} rpm d={sp['d']:.2f} mm f={sp['f']:.3f} mm/rev "
          f"noise x{sp['noise']:.2f} cut {sp['t_on']:.3f}..{sp['t_off']:.3f} s")
-    if sp["change"] != "none":
+    if len(sp["changes"]) > 1:
+        s += f", {len(sp['changes'])} set-point changes (long healthy run)"
+    elif sp["change"] != "none":
         unit = {"depth": "mm", "feed": "mm/rev", "speed": "rpm"}[sp["change"]]
         s += f", {sp['change']} -> {sp['new']:.3f} {unit} at {sp['t_change']:.3f} s"
     if r.info["droop"] > 0.02:
@@ -202,6 +249,10 @@ def report(results: list, wall: float, workers: int) -> None:
     print(f"| deciding check | {', '.join(f'{k}: {v}' for k, v in s['deciding_channel'].items())} |")
     print(f"| false alarms | {s['false_alarms']} in {s['false_alarm_runs']} runs |")
     print(f"| cutting time monitored | {s['cutting_s']:.1f} s = {s['cutting_h']:.4f} h |")
+    long = [r for r in results if r.info["spec"].get("long")]
+    if long:
+        print(f"| of which long healthy runs | {len(long)} runs, {sum(r.cut_s for r in long) / 3600.0:.4f} h, "
+              f"{sum(len(r.info['spec']['changes']) for r in long)} set-point changes |")
     print(f"| false alarms per hour of cutting | {s['false_alarms_per_h']:.1f} /h (95 % upper bound "
           f"{s['false_alarms_per_h_upper95']:.0f} /h) |")
     top = max(results, key=lambda r: r.info["max_score"][0])
@@ -231,6 +282,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=40, help="runs (default 40)")
     ap.add_argument("--seed", type=int, default=2025, help="seed (default 2025)")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    ap.add_argument("--healthy-hours", type=float, default=0.0,
+                    help="add long healthy runs until their cutting time reaches this many hours (default 0)")
+    ap.add_argument("--long-s", type=float, default=120.0, help="cut length of a long healthy run, s (default 120)")
     ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                     help="detector setting other than the default (repeatable), e.g. settle_load_s=0.04")
     args = ap.parse_args(argv)
@@ -238,13 +292,20 @@ def main(argv: list[str] | None = None) -> int:
     for kv in args.param:
         k, _, v = kv.partition("=")
         overrides[k.strip()] = float(v)
-    specs = [(s, overrides) for s in make_specs(args.runs, args.seed)]
+    if args.healthy_hours < 0 or args.long_s < 5.0:
+        ap.error("--healthy-hours must be >= 0 and --long-s >= 5")
+    specs = make_specs(args.runs, args.seed)
+    if args.healthy_hours > 0:
+        specs += make_long_specs(args.healthy_hours, args.long_s, args.seed, len(specs))
+    # the long runs first, so that the pool ends on short ones
+    specs = [(s, overrides) for s in sorted(specs, key=lambda s: not s.get("long", False))]
     t0 = time.perf_counter()
     if args.workers > 1:
         with mp.get_context("spawn").Pool(args.workers) as pool:
             results = pool.map(evaluate, specs, chunksize=1)
     else:
         results = [evaluate(s) for s in specs]
+    results.sort(key=lambda r: r.truth.index)
     if overrides:
         print("detector settings other than the default: " + ", ".join(f"{k} = {v:g}" for k, v in overrides.items()))
     report(results, time.perf_counter() - t0, args.workers)
