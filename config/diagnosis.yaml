@@ -67,6 +67,7 @@ dataset:
   exit_s: 0.3        # s, simulated time after the exit starts
   record_rate: 10000.0    # Hz, engine recording rate (sensor-model input)
   sample_rate: 1000.0     # Hz, ADC / bag sampling rate of the data set
+  test_fraction: 0.2        # -, share of the runs in the test split (by master seed and run index; no effect on the draws)
 
 # Baseline detector (mc_sim_diag.baseline.RevolutionStepParams, `--detector revolution_step`):
 # a fixed threshold on the revolution-to-revolution change of the spindle current's

@@ -1,6 +1,7 @@
 """`mc-sim score` on a tiny data set of `mc-sim dataset` (4 short runs, bags): the same
-report twice byte for byte, report fields consistent with the labels, the user's example
-detector scored by file path, error cases; and the tool_diagnosis node running the example
+report twice byte for byte, report fields consistent with the labels, a train or test split
+scored alone (the same again byte for byte), the user's example detector scored by file
+path, error cases; and the tool_diagnosis node running the example
 detector in the real rclpy node graph, alarming at the sample the offline detector does."""
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from mc_sim_diag.tool_diagnosis_node import ToolDiagnosisNode
 from graph_helpers import ROOT, fresh_domain, short
 
 EXAMPLE = f"{ROOT / 'examples' / 'my_detector.py'}:RevolutionRippleRise"
-SMALL = {"stationary_min_s": 0.1, "stationary_min_rev": 3.0, "v_min_mm_s": 10.0, "exit_s": 0.1}
+SMALL = {"stationary_min_s": 0.1, "stationary_min_rev": 3.0, "v_min_mm_s": 10.0, "exit_s": 0.1, "test_fraction": 0.5}
 
 
 @pytest.fixture(scope="module")
@@ -55,12 +56,19 @@ def test_scoring_twice_gives_identical_reports(dataset, tmp_path):
     assert "| detected within 1 spindle revolution of the onset | 2/2 |" in text and "## By z" in text
 
 
-def test_report_fields_agree_with_the_labels(dataset, tmp_path):
+@pytest.fixture(scope="module")
+def breakage_report(dataset, tmp_path_factory) -> tuple[dict, Path]:
+    """The built-in detector scored on all runs without figures: (report, its directory)."""
+    out = tmp_path_factory.mktemp("bd")
+    return score(dataset, out, "tooth_breakage", "--no-figures"), out
+
+
+def test_report_fields_agree_with_the_labels(dataset, breakage_report, tmp_path):
     """Counts from labels.json; the built-in detector finds both breakages within one
     revolution, with no false alarm; the baseline's one-pass ROC at lambda = 1 equals its own
     alarms (its state does not depend on them)."""
     labels = json.loads((dataset / "labels.json").read_text())["runs"]
-    rep = score(dataset, tmp_path / "bd", "tooth_breakage", "--no-figures")
+    rep, bd = breakage_report
     s = rep["summary"]
     broken = [r for r in labels if r["broken"]]
     assert (s["runs"], s["broken"], s["healthy"]) == (4, len(broken), 4 - len(broken)) == (4, 2, 2)
@@ -75,7 +83,7 @@ def test_report_fields_agree_with_the_labels(dataset, tmp_path):
     assert sum(g["runs"] for g in rep["by"]["rpm"]) == 4 and sum(g["broken"] for g in rep["by"]["z"]) == 2
     assert [r["snr_db"] is not None for r in rep["runs"]] == [r["broken"] for r in labels]
     assert sum(b["runs"] for b in rep["snr_curve"]) == 2
-    assert (tmp_path / "bd" / "report.md").exists() and not (tmp_path / "bd" / "roc.png").exists()
+    assert (bd / "report.md").exists() and not (bd / "roc.png").exists()
     base = score(dataset, tmp_path / "base", "revolution_step", "--config", str(ROOT / "config" / "diagnosis.yaml"),
                  "--no-figures")
     (at1,) = [r for r in base["roc"] if r["lambda"] == 1.0]
@@ -83,6 +91,48 @@ def test_report_fields_agree_with_the_labels(dataset, tmp_path):
     assert (at1["detected_within_1_rev"], at1["false_alarms"]) == (bs["detected_within_1_rev"], bs["false_alarms"])
     tprs = [r["tpr"] for r in base["roc"]]
     assert tprs == sorted(tprs, reverse=True)  # a higher threshold never detects more
+
+
+def test_a_split_scores_its_runs_only_and_says_so(dataset, breakage_report, tmp_path):
+    """--split train / test: the runs of that split of labels.json, each scored as in the whole
+    set (train + test = all, run for run); the report names the split; twice byte for byte."""
+    labels = json.loads((dataset / "labels.json").read_text())
+    split = {r["index"]: r["split"] for r in labels["runs"]}
+    assert split == {0: "test", 1: "test", 2: "train", 3: "test"}  # seed 5, test_fraction 0.5
+    assert labels["split"] == {"test_fraction": 0.5, "train": 1, "test": 3}
+    whole = breakage_report[0]
+    assert whole["dataset"]["split"] == "all" and whole["dataset"]["runs_in_split"] == 4
+    parts = {}
+    for name in ("train", "test"):
+        rep = parts[name] = score(dataset, tmp_path / name, "tooth_breakage", "--no-figures", "--split", name)
+        assert [r["index"] for r in rep["runs"]] == [i for i, s in split.items() if s == name]
+        assert rep["dataset"] == {**whole["dataset"], "split": name, "runs_in_split": len(rep["runs"])}
+        assert rep["summary"]["runs"] == len(rep["runs"])
+        assert f"split {name} ({len(rep['runs'])} of 4 runs)" in (tmp_path / name / "report.md").read_text()
+    assert sorted(parts["train"]["runs"] + parts["test"]["runs"], key=lambda r: r["index"]) == whole["runs"]
+    for k in ("broken", "healthy", "detected_within_1_rev", "false_alarms"):
+        assert parts["train"]["summary"][k] + parts["test"]["summary"][k] == whole["summary"][k], k
+    score(dataset, tmp_path / "train2", "tooth_breakage", "--no-figures", "--split", "train")
+    for name in ("report.json", "report.md"):
+        assert (tmp_path / "train" / name).read_bytes() == (tmp_path / "train2" / name).read_bytes(), name
+
+
+def test_split_errors(dataset, tmp_path, capsys):
+    """Unknown split; a data set without split labels; an empty split: exit 2 with the reason."""
+    with pytest.raises(SystemExit) as exc:
+        cli_main(["score", "--dataset", str(dataset), "--detector", "tooth_breakage", "--split", "dev"])
+    assert exc.value.code == 2 and "invalid choice: 'dev'" in capsys.readouterr().err
+    doc = json.loads((dataset / "labels.json").read_text())
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "labels.json").write_text(json.dumps({**doc, "runs": [{k: v for k, v in r.items() if k != "split"}
+                                                                for r in doc["runs"]]}))
+    assert cli_main(["score", "--dataset", str(old), "--detector", "tooth_breakage", "--split", "train"]) == 2
+    assert "runs[].split: this data set has no train/test split labels" in capsys.readouterr().err
+    (old / "labels.json").write_text(json.dumps({**doc, "split": {"test_fraction": 0.0, "train": 4, "test": 0},
+                                                 "runs": [{**r, "split": "train"} for r in doc["runs"]]}))
+    assert cli_main(["score", "--dataset", str(old), "--detector", "tooth_breakage", "--split", "test"]) == 2
+    assert "no run in split 'test' (test_fraction = 0.0)" in capsys.readouterr().err
 
 
 def test_the_example_detector_is_scored_by_its_file_path(dataset, tmp_path):

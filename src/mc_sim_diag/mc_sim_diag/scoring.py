@@ -139,6 +139,12 @@ class RunTruth:
     snr: float | None = None
 
 
+#: the splits ``mc-sim score --split`` takes (``labels.json`` runs carry ``train`` or ``test``)
+SPLITS = ("all", "train", "test")
+#: what a report records of its data set
+DATASET_KEYS = ("path", "seed", "n", "split", "runs_in_split", "test_fraction", "generator_version",
+                "generator_format")
+
 #: label columns of ``mc-sim dataset`` kept as conditions of a run
 CONDITION_KEYS = ("z", "rpm", "rpm_after", "a_p_mm", "fz_mm", "noise_scale", "change", "t_change", "exit")
 
@@ -512,7 +518,7 @@ def build_report(results: Sequence[RunResult], detector: str, params: Any, datas
     report = {
         "detector": detector,
         "settings": dataclasses.asdict(params) if dataclasses.is_dataclass(params) else None,
-        "dataset": {k: dataset[k] for k in ("path", "seed", "n") if k in dataset},
+        "dataset": {k: dataset[k] for k in DATASET_KEYS if k in dataset},
         "summary": summarize(results),
         "by": {k: v for k, v in by.items() if v},
         "snr_curve": snr_curve(results),
@@ -551,8 +557,10 @@ def markdown(rep: dict) -> str:
     s = rep["summary"]
     lines = [f"# Detector score: `{rep['detector']}`", ""]
     ds = rep["dataset"]
-    lines += [f"Data set `{ds.get('path')}` (seed {ds.get('seed')}): {s['runs']} runs, {s['healthy']} healthy, "
-              f"{s['broken']} with a breakage. Definitions: docs/diagnosis.md (Scoring a detector).", ""]
+    split = ds.get("split", "all")
+    which = "all runs" if split == "all" else f"split {split} ({ds.get('runs_in_split')} of {ds.get('n')} runs)"
+    lines += [f"Data set `{ds.get('path')}` (seed {ds.get('seed')}), {which}: {s['runs']} runs, {s['healthy']} "
+              f"healthy, {s['broken']} with a breakage. Definitions: docs/diagnosis.md (Scoring a detector).", ""]
     if rep.get("settings") is not None:
         lines += ["Settings: " + ", ".join(f"{k} = {v}" for k, v in rep["settings"].items()), ""]
 
@@ -650,20 +658,46 @@ def figures(rep: dict, out: Path) -> list[Path]:
     return paths
 
 
+def split_runs(doc: Mapping[str, Any], split: str, source: str = "labels.json") -> list[dict]:
+    """The label rows of split ``split`` (``train``, ``test`` or ``all``) of a data set's
+    ``labels.json`` document. ConfigError for an unknown split, a data set without split
+    labels (made before they existed) or an empty split."""
+    if split not in SPLITS:
+        raise ConfigError("--split", "", f"unknown split {split!r}; allowed: {', '.join(SPLITS)}")
+    runs = list(doc["runs"])
+    if split == "all":
+        return runs
+    if any("split" not in r for r in runs):
+        raise ConfigError(source, "runs[].split", "this data set has no train/test split labels (made by an older "
+                          "mc-sim dataset): regenerate it, or score --split all")
+    sel = [r for r in runs if r["split"] == split]
+    if not sel:
+        frac = (doc.get("split") or {}).get("test_fraction")
+        raise ConfigError(source, "runs[].split", f"no run in split {split!r} (test_fraction = {frac}); "
+                          f"choose another split")
+    return sel
+
+
 def score_dataset(dataset: str | Path, detector: str, config: str | Path | None = None,
-                  out: str | Path | None = None, *, figs: bool = True) -> dict:
+                  out: str | Path | None = None, *, figs: bool = True, split: str = "all") -> dict:
     """Score detector ``detector`` (``module:Class``, file path or built-in name) with the
     settings of ``config`` (its section ``config_section``; default settings without a
-    file) on the data set ``dataset``; write ``report.json``, ``report.md`` and the figures
-    into ``out`` (default ``<dataset>/score``). Returns the report."""
+    file) on the runs of split ``split`` (``train``, ``test`` or ``all``) of the data set
+    ``dataset``; write ``report.json``, ``report.md`` and the figures into ``out`` (default
+    ``<dataset>/score``). Returns the report."""
     root = Path(dataset)
     doc = load_labels(root)
+    rows = split_runs(doc, split, str(root / "labels.json"))
     cls = load_detector_class(detector, "--detector", "")
     params = without_latch(params_from_file(cls, config))
-    results = [score_run(cls, params, root, row) for row in doc["runs"]]
+    results = [score_run(cls, params, root, row) for row in rows]
     name = detector if detector.rpartition(":")[0].endswith(".py") else class_name(cls)
     rep = build_report(results, name, params, {"path": str(dataset), "seed": doc.get("seed"),
-                                                          "n": len(doc["runs"]), "config": doc.get("config")})
+                                               "n": len(doc["runs"]), "split": split, "runs_in_split": len(rows),
+                                               "test_fraction": (doc.get("split") or {}).get("test_fraction"),
+                                               "generator_version": doc.get("generator_version"),
+                                               "generator_format": doc.get("generator_format"),
+                                               "config": doc.get("config")})
     dest = Path(out) if out is not None else root / "score"
     dest.mkdir(parents=True, exist_ok=True)
     (dest / "report.json").write_text(json.dumps(rep, indent=1) + "\n")
@@ -681,10 +715,12 @@ def cmd_score(args: argparse.Namespace) -> int:
     import time
 
     t0 = time.perf_counter()
-    rep = score_dataset(args.dataset, args.detector, args.config, args.out, figs=not args.no_figures)
+    rep = score_dataset(args.dataset, args.detector, args.config, args.out, figs=not args.no_figures,
+                        split=args.split)
     s = rep["summary"]
     dest = args.out if args.out is not None else Path(args.dataset) / "score"
-    print(f"{rep['detector']}: {s['detected_within_1_rev']}/{s['broken']} detected within 1 revolution, "
+    which = "" if args.split == "all" else f" (split {args.split}: {s['runs']} runs)"
+    print(f"{rep['detector']}{which}: {s['detected_within_1_rev']}/{s['broken']} detected within 1 revolution, "
           f"{s['false_alarms']} false alarms in {s['cutting_h']:.4f} h of cutting "
           f"(95 % upper bound {_f(s['false_alarms_per_h_upper95'], '.0f')} /h); report in {dest}/report.md "
           f"({time.perf_counter() - t0:.1f} s)")
@@ -702,5 +738,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    "default: the detector's defaults)")
     p.add_argument("--out", type=Path, help="output directory (default: <dataset>/score)")
     p.add_argument("--no-figures", action="store_true", help="reports only, no PNG figures")
+    p.add_argument("--split", choices=SPLITS, default="all",
+                   help="score only the runs of this split of labels.json (default: all runs)")
     p.set_defaults(fn=cmd_score)
     return p

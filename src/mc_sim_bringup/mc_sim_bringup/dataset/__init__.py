@@ -69,6 +69,7 @@ from mc_sim_bringup.dataset.config import DatasetConfig, load_config, config_fro
 from mc_sim_bringup.dataset.draws import CHANGE_KINDS, RunSpec, base_info, run_rng, sensor_seed, draw_run, draw_runs
 from mc_sim_bringup.dataset.scenarios import scenario_mapping, check_spec, prepare_dir, write_scenario
 from mc_sim_bringup.dataset.labels import RECORD_SIGNALS, TRUTH_SIGNALS, RunRecord, labels_row, onset_time, LABEL_COLUMNS, write_labels
+from mc_sim_bringup.dataset.labels import GENERATOR_FORMAT, SPLITS, split_of
 from mc_sim_bringup.dataset.running import simulate, generate
 from mc_sim_bringup.dataset.command import add_arguments, cmd_dataset, add_parser
 
@@ -97,6 +98,9 @@ __all__ = [
     "onset_time",
     "LABEL_COLUMNS",
     "write_labels",
+    "GENERATOR_FORMAT",
+    "SPLITS",
+    "split_of",
     "simulate",
     "generate",
     "add_arguments",

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_bringup.dataset.config import load_config, load_sensor_profile
+from mc_sim_core.params import check_value
+from mc_sim_bringup.dataset.config import DatasetConfig, load_config, load_sensor_profile
 from mc_sim_bringup.dataset.running import generate
 
 
@@ -24,6 +26,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--profile", default="default", help="sensor profile in the sensor file (default 'default'; "
                     "'noise-free' for none)")
     ap.add_argument("--overwrite", action="store_true", help="replace existing bags in --out")
+    ap.add_argument("--test-fraction", type=float, help="share of the runs in the test split, in [0, 1] "
+                    "(default: the config's test_fraction, 0.2); the split does not change the runs")
 
 
 def cmd_dataset(args: argparse.Namespace) -> int:
@@ -33,6 +37,8 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise ConfigError("--workers", "", f"{args.workers}: expected a whole number >= 1")
     cfg = load_config(args.config)
+    if args.test_fraction is not None:
+        cfg = with_test_fraction(cfg, args.test_fraction)
     sensors = load_sensor_profile(args.sensors, args.profile)
     recs = generate(args.n, args.seed, out=args.out, bags=not args.no_bags, workers=args.workers, cfg=cfg,
                     base=args.base, sensors=sensors, overwrite=args.overwrite, progress=True)
@@ -40,6 +46,12 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     print(f"{len(recs)} runs ({len(recs) - n_b} healthy, {n_b} broken) in {args.out}: labels.csv, labels.json"
           + ("" if args.no_bags else ", bags/"))
     return 0
+
+
+def with_test_fraction(cfg: DatasetConfig, value: float, source: str = "--test-fraction") -> DatasetConfig:
+    """``cfg`` with another test fraction, range-checked (ConfigError naming ``source``)."""
+    meta = {f.name: f for f in fields(DatasetConfig)}["test_fraction"].metadata
+    return replace(cfg, test_fraction=check_value(value, meta, source, ""))
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:

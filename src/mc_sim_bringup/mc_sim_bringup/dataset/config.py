@@ -54,6 +54,8 @@ class DatasetConfig:
     exit_s: float = param("s", "simulated time after the exit starts", gt=0, le=5, default=0.3)
     record_rate: float = param("Hz", "engine recording rate (sensor-model input)", gt=0, le=50000, default=10000.0)
     sample_rate: float = param("Hz", "ADC / bag sampling rate of the data set", gt=0, le=10000, default=1000.0)
+    test_fraction: float = param("-", "share of the runs in the test split (by master seed and run index; no "
+                                 "effect on the draws)", ge=0, le=1, default=0.2)
 
     def check(self, source: str, prefix: str) -> None:
         """Cross-field checks (called by ``from_mapping`` and :func:`load_config`)."""
@@ -114,7 +116,17 @@ def default_sensor_file() -> Path:
     return config_dir() / "sensors.yaml"
 
 
-def load_sensor_profile(path: str | Path | None = None, profile: str = "default") -> dict:
+class SensorProfile(dict):
+    """Sensor parameters per channel (``channel -> CurrentSensorParams``), remembering the
+    file and the profile name they came from (recorded in ``labels.json``)."""
+
+    def __init__(self, channels: dict, file: str | None = None, profile: str | None = None) -> None:
+        super().__init__(channels)
+        self.file = file
+        self.profile = profile
+
+
+def load_sensor_profile(path: str | Path | None = None, profile: str = "default") -> SensorProfile:
     """Sensor parameters per channel of a profile in ``config/sensors.yaml``.
 
     Falls back to :data:`mc_sim_drives.measurement.DEFAULTS` when ``path`` is None and no
@@ -126,11 +138,12 @@ def load_sensor_profile(path: str | Path | None = None, profile: str = "default"
     if path is None:
         p = default_sensor_file()
         if not p.exists():
-            return dict(DEFAULTS) if profile == "default" else {c: NOISE_FREE for c in DEFAULTS}
+            return SensorProfile(dict(DEFAULTS) if profile == "default" else {c: NOISE_FREE for c in DEFAULTS},
+                                 None, profile)
         path = p
     src = str(path)
     data = require_mapping(load_yaml(path), src, "")
     profiles = require_mapping(data.get("profiles"), src, "profiles")
     if profile not in profiles:
         raise ConfigError(src, f"profiles.{profile}", f"no such sensor profile; defined: {', '.join(profiles)}")
-    return load_sensors(profiles[profile], src, f"profiles.{profile}")
+    return SensorProfile(load_sensors(profiles[profile], src, f"profiles.{profile}"), src, profile)

@@ -3,16 +3,27 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from mc_sim_bringup.dataset.config import DatasetConfig
 from mc_sim_bringup.dataset.draws import RunSpec
+
+
+#: Format of the generator's draws, seeds and split rule, recorded in ``labels.json`` beside
+#: the mc-sim version. Bump it whenever the same (seed, n, config, base, sensors) would give
+#: other runs or splits than before (a change in draws.py, the seeds or :func:`split_of`).
+GENERATOR_FORMAT = 1
+
+SPLITS = ("train", "test")
+#: step of the split sequence: the golden ratio's fractional part (a low-discrepancy Weyl sequence)
+_SPLIT_STEP = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 # Signals handed to a detector / kept per run (sampled at sample_rate). Currents are the
@@ -47,6 +58,27 @@ def labels_row(spec: RunSpec, bag: str | None = None) -> dict:
     return d
 
 
+def split_offset(seed: int) -> float:
+    """Start ``u_s`` in [0, 1) of the split sequence of master seed ``seed``, from
+    ``SeedSequence([seed, 0, 2])`` (the runs draw from ``[seed, i]``, their noise from
+    ``[seed, i, 1]``)."""
+    a, b = np.random.SeedSequence([int(seed), 0, 2]).generate_state(2, np.uint32)
+    return ((int(a) << 21) ^ (int(b) >> 11)) / 2.0**53  # 53 random bits
+
+
+def split_of(seed: int, index: int, test_fraction: float) -> str:
+    """``"test"`` if ``frac(u_s + index * 0.618...) < test_fraction``, else ``"train"``: a
+    function of the master seed, the run index and the fraction only (not of n or the
+    draws). The golden-ratio steps spread the test runs evenly: among the first k runs, and
+    among the first k even or odd (healthy or broken) runs alike, the test count stays
+    within about 3 of ``k * test_fraction`` (at most 3.0, per parity 3.6, for k <= 2000,
+    seeds 0-49, fractions 0.1-0.5)."""
+    if not 0.0 <= test_fraction <= 1.0:
+        raise ValueError(f"test_fraction = {test_fraction!r}: expected a value in [0, 1]")
+    u = math.fmod(split_offset(seed) + int(index) * _SPLIT_STEP, 1.0)
+    return "test" if u < test_fraction else "train"
+
+
 def onset_time(spec: RunSpec, t: np.ndarray, phi: np.ndarray, y_A0: float, y_W: float) -> float | None:
     """Start of the first pass the broken tooth misses completely: the first time at or
     after ``t_break`` at which the tooth enters its engagement arc (``y = y_W``). A tooth
@@ -72,15 +104,34 @@ def onset_time(spec: RunSpec, t: np.ndarray, phi: np.ndarray, y_A0: float, y_W: 
     return float(t[k - 1] + frac * (t[k] - t[k - 1]))
 
 
-LABEL_COLUMNS = ("index", "broken", "tooth", "t_break", "t_onset", "z", "radius_mm", "rpm", "rpm_after", "fz_mm", "fz_after_mm",
+LABEL_COLUMNS = ("index", "split", "broken", "tooth", "t_break", "t_onset", "z", "radius_mm", "rpm", "rpm_after", "fz_mm", "fz_after_mm",
                  "a_p_mm", "v_mm_s", "tooth_freq_hz", "runout_um", "change", "t_change", "change_factor", "exit",
                  "t_exit", "noise_scale", "t_spindle", "t_feed", "t_first_contact", "t_stationary", "t_cut_end",
                  "duration", "seed", "sensor_seed", "bag")
 
 
-def write_labels(records: Sequence[RunRecord], root: Path, cfg: DatasetConfig, seed: int, base: Path) -> None:
-    """``labels.csv`` (one row per run) and ``labels.json`` (rows + config + seed)."""
-    rows = [r.labels() for r in records]
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def sensor_record(sensors: Mapping | None) -> dict | None:
+    """The sensor profile as recorded: file, profile name and the parameters per channel."""
+    if sensors is None:
+        return None
+    return {"file": getattr(sensors, "file", None), "profile": getattr(sensors, "profile", None),
+            "channels": {ch: asdict(p) for ch, p in sorted(sensors.items())}}
+
+
+def write_labels(records: Sequence[RunRecord], root: Path, cfg: DatasetConfig, seed: int, base: Path,
+                 sensors: Mapping | None = None) -> None:
+    """``labels.csv`` (one row per run, with its split) and ``labels.json`` (rows and the
+    provenance: generator version and format, master seed, the resolved config, the base
+    scenario with the SHA-256 of it and of the machine and material copies, the sensor
+    profile, the split rule's test fraction and counts)."""
+    from mc_sim_core import __version__
+
+    rows = [{**r.labels(), "split": split_of(seed, r.spec.index, cfg.test_fraction)} for r in records]
     root.mkdir(parents=True, exist_ok=True)
     with open(root / "labels.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=LABEL_COLUMNS)
@@ -88,6 +139,13 @@ def write_labels(records: Sequence[RunRecord], root: Path, cfg: DatasetConfig, s
         for row in rows:
             w.writerow({k: (";".join(f"{x:g}" for x in row[k]) if k == "runout_um" else
                             "" if row[k] is None else row[k]) for k in LABEL_COLUMNS})
-    doc = {"generator": "mc_sim_bringup.dataset", "seed": int(seed), "n": len(rows), "base": str(base),
-           "config": asdict(cfg), "runs": rows}
+    files = sorted(p for p in [*(root / "machines").glob("*.yaml"), root / "materials.yaml"] if p.is_file())
+    doc = {"generator": "mc_sim_bringup.dataset", "generator_version": __version__,
+           "generator_format": GENERATOR_FORMAT, "seed": int(seed), "n": len(rows), "base": str(base),
+           "base_sha256": file_sha256(base),
+           "files_sha256": {p.relative_to(root).as_posix(): file_sha256(p) for p in files},
+           "sensors": sensor_record(sensors), "config": asdict(cfg),
+           "split": {"test_fraction": cfg.test_fraction,
+                     **{k: sum(r["split"] == k for r in rows) for k in SPLITS}},
+           "runs": rows}
     (root / "labels.json").write_text(json.dumps(doc, indent=1))

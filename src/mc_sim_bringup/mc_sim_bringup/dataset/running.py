@@ -118,7 +118,7 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
         if tmp is not None:
             tmp.cleanup()
     if out is not None:
-        write_labels(records, root, cfg, seed, base)
+        write_labels(records, root, cfg, seed, base, sensors)
     return records
 
 
