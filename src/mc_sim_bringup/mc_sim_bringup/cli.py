@@ -230,6 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rewrite the generated blocks of these files from the code")
     p.set_defaults(fn=cmd_params)
     from mc_sim_diag.plots import add_parser as add_plot_parser
+    from mc_sim_diag.export import add_parser as add_export_parser
     from mc_sim_diag.scoring import add_parser as add_score_parser
 
     from mc_sim_bringup.dataset import add_parser as add_dataset_parser
@@ -237,6 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_plot_parser(sub)
     add_dataset_parser(sub)
     add_score_parser(sub)
+    add_export_parser(sub)
     return ap
 
 
