@@ -53,6 +53,8 @@ from mc_sim_core.errors import ConfigError
 from mc_sim_diag.bagio import DIAGNOSTIC_ARRAY, BagData, BagError, _join, _table, read_bag
 
 FORMATS = ("parquet",)
+#: Parquet compression of every file (zstd: about a third of the MCAP bag; pandas, polars, DuckDB read it)
+COMPRESSION = "zstd"
 MANIFEST = "manifest.json"
 #: what ``manifest.json`` says it is (``--overwrite`` replaces only directories that say so)
 MANIFEST_KIND = "mc-sim export"
@@ -299,7 +301,7 @@ def export(source: str | Path, out: str | Path | None = None, fmt: str = "parque
         raise ConfigError("--format", "", f"unknown format {fmt!r}; allowed: {', '.join(FORMATS)}")
     _pyarrow()
     src = Path(source)
-    dest = Path(out) if out is not None else src.parent / f"{src.name}-parquet"
+    dest = Path(out) if out is not None else default_out(src)
     _check_dest(dest, overwrite)
     is_dataset = (src / "labels.json").is_file()
     dest.parent.mkdir(parents=True, exist_ok=True)
@@ -318,6 +320,12 @@ def export(source: str | Path, out: str | Path | None = None, fmt: str = "parque
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return manifest
+
+
+def default_out(source: str | Path) -> Path:
+    """The default output directory of an export: ``<source>-parquet`` beside the source."""
+    src = Path(source)
+    return src.parent / f"{src.name}-parquet"
 
 
 def _fresh_dir(dest: Path, what: str) -> Path:
@@ -356,17 +364,13 @@ def _header(kind: str, src: Path) -> dict[str, Any]:
             "source": str(src), "source_kind": kind}
 
 
-def _write(pq: Any, table: Any, path: Path) -> None:
-    pq.write_table(table, path, compression="zstd")
-
-
 def _export_bag(bag: Path, dest: Path) -> dict[str, Any]:
     import pyarrow.parquet as pq
 
     data = read_bag(bag)
     tables = bag_tables(data)
     for t in tables:
-        _write(pq, t.arrow(), dest / f"{t.name}.parquet")
+        pq.write_table(t.arrow(), dest / f"{t.name}.parquet", compression=COMPRESSION)
     meta = {}
     for k, v in sorted(data.metadata.items()):
         try:
@@ -388,7 +392,7 @@ def _export_dataset(root: Path, dest: Path) -> dict[str, Any]:
     doc = load_labels(root)
     runs = doc["runs"]
     labels = [{"run": int(r["index"]), **{k: v for k, v in r.items() if k != "index"}} for r in runs]
-    _write(pq, pa.Table.from_pylist(labels), dest / "labels.parquet")
+    pq.write_table(pa.Table.from_pylist(labels), dest / "labels.parquet", compression=COMPRESSION)
     has_bags = any(r.get("bag") for r in runs) or (root / "bags").is_dir()
     bags = [bag_of(root, r) for r in runs] if has_bags else []  # every bag there before anything is read
     writers: dict[str, Any] = {}
@@ -412,7 +416,7 @@ def _export_dataset(root: Path, dest: Path) -> dict[str, Any]:
                 w = writers.get(t.name)
                 if w is None:
                     w = writers[t.name] = pq.ParquetWriter(dest / f"{t.name}.parquet", tab.schema,
-                                                           compression="zstd")
+                                                           compression=COMPRESSION)
                 elif not tab.schema.equals(w.schema, check_metadata=False):
                     raise BagError(bag, f"topic {t.topic}: other columns than in the earlier runs "
                                    f"({tab.schema.names} against {w.schema.names})")
@@ -422,7 +426,7 @@ def _export_dataset(root: Path, dest: Path) -> dict[str, Any]:
             w.close()
     for name, tab in empty.items():
         if name not in writers:
-            _write(pq, tab, dest / f"{name}.parquet")
+            pq.write_table(tab, dest / f"{name}.parquet", compression=COMPRESSION)
     provenance = {k: v for k, v in doc.items() if k != "runs"}
     return {**_header("dataset", root), "runs": len(runs), "runs_with_bags": len(runs) if has_bags else 0,
             "layout": "one file per topic across all runs (column run first, one row group per run, run then "
@@ -440,7 +444,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     man = export(args.source, args.out, args.format, overwrite=args.overwrite)
-    dest = args.out if args.out is not None else Path(args.source).parent / f"{Path(args.source).name}-parquet"
+    dest = args.out if args.out is not None else default_out(args.source)
     for name, t in man["tables"].items():
         print(f"  {t['file']}: {t['rows']} rows ({t['topic']}, {t['msgtype']})")
     if "labels" in man:
@@ -464,5 +468,5 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-__all__ = ["FORMATS", "Column", "Table", "relative_topic", "table_name", "bag_tables", "diagnostic_table", "message_table", "export",
-           "cmd_export", "add_parser"]
+__all__ = ["FORMATS", "Column", "Table", "relative_topic", "table_name", "bag_tables", "diagnostic_table",
+           "message_table", "export", "default_out", "cmd_export", "add_parser"]

@@ -43,6 +43,13 @@ on ``n``; the sensor noise of channel ``c`` of that run uses ``run_seed + c`` wi
 ``run_seed = SeedSequence([s, i, 1]).generate_state(1)[0]``
 (:func:`mc_sim_drives.measurement.channel_seed`).
 
+Splits and provenance: run ``i`` is in split ``test`` if ``frac(u_s + i (sqrt(5) - 1) / 2) <
+test_fraction`` (``u_s`` from ``SeedSequence([s, 0, 2])``), else ``train``
+(:func:`~mc_sim_bringup.dataset.labels.split_of`: master seed, index and fraction only).
+``labels.json`` records the generator version and format (``GENERATOR_FORMAT``, bumped when
+the draws change), the seed, the resolved config, the base scenario with its SHA-256 (and
+the copied machine and material files'), and the sensor profile.
+
 Execution: each run's scenario is written as YAML (``<out>/scenarios/run_NNNN.yaml``, next
 to copies of the machine and material files, so ``mc-sim run`` replays it) and loaded
 with the full scenario validation; the direct engine records at ``record_rate``
