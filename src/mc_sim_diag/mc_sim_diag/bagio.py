@@ -246,8 +246,10 @@ class BagData:
 
     def fault_events(self) -> list[dict[str, Any]]:
         """Ground-truth events of ``process/events`` in time order: one dict per status with
-        ``stamp`` (s), ``name``, ``level``, ``message`` and its key-values (``t`` in s and
-        ``tooth`` as numbers; run-out values ``r_i``/``runout_i`` in m)."""
+        ``stamp`` (s), ``name``, ``level``, ``message`` and its key-values: numbers (``t`` in
+        s; ``tooth`` and ``side`` whole; run-out values ``r_i``/``runout_i`` in m; an axis
+        fault's values, ramp and ``<field>_before``/``_after`` in SI units), and the texts
+        ``origin``, ``type`` and ``axis``."""
         topic = _join(self.namespace, "process/events")
         if topic not in self.raw:
             raise BagError(self.path, f"missing ground-truth topic {topic!r} (diagnostic_msgs/msg/DiagnosticArray)")
@@ -257,8 +259,8 @@ class BagData:
                 ev: dict[str, Any] = {"stamp": ts, "name": st.name, "message": st.message,
                                       "level": int(st.level[0] if isinstance(st.level, (bytes, bytearray)) else st.level)}
                 for kv in st.values:
-                    ev[kv.key] = int(kv.value) if kv.key == "tooth" else kv.value if kv.key == "origin" \
-                        else float(kv.value)
+                    ev[kv.key] = int(kv.value) if kv.key in ("tooth", "side") else kv.value \
+                        if kv.key in ("origin", "type", "axis") else float(kv.value)
                 out.append(ev)
         return out
 

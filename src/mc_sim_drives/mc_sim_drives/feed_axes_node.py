@@ -13,6 +13,16 @@ without a cutting process leaves it empty. ``kinematics`` (:data:`KINEMATICS_TAB
 ``cone_frustum`` with its ``path.*`` parameters) adds the machine's ground truth from the
 forward kinematics of the actual axis positions at the tick (``truth/tcp``,
 ``truth/tool_axis``, ``truth/ball_bar``), published before the axes' topics.
+
+Axis faults (:mod:`mc_sim_process.axis_faults`: backlash growth, friction and compensator
+changes, a damaged twin side, imbalance, servo mismatch) come from ``timeline`` (the
+scenario's faults as :func:`mc_sim_process.timeline.to_parameter` writes them) or are
+injected while the graph runs through ``inject_fault``, a YAML mapping validated by the
+one live-fault parser (:func:`mc_sim_process.faults.parse_live_fault`), e.g. ``ros2 param
+set /five_axis/feed_axes inject_fault "'{type: backlash_growth, axis: x, b_m: 2.0e-5,
+ramp: 5.0}'"``: from the next communication step on (or from its ``t``), the axis's
+:class:`~mc_sim_process.axis_faults.AxisFaultSchedule` gives the parameters of every tick.
+With ``ground_truth`` each fault's event goes to ``process/events`` in the tick it starts.
 """
 
 from __future__ import annotations
@@ -24,18 +34,23 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 
-from mc_sim_core.cdr import JointStateView
+from mc_sim_core.cdr import JointStateView, pack_diagnostic_array
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.machines import named
-from mc_sim_core.ros import LockstepParticipant, TopicPublisher, declare, declare_schema, node_source, number, \
-    read_schema, spin_node
-from mc_sim_core.topics import Topic, axis_topics, ballscrew_axis_topics, direct_drive_axis_topics, state_signals, \
-    twin_drive_axis_topics
+from mc_sim_core.ros import LOCKSTEP_QOS, NS, LockstepParticipant, TopicPublisher, declare, declare_schema, \
+    node_source, number, read_schema, spin_node
+from mc_sim_core.topics import EVENTS_TOPIC, Topic, axis_topics, ballscrew_axis_topics, direct_drive_axis_topics, \
+    state_signals, twin_drive_axis_topics
 from mc_sim_drives import ballscrew_axis, direct_drive_axis, five_axis_params, pmsm_feed_drive, twin_drive_axis
 from mc_sim_drives.spindle_drive_node import check_wrench, declare_sensor
+from mc_sim_process.axis_faults import KINDS as FAULT_KINDS, AxisFault, check_fault_step, fault_schedules
+from mc_sim_process.faults import parse_live_fault
+from mc_sim_process.timeline import from_parameter
 
 #: force components of ``process/load`` by the axis name they load
 LOAD_COMPONENTS = {"x": 0, "y": 1, "z": 2}
@@ -143,6 +158,7 @@ class FeedAxesNode(LockstepParticipant):
             self.axes.append(Axis(a, entry, params, drive, [TopicPublisher(self, tp) for tp in entry.topics(a)],
                                   sensor, LOAD_COMPONENTS[a] if a in loads else None))
         self._init_kinematics(src)
+        self._init_faults(src)
         self.add_input("nc/setpoints", JointState, self.check_setpoint)
         self.loaded = bool(loads)
         if self.loaded:
@@ -172,6 +188,50 @@ class FeedAxesNode(LockstepParticipant):
         order = [hosted.index(a) for a in joints]
         self.truth = (params, named(fn_spec), order, [TopicPublisher(self, tp) for tp in named(topics_spec)])
 
+    def _init_faults(self, src: str) -> None:
+        """The scenario's axis faults (``timeline``), ``inject_fault`` and the events publisher."""
+        declare(self, "timeline", "{}", "the scenario's axis faults as JSON/YAML {faults: [{type: "
+                f"{'|'.join(FAULT_KINDS)}, t: s, axis: name, ...}}, ...]}} (mc_sim_process.timeline.to_parameter)")
+        declare(self, "ground_truth", False, "publish process/events: the ground-truth event of each axis fault, "
+                "in the tick it starts")
+        declare(self, "inject_fault", "", "set at run time to inject an axis fault: YAML mapping {type: "
+                f"{'|'.join(FAULT_KINDS)}, axis: name, <value>: x[, side: 1|2][, ramp: s][, t: s]}}; without t "
+                "at the next communication step", read_only=False)
+        self.base = {ax.name: ax.params for ax in self.axes}
+        self.faults: list[AxisFault] = list(from_parameter(self.get_parameter("timeline").value, src,
+                                                           kinds=FAULT_KINDS, axes=self.base).faults)
+        self.schedules = fault_schedules(self.faults, self.base, self.comm_ns)
+        for i, f in enumerate(self.faults):
+            self._check_fault(self.schedules, f, src, f"timeline.faults[{i}]")
+        self.pub_events = None
+        if self.get_parameter("ground_truth").value:
+            self.pub_events = self.create_publisher(DiagnosticArray, EVENTS_TOPIC, LOCKSTEP_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def _check_fault(self, schedules: dict, fault: AxisFault, src: str, key: str) -> None:
+        """Refuse a fault whose parameters make ``dt`` too coarse for its axis's model."""
+        ax = next(a for a in self.axes if a.name == fault.axis)
+        check_fault_step(ax.model.wrapper.check_step, schedules[fault.axis].reached(fault), self.dt, src, key, fault)
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        """Validate and schedule ``inject_fault``; refuse anything else at run time."""
+        for p in params:
+            if p.name != "inject_fault" or not p.value:
+                continue
+            t_next = self.ticks * self.comm_ns / NS
+            src = node_source(self)
+            try:
+                fault = parse_live_fault(str(p.value), src, 0, t_next, kinds=FAULT_KINDS, axes=self.base)
+                schedules = fault_schedules([*self.faults, fault], self.base, self.comm_ns)
+                self._check_fault(schedules, fault, src, "inject_fault")
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.faults.append(fault)
+            self.schedules = schedules
+            self.get_logger().info(f"fault injected: {fault.kind} on axis {fault.axis} "
+                                   f"({', '.join(f'{k} {v:g}' for k, v in fault.values)}) from {fault.t:.6f} s")
+        return SetParametersResult(successful=True)
+
     def check_setpoint(self, msg: JointStateView) -> str | None:
         """Refuse set points missing an axis, not finite, or faster than the axis can go."""
         names = list(msg.name)
@@ -188,11 +248,16 @@ class FeedAxesNode(LockstepParticipant):
         return None
 
     def tick(self, t_ns: int, inputs: dict[str, Any] | None) -> None:
+        k = t_ns // self.comm_ns
         if inputs is not None and not self.passthrough:
             sp = inputs["nc/setpoints"]
             names = list(sp.name)
             load = inputs["process/load"].values if self.loaded else None
             for ax in self.axes:
+                sched = self.schedules.get(ax.name)
+                p = sched.update(k - 1) if sched is not None else None  # interval k - 1 is integrated now
+                if p is not None:
+                    ax.drive.set_kernel_params(p)
                 i = names.index(ax.name)
                 q0, v = sp.position[i], sp.velocity[i]
                 f = load[ax.load] if ax.load is not None else 0.0
@@ -204,6 +269,11 @@ class FeedAxesNode(LockstepParticipant):
                 ch = f"feed_{ax.name}.{ax.model.current}"
                 values[ch] = ax.sensor.measure(values[ch])
             out.append(values)
+        if self.pub_events is not None and self.schedules:
+            statuses = [st for ax in self.axes if ax.name in self.schedules for st in
+                        self.schedules[ax.name].statuses_at(k)]
+            if statuses:
+                self.pub_events.publish(pack_diagnostic_array(t_ns, statuses))
         if self.truth is not None:
             params, fn, order, pubs = self.truth
             q = [np.array([out[i][f"feed_{self.axes[i].name}.position"]]) for i in order]

@@ -8,15 +8,17 @@ Nuts ``y_n1,2 = q_t -/+ d_t2 psi``, guide carriages ``y_g1,2 = q_t -/+ d_t1 psi`
     F_aj = K_aj dz(k theta_mj - y_nj, b_mj/2) + c_ij (k omega_mj - y_nj')   (c_ij only in contact)
     F_gj = c_tj y_gj'                                                       (viscous part)
     J_mj omega_mj' = tau_j - c_bj omega_mj - f_bj sgn(omega_mj) - k F_aj
-    M_t q_t''      = F_a1 + F_a2 - F_g1 - F_g2 - (f_t1 + f_t2) sgn(q_t') - F_load + M_t g_axis
-    J_t psi''      = d_t2 (F_a2 - F_a1) - d_t1 (F_g2 - F_g1)
+    M_t q_t''      = F_a1 + F_a2 - F_g1 - F_g2 - F_f - F_load + M_t g_axis,  F_f: Karnopp of f_t1 + f_t2
+    J_t psi''      = d_t2 (F_a2 - F_a1) - d_t1 (F_g2 - F_g1) - d_t1 F_f (f_t2 - f_t1) / (f_t1 + f_t2)
 
 Each motor has its own servo loop and its own backlash compensator
 (:mod:`mc_sim_drives.servo`, semi-closed: ``theta_fb = theta_mj``), both fed the same axis
 command; ``K_vpj = (J_mj + (M_t/2) k^2) 2 pi f_vc``; ``B_cj`` (m at the table) becomes
-``B_cj/k`` rad. The axis position passed to the forward kinematics is ``q_t``; the yaw's
-effect on the TCP is left out (optional in C.5). ``F_load`` is a process force on the
-driven part, N, signed along +axis (a positive value opposes motion in +axis).
+``B_cj/k`` rad. Motor j's position loop gain is ``K_ppj`` if set (> 0: a servo mismatch,
+an axis fault), else the axis's ``K_pp``. The axis position passed to the forward
+kinematics is ``q_t``; the yaw's effect on the TCP is left out (optional in C.5).
+``F_load`` is a process force on the driven part, N, signed along +axis (a positive value
+opposes motion in +axis).
 
 Decisions the spec leaves open (all values in the YAML):
 
@@ -24,10 +26,12 @@ Decisions the spec leaves open (all values in the YAML):
 * Guide friction: Karnopp stick-slip (spec §0) acts on the translation with the sum of
   both guides' Coulomb forces ``f_t1 + f_t2`` (stick level ``stick_ratio`` times that,
   window ``v_eps``); the guides' viscous forces ``c_tj y_gj'`` act on translation and yaw
-  exactly; the yaw has viscous friction only. (A ``tanh(v/v_eps)`` shortcut with the
-  spec's ``v_eps`` is unstable at 0.1 ms on 1200 kg; a separate stick state for the yaw
-  is not modelled, and a difference ``f_t1 != f_t2`` exerts no yaw torque.) Each motor
-  has Karnopp friction ``f_bj`` + ``c_bj`` (window ``omega_eps``).
+  exactly; the yaw has no stick state of its own. (A ``tanh(v/v_eps)`` shortcut with the
+  spec's ``v_eps`` is unstable at 0.1 ms on 1200 kg.) The translation's friction force
+  ``F_f`` (sliding or sticking) is shared by the guides in proportion to their Coulomb
+  levels, so unequal guides (``f_t1 != f_t2``, e.g. one damaged side) exert the yaw
+  torque ``-d_t1 F_f (f_t2 - f_t1) / (f_t1 + f_t2)``; equal guides exert none (the term is
+  not evaluated). Each motor has Karnopp friction ``f_bj`` + ``c_bj`` (window ``omega_eps``).
 * Gravity: ``g_axis`` is the gravity acceleration along +axis (Z: -9.81 m/s², no
   counterbalance; Y: 0). It acts at the centre, so it exerts no yaw torque.
 * Optional mechanical backlash ``b_mj``: a dead zone of width ``b_mj`` in screw-nut
@@ -92,6 +96,10 @@ class TwinDriveAxisParams(ServoParams):
     b_m2: float = param("m", "mechanical backlash of screw-nut pair 2 (dead-zone width)", ge=0)
     B_c1: float = param("m", "backlash compensation value of motor 1, at the table", ge=0)
     B_c2: float = param("m", "backlash compensation value of motor 2, at the table", ge=0)
+    K_pp1: float = param("1/s", "position loop gain of motor 1 (a servo mismatch); 0: the axis's K_pp", ge=0,
+                         default=0.0)
+    K_pp2: float = param("1/s", "position loop gain of motor 2 (a servo mismatch); 0: the axis's K_pp", ge=0,
+                         default=0.0)
 
 
 STATE_NAMES: tuple[str, ...] = (
@@ -177,8 +185,10 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     s[DELTA_BC1] = d1
     s[DELTA_BC2] = d2
     th_ref = q_ref * (TWO_PI / p.lead)
-    wr1 = p.K_pp * (th_ref + d1 - th1)
-    wr2 = p.K_pp * (th_ref + d2 - th2)
+    kp1 = p.K_pp1 if p.K_pp1 > 0.0 else p.K_pp
+    kp2 = p.K_pp2 if p.K_pp2 > 0.0 else p.K_pp
+    wr1 = kp1 * (th_ref + d1 - th1)
+    wr2 = kp2 * (th_ref + d2 - th2)
     s[OMEGA_REF_1] = wr1
     s[OMEGA_REF_2] = wr2
     Mk2 = 0.5 * p.M_t * k * k
@@ -210,6 +220,8 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     w2n, tf2 = body_velocity_update(w2, tau2 - k * Fa2, p.J_m2, p.f_b2, sr * p.f_b2, p.c_b2, p.omega_eps, dt)
     f_t = p.f_t1 + p.f_t2
     vqn, ff = body_velocity_update(vq, u_q, p.M_t, f_t, sr * f_t, 0.0, p.v_eps, dt)
+    if p.f_t1 != p.f_t2:  # unequal guides share F_f unequally: a yaw torque
+        u_psi -= p.d_t1 * ff * ((p.f_t2 - p.f_t1) / f_t)
     wpsin = wpsi + u_psi * (dt / p.J_t)
     s[TAU_F_M1] = tf1
     s[TAU_F_M2] = tf2
@@ -316,12 +328,18 @@ def mechanics_matrices(params: TwinDriveAxisParams) -> tuple[np.ndarray, np.ndar
     return M, D, K
 
 
+def position_gains(params: TwinDriveAxisParams) -> tuple[float, float]:
+    """Position loop gains of motors 1 and 2, 1/s: ``K_ppj`` if set (> 0), else ``K_pp``."""
+    p = params
+    return (p.K_pp1 if p.K_pp1 > 0.0 else p.K_pp), (p.K_pp2 if p.K_pp2 > 0.0 else p.K_pp)
+
+
 def closed_loop_matrices(params: TwinDriveAxisParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`mechanics_matrices` with both servos' P and speed-P actions (integrators left out)."""
     M, D, K = mechanics_matrices(params)
-    for j, K_vp in enumerate(velocity_gains(params)):
+    for j, (K_vp, K_pp) in enumerate(zip(velocity_gains(params), position_gains(params))):
         D[j, j] += K_vp
-        K[j, j] += K_vp * params.K_pp
+        K[j, j] += K_vp * K_pp
     return M, D, K
 
 

@@ -40,6 +40,13 @@ class DriveModel:
         """Set ``self.state`` (and ``self.buffers``) to the initial state."""
         raise NotImplementedError
 
+    def set_kernel_params(self, p: tuple) -> None:
+        """Continue with other kernel parameters ``p`` (an :func:`~mc_sim_core.params.as_jit`
+        tuple of this model's parameters, e.g. an axis fault taking effect); the state is
+        kept and :attr:`params` stays the parameters the model was built with. The caller
+        has validated them (ranges, ``check_step``)."""
+        self.p = p
+
     def reset(self) -> None:
         """Back to the initial state."""
         self._initial()

@@ -1,13 +1,16 @@
-"""Process fault events (pure): tooth breakage, validated from configuration."""
+"""Fault events (pure), validated from configuration: tooth breakage (milling), insert
+fracture (turning) and the axis faults of servo feed axes (:mod:`mc_sim_process.axis_faults`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 from mc_sim_core.cdr import Status
 from mc_sim_core.errors import ConfigError
+from mc_sim_process.axis_faults import AXIS_FAULT_KINDS, AxisFault, axis_fault_mapping, parse_axis_fault
 from mc_sim_core.steps import step_index
 from mc_sim_core.yamlio import check_keys, number_in, require_mapping
 
@@ -22,27 +25,31 @@ class ToothBreakage:
 
 
 def parse_faults(items: Any, source: str, duration: float, z: int, prefix: str = "faults",
-                 kinds: tuple[str, ...] = ("tooth_breakage",)) -> tuple:
-    """Validate a ``faults`` list, sorted by time: ``tooth_breakage`` events (milling,
-    :class:`ToothBreakage`) or ``insert_fracture`` events (turning, ``{t, force_factor}``,
-    :class:`mc_sim_process.turning.InsertFracture`), as ``kinds`` allows."""
+                 kinds: tuple[str, ...] = ("tooth_breakage",), axes: Mapping[str, Any] | None = None) -> tuple:
+    """Validate a ``faults`` list, sorted by time (stable): ``tooth_breakage`` events (milling,
+    :class:`ToothBreakage`), ``insert_fracture`` events (turning, ``{t, force_factor}``,
+    :class:`mc_sim_process.turning.InsertFracture`) or axis faults (servo feed axes,
+    :class:`~mc_sim_process.axis_faults.AxisFault`, on the ``axes`` given: name -> parameters),
+    as ``kinds`` allows."""
     if items is None:
         items = []
     if not isinstance(items, list):
         raise ConfigError(source, prefix, f"expected a list of fault events, got {type(items).__name__}")
-    faults = [parse_fault(item, source, duration, z, f"{prefix}[{i}]", kinds) for i, item in enumerate(items)]
+    faults = [parse_fault(item, source, duration, z, f"{prefix}[{i}]", kinds, axes) for i, item in enumerate(items)]
     faults.sort(key=lambda f: f.t)
     return tuple(faults)
 
 
 def parse_fault(item: Any, source: str, duration: float, z: int, key: str,
-                kinds: tuple[str, ...] = ("tooth_breakage",)) -> Any:
+                kinds: tuple[str, ...] = ("tooth_breakage",), axes: Mapping[str, Any] | None = None) -> Any:
     """Validate one fault event (a mapping); messages name it ``key`` (``faults[2]`` in a
     list, ``inject_fault`` for a single mapping set at run time)."""
     item = require_mapping(item, source, key)
     kind = item.get("type")
     if kind not in kinds:
         raise ConfigError(source, f"{key}.type", f"unknown fault type {kind!r}; allowed: {', '.join(kinds)}")
+    if kind in AXIS_FAULT_KINDS:
+        return parse_axis_fault(item, source, duration, key, axes or {})
     if kind == "insert_fracture":
         from mc_sim_process.turning import InsertFracture
 
@@ -82,15 +89,18 @@ def fault_mapping(fault: Any) -> dict[str, Any]:
     """A fault event as a scenario file writes it (what :func:`parse_fault` reads)."""
     if isinstance(fault, ToothBreakage):
         return {"type": "tooth_breakage", "t": fault.t, "tooth": fault.tooth}
+    if isinstance(fault, AxisFault):
+        return axis_fault_mapping(fault)
     return {"type": "insert_fracture", "t": fault.t, "force_factor": fault.force_factor}
 
 
 def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "inject_fault",
-                     kinds: tuple[str, ...] = ("tooth_breakage",)) -> Any:
+                     kinds: tuple[str, ...] = ("tooth_breakage",), axes: Mapping[str, Any] | None = None) -> Any:
     """A fault injected while the graph runs, as a YAML mapping, e.g. ``{type: tooth_breakage,
-    tooth: 2}`` or ``{type: insert_fracture, force_factor: 1.3}`` (at the next communication
-    step ``t_next``) or with ``t`` (s, >= t_next); the one parser of live faults of every
-    process. A tooth breakage comes back with origin ``live``."""
+    tooth: 2}``, ``{type: insert_fracture, force_factor: 1.3}`` or ``{type: backlash_growth,
+    axis: x, b_m: 2.0e-5}`` (at the next communication step ``t_next``) or with ``t`` (s,
+    >= t_next); the one parser of live faults of every process and axis. A tooth breakage
+    and an axis fault come back with origin ``live``."""
     import yaml
 
     try:
@@ -102,7 +112,9 @@ def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "
     if isinstance(item["t"], (int, float)) and not isinstance(item["t"], bool) and item["t"] < t_next:
         raise ConfigError(source, f"{key}.t", f"{item['t']!r} s is in the past; allowed: [{t_next:g}, inf) s "
                           "(the next communication step), or leave t out")
-    fault = parse_fault(item, source, math.inf, z, key, kinds)
+    fault = parse_fault(item, source, math.inf, z, key, kinds, axes)
+    if isinstance(fault, AxisFault):
+        return dataclasses.replace(fault, origin="live")
     return ToothBreakage(fault.t, fault.tooth, "live") if isinstance(fault, ToothBreakage) else fault
 
 

@@ -70,7 +70,7 @@ class Timeline:
 
     spindle: tuple[SpindleStep, ...]
     feed_x: tuple[FeedSegment, ...]
-    faults: tuple  # ToothBreakage (milling) or InsertFracture (turning) events
+    faults: tuple  # ToothBreakage (milling), InsertFracture (turning) or AxisFault (feed axes) events
     cut: tuple[CutStep, ...] = ()  # turning only
 
     def tables(self, dt: float, motor_per_spindle: float) -> dict[str, np.ndarray]:
@@ -199,15 +199,16 @@ def parse_setpoints(sp: Any, source: str, prefix: str = "setpoints") -> tuple[tu
 
 
 def parse_timeline(data: Any, source: str, duration: float, z: int, *, prefix: str = "",
-                   kinds: tuple[str, ...] = ("tooth_breakage",)) -> Timeline:
+                   kinds: tuple[str, ...] = ("tooth_breakage",), axes: Any = None) -> Timeline:
     """A timeline from a mapping with ``setpoints`` (``spindle_speed``, ``feed_x``,
-    ``cut``) and ``faults`` (of the allowed ``kinds``; teeth numbered up to ``z``), as a
-    scenario file has them; ``prefix`` names the mapping in messages."""
+    ``cut``) and ``faults`` (of the allowed ``kinds``; teeth numbered up to ``z``; axis
+    faults on the ``axes`` given, name -> parameters), as a scenario file has them;
+    ``prefix`` names the mapping in messages."""
     data = require_mapping(data if data is not None else {}, source, prefix or "(top level)")
     key = f"{prefix}." if prefix else ""
     sp = data.get("setpoints", {})
     spindle, feed = parse_setpoints(sp, source, f"{key}setpoints")
-    faults = parse_faults(data.get("faults", []), source, duration, z, f"{key}faults", kinds)
+    faults = parse_faults(data.get("faults", []), source, duration, z, f"{key}faults", kinds, axes)
     return Timeline(spindle, feed, faults, parse_cut(sp, source, f"{key}setpoints"))
 
 
@@ -226,9 +227,10 @@ def to_parameter(tl: Timeline) -> str:
 
 
 def from_parameter(text: str, source: str, key: str = "timeline", *, z: int = 64,
-                   kinds: tuple[str, ...] = ("tooth_breakage", "insert_fracture")) -> Timeline:
+                   kinds: tuple[str, ...] = ("tooth_breakage", "insert_fracture"), axes: Any = None) -> Timeline:
     """The :class:`Timeline` of a ``timeline`` parameter (:func:`to_parameter`; YAML or
-    JSON), validated as a scenario's: messages name ``<key>.setpoints...``/``<key>.faults...``."""
+    JSON), validated as a scenario's (axis faults on the ``axes`` given): messages name
+    ``<key>.setpoints...``/``<key>.faults...``."""
     import yaml
 
     try:
@@ -237,4 +239,4 @@ def from_parameter(text: str, source: str, key: str = "timeline", *, z: int = 64
         raise ConfigError(source, key, f"not valid YAML/JSON: {exc}") from None
     data = require_mapping(data if data is not None else {}, source, key)
     check_keys(data, source, key, set(), {"setpoints", "faults"})
-    return parse_timeline(data, source, math.inf, z, prefix=key, kinds=kinds)
+    return parse_timeline(data, source, math.inf, z, prefix=key, kinds=kinds, axes=axes)

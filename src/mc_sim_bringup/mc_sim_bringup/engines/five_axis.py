@@ -13,8 +13,12 @@ no coupling error, and each axis can run a whole chunk of ticks alone: ``direct`
 (:class:`FiveAxisEngine` with ``compiled=True``) runs each axis's ticks in one compiled
 kernel (``follow_hold`` of its model), ``lockstep`` makes the graph's calls tick by tick
 in Python. Both give the same numbers bit for bit, and the node graph equals them. Every
-axis starts at rest in static equilibrium at q_0. Records every tick through the one
-recording loop (:func:`~mc_sim_bringup.engines.recording.record_run`).
+axis starts at rest in static equilibrium at q_0. The scenario's axis faults change an
+axis's parameters between ticks (:class:`~mc_sim_process.axis_faults.AxisFaultSchedule`,
+as ``feed_axes`` does): the compiled kernel is cut where they change, the lockstep calls
+take them before the tick; their ground-truth events are recorded at the ticks they start.
+Records every tick through the one recording loop
+(:func:`~mc_sim_bringup.engines.recording.record_run`).
 """
 
 from __future__ import annotations
@@ -26,10 +30,11 @@ import numpy as np
 from mc_sim_core.errors import SimulationError
 from mc_sim_core.topics import FIVE_AXIS_JOINTS, FIVE_AXIS_TOPICS
 from mc_sim_drives.five_axis_params import MODELS
+from mc_sim_process.axis_faults import AxisFaultSchedule, fault_schedules
 from mc_sim_process.five_axis_path import PathProgram, truth_signals
 
-from mc_sim_bringup.engines.recording import Recording, RunResult, bag_metadata, measured_channels, record_run, \
-    require_tick_period
+from mc_sim_bringup.engines.recording import Events, Recording, RunResult, bag_metadata, measured_channels, \
+    record_run, require_tick_period
 from mc_sim_bringup.machines.five_axis import model_name
 from mc_sim_bringup.scenario import Scenario
 
@@ -56,6 +61,7 @@ class FiveAxisEngine:
             self.modules[a] = entry.module
         self.n_rows = scn.n_ticks + 1
         self.period_ns = round(scn.comm_step * 1e9)
+        self.schedules = fault_schedules(scn.timeline.faults, scn.machine.axes, self.period_ns)
         self.names = list(self._row(0).keys())
         self._k = 0
         self._sp_prev: dict[str, float] | None = None
@@ -89,8 +95,8 @@ class FiveAxisEngine:
         scn = self.scenario
         require_tick_period(scn)
         rec = Recording(topics=FIVE_AXIS_TOPICS, metadata=bag_metadata(scn, "lockstep", comm_step=repr(scn.comm_step)),
-                        events=[], measured=measured_channels(scn), sample_rate=1.0 / scn.comm_step,
-                        chunk_rows=chunk_ticks)
+                        events=fault_events(self.schedules, self.period_ns), measured=measured_channels(scn),
+                        sample_rate=1.0 / scn.comm_step, chunk_rows=chunk_ticks)
         return record_run(scn, self, rec, bag=bag, overwrite=overwrite)
 
     def advance(self, hi: int) -> tuple[int, SimulationError | None]:
@@ -101,8 +107,14 @@ class FiveAxisEngine:
         scn = self.scenario
         first_bad, error = hi, None
         for a, drive in self.drives.items():
-            bad = self.modules[a].follow_hold(drive.state, drive.p, self._k, hi, scn.substeps, scn.dt, self.pos[a],
-                                              self.vel[a], self.states[a])
+            sched = self.schedules.get(a)
+            parts = sched.segments(self._k, hi) if sched is not None else [(self._k, hi, drive.p)]
+            bad = 0
+            for k0, k1, p in parts:  # the parameters are constant over each part
+                bad = self.modules[a].follow_hold(drive.state, p, k0, k1, scn.substeps, scn.dt, self.pos[a],
+                                                  self.vel[a], self.states[a])
+                if bad:
+                    break
             if bad and bad - 1 < first_bad:
                 k = bad - 1
                 i = int(np.flatnonzero(~np.isfinite(drive.state))[0])
@@ -118,6 +130,10 @@ class FiveAxisEngine:
             if k > 0:
                 sp = self._sp_prev
                 for a, drive in self.drives.items():
+                    sched = self.schedules.get(a)
+                    p = sched.update(k - 1) if sched is not None else None
+                    if p is not None:
+                        drive.set_kernel_params(p)
                     v = sp[f"nc.{a}_rate"]
                     drive.advance_ramp(n, sp[f"nc.{a}_set"] - v * dt, v, 0.0)
             row = self._row(k)
@@ -148,6 +164,14 @@ class FiveAxisEngine:
 
     def extra(self, n: int) -> dict[str, Any]:
         return {"t": np.arange(n) * self.scenario.comm_step, "h": np.zeros((n, 0)), "passes": np.zeros((0, 5))}
+
+
+def fault_events(schedules: dict[str, AxisFaultSchedule], period_ns: int) -> Events:
+    """Ground-truth events of the axis faults as (stamp ns, statuses), one message per tick a
+    fault starts at, axes in kinematic order (what ``feed_axes`` publishes)."""
+    ticks = sorted({i for s in schedules.values() for i in s.event_ticks()})
+    return [(i * period_ns, [st for a in FIVE_AXIS_JOINTS if a in schedules for st in schedules[a].statuses_at(i)])
+            for i in ticks]
 
 
 def five_axis_engine(scn: Scenario, name: str) -> tuple[FiveAxisEngine, str]:

@@ -11,9 +11,12 @@ models (:mod:`mc_sim_drives.ballscrew_axis`, ``twin_drive_axis``, ``direct_drive
   ``config/five_axis/cone_frustum.yaml``) and overrides any of its keys except
   ``T_ipo`` and ``dt_servo``, which are the scenario's ``comm_step`` and ``dt``; the
   scenario's own key ``axes`` overrides axis parameters per axis (S1-matched, S3);
+  ``faults`` lists axis faults (:mod:`mc_sim_process.axis_faults`: backlash growth,
+  friction and compensator changes, a damaged twin side, imbalance, servo mismatch);
 * the node graph: ``nc_program`` playing the path (``program: cone_frustum``),
   ``feed_axes`` hosting the five axes, each with its model and starting in static
-  equilibrium at the first IK point, sim_clock and the recorder; no spindle drive (the
+  equilibrium at the first IK point, with the scenario's faults (its ``timeline``
+  parameter) and their ground-truth events, sim_clock and the recorder; no spindle drive (the
   spindle turns at its nominal speed, spec C.8) and no cutting process (forces are
   negligible in paper C and not coupled, spec C.2);
 * the evaluation of a run (:func:`evaluate`): forward kinematics of the actual axis
@@ -34,11 +37,13 @@ import numpy as np
 
 from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_core.params import from_mapping
-from mc_sim_core.topics import FIVE_AXIS_JOINTS, FIVE_AXIS_TOPICS
+from mc_sim_core.topics import EVENTS_TOPIC, FIVE_AXIS_JOINTS, FIVE_AXIS_TOPICS
 from mc_sim_core.yamlio import check_keys, load_yaml, require_mapping
 from mc_sim_drives.five_axis_params import MODELS, parse_five_axis_axes
+from mc_sim_process.axis_faults import KINDS as AXIS_FAULT_KINDS, check_fault_step, fault_schedules
+from mc_sim_process.faults import parse_faults
 from mc_sim_process.five_axis_path import FiveAxisParams, PathProgram
-from mc_sim_process.timeline import Timeline
+from mc_sim_process.timeline import Timeline, to_parameter
 
 from mc_sim_bringup.graph import add_recorder, fields_of
 from mc_sim_bringup.scenario import Machine, Scenario, finish_scenario, resolve_ref
@@ -93,10 +98,9 @@ def load_five_axis_scenario(path: Path, data: dict, machine: Machine, proc: dict
                             duration: float, dt: float, bag: Any, storage: str | None) -> Scenario:
     """The five-axis part of :func:`~mc_sim_bringup.scenario.load_scenario` (spec C)."""
     src = str(path)
-    for key in ("setpoints", "faults"):
-        if data.get(key):
-            raise ConfigError(src, key, "the five-axis machine follows its path program (process.path): no "
-                              f"{key} (allowed keys: process, axes)")
+    if data.get("setpoints"):
+        raise ConfigError(src, "setpoints", "the five-axis machine follows its path program (process.path): no "
+                          "setpoints (allowed keys: process, axes, faults)")
     fields = [f.name for f in dataclasses.fields(FiveAxisParams)]
     check_keys(proc, src, "process", set(), {"path", *[f for f in fields if f not in RUN_KEYS]})
     ref = proc.pop("path", "cone_frustum")
@@ -114,9 +118,14 @@ def load_five_axis_scenario(path: Path, data: dict, machine: Machine, proc: dict
         PathProgram(params)  # the IK of the whole path, refused outside the B range
     except McSimError as exc:
         raise ConfigError(src, "process", f"{exc}") from None
+    faults = parse_faults(data.get("faults"), src, duration, 0, "faults", AXIS_FAULT_KINDS, axes)
+    schedules = fault_schedules(faults, axes, round(comm_step * 1e9))
+    for i, f in enumerate(faults):  # the parameters a fault reaches must suit dt too
+        check_fault_step(MODELS[model_name(axes[f.axis])].model.check_step, schedules[f.axis].reached(f), dt, src,
+                         f"faults[{i}]", f)
     machine = dataclasses.replace(machine, axes=axes)
     return finish_scenario(path, data, name, namespace, duration, dt, machine, PathSetup(params, ref), "",
-                           Timeline((), (), (), ()), bag, storage)
+                           Timeline((), (), faults), bag, storage)
 
 
 def describe_five_axis(scn: Scenario) -> str:
@@ -149,7 +158,8 @@ def five_axis_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | N
     start = PathProgram(p).start
     feed: dict[str, Any] = {**common, "axes": list(FIVE_AXIS_JOINTS),
                             "models": [model_name(scn.machine.axes[a]) for a in FIVE_AXIS_JOINTS], "load_axes": [],
-                            "kinematics": "cone_frustum", **fields_of(p, "path")}
+                            "kinematics": "cone_frustum", **fields_of(p, "path"),
+                            "timeline": to_parameter(scn.timeline), "ground_truth": True}
     for a in FIVE_AXIS_JOINTS:
         feed.update(fields_of(scn.machine.axes[a], f"feed_{a}"))
         feed[f"feed_{a}.start"] = start[a]
@@ -161,7 +171,8 @@ def five_axis_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | N
                       "lockstep_qos": common["lockstep_qos"]},
     }
     if bag is not None:
-        add_recorder(scn, out, bag, [tp.name for tp in FIVE_AXIS_TOPICS] + ["/clock"], common["share_clock"])
+        add_recorder(scn, out, bag, [tp.name for tp in FIVE_AXIS_TOPICS] + [EVENTS_TOPIC, "/clock"],
+                     common["share_clock"])
     return out
 
 
