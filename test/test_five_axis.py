@@ -34,6 +34,17 @@ NO_FRICTION = {
 }
 
 
+#: one axis fault of every kind early in a short run (the graph against the engine, the events)
+ALL_FAULTS = [
+    {"type": "backlash_growth", "t": 0.2, "axis": "x", "b_m": 2.0e-5, "ramp": 0.1},
+    {"type": "twin_side_damage", "t": 0.25, "axis": "y", "side": 2, "K_a": 5.0e7, "f_t": 450.0},
+    {"type": "servo_mismatch", "t": 0.3, "axis": "z", "side": 1, "K_pp": 25.0},
+    {"type": "imbalance", "t": 0.3, "axis": "b", "M_g": 250.0},
+    {"type": "friction_change", "t": 0.35, "axis": "c", "f": 12.0, "ramp": 0.05},
+    {"type": "compensator_change", "t": 0.4, "axis": "x", "B_c": 5.0e-6},
+]
+
+
 def scenario_file(tmp_path: Path, base: str, *, duration: float, axes: dict | None = None, **top) -> Path:
     """A copy of a built-in five-axis scenario with another duration and axis overrides."""
     data = yaml.safe_load((ROOT / "config" / "scenarios" / f"{base}.yaml").read_text())
@@ -61,7 +72,8 @@ def near(angles: np.ndarray, targets: np.ndarray, before: float, after: float) -
 
 # --- the scenario files ----------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["five_axis_s1", "five_axis_s1_matched", "five_axis_s2", "five_axis_s3_x",
-                                  "five_axis_s3_y", "five_axis_s3_z", "five_axis_s3_b", "five_axis_s3_c"])
+                                  "five_axis_s3_y", "five_axis_s3_z", "five_axis_s3_b", "five_axis_s3_c",
+                                  "five_axis_faults"])
 def test_built_in_scenarios_load(name):
     scn = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
     assert scn.kind == "five_axis" and scn.namespace == "five_axis"
@@ -89,6 +101,20 @@ def test_matched_compensators_are_the_lost_motion():
     ({"process": {"model": "cone_frustum", "T_ipo": 0.002}}, "process.T_ipo", "unknown key"),
     ({"process": {"model": "cone_frustum", "alpha_deg": 15.0}}, "process.alpha_deg", "singularity"),
     ({"dt": 5.0e-4}, "dt", "too coarse"),
+    ({"faults": [{"type": "backlash_growth", "t": 0.5, "axis": "u", "b_m": 1e-5}]}, "faults[0].axis",
+     "allowed axes: x, y, z, b, c"),
+    ({"faults": [{"type": "backlash_growth", "t": 0.5, "axis": "x", "b_m": -1e-6}]}, "faults[0].b_m", "[0, inf) m"),
+    ({"faults": [{"type": "backlash_growth", "t": 0.5, "axis": "x", "b_m": 1e-5, "ramp": -0.1}]}, "faults[0].ramp",
+     "[0, inf) s"),
+    ({"faults": [{"type": "backlash_growth", "t": 1.5, "axis": "x", "b_m": 1e-5}]}, "faults[0].t", "[0, 1] s"),
+    ({"faults": [{"type": "twin_side_damage", "t": 0.5, "axis": "x", "side": 1, "K_a": 1e8}]}, "faults[0].axis",
+     "twin-driven axes: y, z"),
+    ({"faults": [{"type": "friction_change", "t": 0.5, "axis": "b", "side": 2, "f": 20.0}]}, "faults[0].side",
+     "not twin-driven"),
+    ({"faults": [{"type": "imbalance", "t": 0.5, "axis": "y", "M_g": 20.0}]}, "faults[0].M_g", "axis y has no M_g"),
+    ({"faults": [{"type": "servo_mismatch", "t": 0.5, "axis": "x", "K_pp": 2.0e+5}]}, "faults[0]",
+     "K_pp = 200000 on axis x: step 0.0001 s is too coarse"),
+    ({"faults": [{"type": "tooth_breakage", "t": 0.5, "tooth": 1}]}, "faults[0].type", "allowed: backlash_growth"),
 ])
 def test_bad_five_axis_scenarios_name_the_key(tmp_path, edit, key, words):
     data = yaml.safe_load(scenario_file(tmp_path, "five_axis_s1", duration=1.0).read_text())
@@ -105,13 +131,20 @@ def test_bad_five_axis_scenarios_name_the_key(tmp_path, edit, key, words):
 
 
 # --- the node graph equals the engine ----------------------------------------------------------
+def event_rows(msg) -> list:
+    """A DiagnosticArray's statuses as comparable rows (name, level, message, id, key-values)."""
+    return [(st.name, st.level, st.message, st.hardware_id, [(v.key, v.value) for v in st.values]) for st in msg.status]
+
+
 @pytest.mark.slow
 def test_graph_and_processes_equal_the_engine_bit_for_bit(tmp_path):
     """In-process graph and one process per node record exactly the engine's messages, every
-    tick once (nc_program with the path program, feed_axes with three axis models)."""
+    tick once (nc_program with the path program, feed_axes with three axis models), with a
+    fault of every kind: the same parameters in every tick and the same ground-truth
+    events (process/events, in the ticks the faults start)."""
     from mc_sim_bringup.supervisor import run_processes
 
-    scn = load_scenario(scenario_file(tmp_path, "five_axis_s1", duration=0.6))
+    scn = load_scenario(scenario_file(tmp_path, "five_axis_s1", duration=0.6, faults=ALL_FAULTS))
     eng = FiveAxisEngine(replace(scn, output=replace(scn.output, bag=tmp_path / "engine"))).run(bag=True)
     res = run_graph(scn, tmp_path / "graph")
     assert res.exit_code == 0, res.error
@@ -126,9 +159,15 @@ def test_graph_and_processes_equal_the_engine_bit_for_bit(tmp_path):
             os.environ["ROS_DOMAIN_ID"] = env
     ref = read(eng.bag)
     ticks = scn.n_ticks + 1
+    events = "/five_axis/process/events"
+    assert [ts for ts, _ in ref[events]] == [200_000_000, 250_000_000, 300_000_000, 350_000_000, 400_000_000]
     for other in ("graph", "processes"):
         got = read(tmp_path / other)
+        assert set(got) == set(ref) | {"/clock"}, other
+        assert [(ts, event_rows(m)) for ts, m in got[events]] == [(ts, event_rows(m)) for ts, m in ref[events]]
         for topic, msgs in ref.items():
+            if topic == events:
+                continue
             assert [ts for ts, _ in got[topic]] == [ts for ts, _ in msgs] and len(msgs) == ticks, (other, topic)
             for (_, a), (_, b) in zip(msgs, got[topic]):
                 if hasattr(a, "position"):
@@ -166,9 +205,11 @@ def window(scn, res) -> np.ndarray:
 
 
 def test_compiled_engine_equals_the_graphs_calls_bit_for_bit(tmp_path):
-    """``direct`` (each axis compiled over a chunk) and ``lockstep`` (the node graph's calls
-    tick by tick, which the graph equals) give the same numbers."""
-    scn = load_scenario(scenario_file(tmp_path, "five_axis_s1", duration=3.0))
+    """``direct`` (each axis compiled over a chunk, cut where a fault changes its
+    parameters) and ``lockstep`` (the node graph's calls tick by tick, which the graph
+    equals) give the same numbers, with a fault of every kind."""
+    scn = load_scenario(scenario_file(tmp_path, "five_axis_s1", duration=3.0, faults=ALL_FAULTS))
+    assert len(scn.timeline.faults) == len(ALL_FAULTS)
     a = FiveAxisEngine(scn, compiled=True).run(bag=False)
     b = FiveAxisEngine(scn).run(bag=False)
     assert set(a.signals) == set(b.signals)
@@ -369,3 +410,123 @@ def test_summary_reversal_steps_are_the_lost_motion(tmp_path):
         assert all(s1 * s2 < 0 for s1, s2 in zip(steps, steps[1:]))
     rows = five_axis_rows(res)
     assert any(r.startswith("x | ") and "68.6, 317.9" in r for r in rows)
+
+
+# --- axis faults (diagnosis research) --------------------------------------------------------
+def test_each_fault_has_its_ground_truth_event_in_the_bag(tmp_path):
+    """The engine's bag carries one event per fault on process/events, stamped at the tick it
+    starts, with its time, axis, kind, values and each field before and after."""
+    from mc_sim_diag.bagio import read_bag
+
+    scn = load_scenario(scenario_file(tmp_path, "five_axis_s1", duration=0.5, faults=ALL_FAULTS,
+                                      output={"period": 1e-3, "bag": str(tmp_path / "bag")}))
+    FiveAxisEngine(scn, compiled=True).run(bag=True)
+    events = read_bag(tmp_path / "bag").fault_events()
+    assert [(e["type"], e["axis"]) for e in events] == [(f["type"], f["axis"]) for f in ALL_FAULTS]
+    for e, f in zip(events, ALL_FAULTS):
+        assert e["name"] == f"axis/{f['type']}" and e["level"] == 1 and e["origin"] == "scenario"
+        assert e["stamp"] == pytest.approx(f["t"], abs=1e-12) and e["t"] == pytest.approx(f["t"], abs=1e-12)
+        assert e["ramp"] == pytest.approx(f.get("ramp", 0.0), abs=1e-12) and e.get("side", 0) == f.get("side", 0)
+        for k in f.keys() - {"type", "t", "axis", "side", "ramp"}:
+            assert e[k] == f[k]
+    x, y, z, b = (scn.machine.axes[a] for a in "xyzb")
+    assert (events[0]["b_m_before"], events[0]["b_m_after"]) == (x.b_m, 2e-5)
+    assert (events[1]["K_a2_before"], events[1]["f_t2_before"], events[1]["f_t2_after"]) == (y.K_a2, y.f_t2, 450.0)
+    assert (events[2]["K_pp1_before"], events[2]["K_pp1_after"]) == (z.K_pp, 25.0)  # motor 1's own gain
+    assert (events[3]["M_g_before"], events[5]["B_c_before"]) == (b.M_g, x.B_c)
+
+
+def test_backlash_growth_raises_the_x_reversal_step(tmp_path):
+    """S3_x with b_m on X growing from 0 to 20 um (a ramp from 5 to 10 s, between X's
+    reversals at 3.5 and 13.1 s), against S3_x without it: the first reversal's TCP step
+    on the surface normal is the same number, the second grows by the added b_m (C.11.7's
+    -b_m term) projected on the normal, within 15 % (measured 0.1 %)."""
+    nom, res0, q0 = full(tmp_path, "five_axis_s1", NO_FRICTION)
+    scn, res, q = full(tmp_path, "five_axis_s3_x")
+    grown, res_g, q_g = full(tmp_path, "five_axis_s3_x", faults=[
+        {"type": "backlash_growth", "t": 5.0, "axis": "x", "b_m": 2.0e-5, "ramp": 5.0}])
+    before, after = _reversal_steps(scn, res, q, q0, 0), _reversal_steps(grown, res_g, q_g, q0, 0)
+    assert len(before) == len(after) == 2
+    assert after[0] == before[0]
+    cmd = commands(scn.process.path)
+    t_r = reversal_angles(cmd.t, cmd.q[:, 0])[1]
+    assert 10.0 < t_r < 14.0
+    m0 = window(nom, res0)
+    row = q0[m0][int(np.searchsorted(res0.t[m0], t_r))]
+    pred = _normal_step(scn.process.path, row, 0, -after[1][1] * 2.0e-5)
+    assert after[1][0] - before[1][0] == pytest.approx(pred, rel=0.15)
+    assert abs(pred) > 10e-6
+
+
+@pytest.fixture(scope="module")
+def matched_runs(tmp_path_factory):
+    """S1-matched and the same with one side of Y damaged at 15 s (K_a2 a third, f_t2 x 3)
+    and B's imbalance M_g 196 -> 250 N·m at 5 s (the axes are not coupled: one run for both)."""
+    tmp = tmp_path_factory.mktemp("matched")
+    faults = [{"type": "twin_side_damage", "t": 15.0, "axis": "y", "side": 2, "K_a": 5.0e7, "f_t": 450.0},
+              {"type": "imbalance", "t": 5.0, "axis": "b", "M_g": 250.0}]
+    return full(tmp, "five_axis_s1_matched"), full(tmp, "five_axis_s1_matched", faults=faults)
+
+
+def test_a_damaged_twin_side_shows_in_the_torque_difference_not_in_the_encoders(matched_runs):
+    """In steady motion after the damage the twin motors' torque difference tau_2 - tau_1
+    is k (d_t1 / d_t2) (f_t2 - f_t1) sgn(v) (the unequal guides' yaw torque, balanced by the
+    screws: 0.80 N·m) within 1 %, and 0 before; it flips sign at Y's reversal. The
+    semi-closed encoders (motor angles) stay within 1 nm (at the table) of the undamaged
+    run while the table centre lags 3-6 um more (the softer, more loaded screw 2)."""
+    (scn, res, _), (_, dmg, _) = matched_runs
+    t, y = res.t, scn.machine.axes["y"]
+    k = y.lead / (2 * math.pi)
+    v = res.signals["nc.y_rate"]
+    t_rev = reversal_angles(commands(scn.process.path).t, commands(scn.process.path).q[:, 1])
+    assert 28.0 < t_rev[1] < 30.0
+    steady = (t > 16.0) & (t < t_rev[1] - 0.5) & (np.abs(v) > 1e-3)
+    after_rev = (t > t_rev[1] + 0.5) & (t < 33.0) & (np.abs(v) > 1e-3)
+    pred = k * y.d_t1 / y.d_t2 * (450.0 - y.f_t1)
+    for r, want in ((res, 0.0), (dmg, pred)):
+        diff = r.signals["feed_y.tau_2"] - r.signals["feed_y.tau_1"]
+        for m in (steady, after_rev):
+            np.testing.assert_allclose(diff[m] * np.sign(v[m]), want, rtol=0.01, atol=1e-9)
+    assert pred == pytest.approx(0.802, abs=0.001)
+    for j in (1, 2):
+        enc = k * (dmg.signals[f"feed_y.theta_m{j}"] - res.signals[f"feed_y.theta_m{j}"])
+        assert np.max(np.abs(enc[steady])) < 1e-9
+    lag = res.signals["feed_y.position"][steady] - dmg.signals["feed_y.position"][steady]
+    assert 3e-6 < np.min(np.abs(lag)) and np.max(np.abs(lag)) < 6e-6
+
+
+def test_b_imbalance_changes_the_holding_torque_by_the_gravity_term(matched_runs):
+    """B's motor torque changes by (M_g,new - M_g,old) sin(theta_B) within 1 % once the step
+    at 5 s has settled, outside 1.5 s around B's stick-slip reversals; nothing before 5 s."""
+    (scn, res, _), (_, imb, _) = matched_runs
+    t = res.t
+    theta = imb.signals["feed_b.position"]
+    d_tau = imb.signals["feed_b.tau"] - res.signals["feed_b.tau"]
+    pred = (250.0 - scn.machine.axes["b"].M_g) * np.sin(theta)
+    rev = reversal_angles(commands(scn.process.path).t, commands(scn.process.path).q[:, 3])
+    far = np.all(np.abs(t[:, None] - rev[None, :]) > 1.5, axis=1)
+    m = (t > 5.5) & (t < 33.0) & far
+    assert m.sum() > 15000
+    np.testing.assert_allclose(d_tau[m], pred[m], rtol=0.01)
+    assert np.all(d_tau[t < 5.0] == 0.0)
+
+
+def test_unequal_kpp_changes_the_following_error_as_v_over_kpp(tmp_path):
+    """Without friction and compensator offsets: X's K_pp 30 -> 20 1/s at 5 s makes its
+    following error v / 20 (3 % of the largest lag, as with equal gains); motor 2 of the Y
+    twin drive at K_pp 20 lags v / 20 on its own encoder, motor 1 v / 30, and the centre
+    of the driven part the mean v (1/30 + 1/20) / 2 (the yaw takes the difference; 5 %)."""
+    faults = [{"type": "servo_mismatch", "t": 5.0, "axis": "x", "K_pp": 20.0},
+              {"type": "servo_mismatch", "t": 5.0, "axis": "y", "side": 2, "K_pp": 20.0}]
+    scn, res, _ = full(tmp_path, "five_axis_s1", NO_FRICTION, faults=faults)
+    t = res.t
+    for lo, hi, gain in ((1.0, 5.0, 30.0), (5.5, 33.0, 20.0)):
+        m = (t > lo) & (t < hi)
+        lag = res.signals["nc.x_rate"][m] / gain
+        assert np.max(np.abs(res.signals["feed_x.following_error"][m] - lag)) < 0.03 * np.max(np.abs(lag)), gain
+    m = (t > 5.5) & (t < 33.0)
+    y = scn.machine.axes["y"]
+    k, v = y.lead / (2 * math.pi), res.signals["nc.y_rate"][m]
+    for sig, lag in ((k * res.signals["feed_y.theta_m1"][m], v / 30.0), (k * res.signals["feed_y.theta_m2"][m], v / 20.0),
+                     (res.signals["feed_y.position"][m], v * (1 / 30.0 + 1 / 20.0) / 2)):
+        assert np.max(np.abs(res.signals["feed_y.command"][m] - sig - lag)) < 0.05 * np.max(np.abs(lag))

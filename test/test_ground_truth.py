@@ -158,3 +158,61 @@ def test_tooth_passes_counted_from_the_recorded_ground_truth(example2_graph):
     assert set(rows[rows[:, 0] > 1.01, 1].astype(int)) == {1, 2, 3, 4, 6}  # tooth 5 broke at 1.0 s
     # h max of the successor of the broken tooth (0.45 mm, spec A.9), seen at 1 kHz as well
     assert rows[:, 3].max() == pytest.approx(ref[:, 3].max(), rel=0.02)
+
+
+def test_five_axis_live_axis_fault_and_its_replay(tmp_path):
+    """An axis fault injected through feed_axes' ``inject_fault`` while the five-axis graph
+    runs takes effect at the next tick and lands in the bag as a live event (a fault on an
+    axis without that parameter is refused, naming key and allowed values); the recorded
+    event as the scenario's fault gives the same messages on every topic bit for bit."""
+    from mc_sim_bringup.engines.five_axis import FiveAxisEngine
+    from mc_sim_process.axis_faults import KINDS
+    from mc_sim_process.faults import parse_faults
+
+    scn = short("five_axis_s1", 0.5)
+    bag = tmp_path / "live"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain())
+    try:
+        inj = _Injector(ctx, "/five_axis/feed_axes", 0.2, ["{type: backlash_growth, axis: b, b_m: 1.0e-5}",
+                                                          "{type: backlash_growth, axis: x, b_m: 2e-5, ramp: 0.05}"])
+        with InProcessGraph(scn, bag=bag, context=ctx, extra_nodes=(inj,)) as g:
+            res = g.run(wall_limit=300)
+            while inj.results and inj.results[0] is None:  # pragma: no cover - normally done
+                g.executor.spin_once(timeout_sec=0.05)
+        inj.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    assert res.exit_code == 0
+    bad, good = inj.results[0].results
+    assert not bad.successful and "inject_fault.b_m" in bad.reason and "axis b has no b_m" in bad.reason
+    assert good.successful
+    (ev,) = read_bag(bag).fault_events()
+    assert ev["name"] == "axis/backlash_growth" and ev["origin"] == "live" and ev["axis"] == "x"
+    assert 0.2 <= ev["t"] < 0.45 and ev["stamp"] == pytest.approx(ev["t"], abs=1e-12) and ev["ramp"] == 0.05
+    assert (ev["b_m_before"], ev["b_m_after"], ev["b_m"]) == (0.0, 2e-5, 2e-5)
+    # replay: the recorded event as the scenario's fault
+    mapping = {k: ev[k] for k in ("type", "t", "axis", "ramp", "b_m")}
+    faults = parse_faults([mapping], scn.source, scn.duration, 0, "faults", KINDS, scn.machine.axes)
+    replay = replace(scn, timeline=Timeline((), (), faults), output=replace(scn.output, bag=tmp_path / "replay"))
+    FiveAxisEngine(replay, compiled=True).run(bag=True)
+    got, ref = read(bag), read(tmp_path / "replay")
+    assert set(got) == set(ref) | {"/clock"}
+    for topic, msgs in ref.items():
+        assert [ts for ts, _ in got[topic]] == [ts for ts, _ in msgs], topic
+        for (_, a), (_, b) in zip(msgs, got[topic]):
+            if hasattr(a, "status"):
+                rows = [[(v.key, v.value) for v in s.values if v.key != "origin"] for s in a.status]
+                assert rows == [[(v.key, v.value) for v in s.values if v.key != "origin"] for s in b.status]
+            elif hasattr(a, "position"):
+                for f in ("position", "velocity", "effort"):
+                    np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=topic)
+            else:
+                va, vb = getattr(a, "vector", None) or a.point, getattr(b, "vector", None) or b.point
+                assert (va.x, va.y, va.z) == (vb.x, vb.y, vb.z), topic
+    x = [m.position[1] for _, m in got["/five_axis/feed/x/joint_states"]]
+    k = int(round(ev["t"] / scn.comm_step))
+    no_fault = FiveAxisEngine(scn, compiled=True).run(bag=False).signals["feed_x.position"]
+    # the fault starts with interval [t_k, t_k+1), integrated at tick k + 1: the states up to tick k are unchanged
+    np.testing.assert_array_equal(x[:k + 1], no_fault[:k + 1])
+    assert x[k + 1] != no_fault[k + 1] and np.max(np.abs(np.asarray(x) - no_fault)) > 1e-7

@@ -69,6 +69,15 @@ def load_yaml(path: str | Path) -> Any:
         raise ConfigError(str(p), "", "not valid YAML: nested too deeply") from None
 
 
+def parse_yaml_text(text: str, source: str, key: str, what: str = "YAML") -> Any:
+    """Parse a YAML (or JSON) text given as a parameter value with the loader of the files
+    (``2e-5`` is a float, as in YAML 1.2 and JSON); ConfigError names ``source`` / ``key``."""
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as exc:
+        raise ConfigError(source, key, f"not valid {what}: {exc}") from None
+
+
 def require_mapping(value: Any, source: str, key: str) -> dict:
     """``value`` as a dict, or ConfigError naming ``key``."""
     if not isinstance(value, dict):

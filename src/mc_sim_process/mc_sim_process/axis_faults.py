@@ -18,9 +18,10 @@ kinds (``type``) and the value keys each takes, in the units of the axis paramet
 
 On a twin-driven axis (one with two screws: ``K_a1``, ``K_a2``, ``f_t1``, ``f_t2``) a
 value key without ``side`` sets both sides' fields (``b_m`` -> ``b_m1`` and ``b_m2``), with
-``side: j`` the field of side j only (``K_pp`` -> ``K_pp1``: motor 1's own gain). Each
-value is the one the field reaches (a target, not an increment), validated with the range
-of the field it sets (:func:`mc_sim_core.params.check_value`).
+``side: j`` the field of side j only (``K_pp`` -> ``K_pp1``: motor 1's own gain, where 0
+stands for the axis's ``K_pp``). Each value is the one the field reaches (a target, not an
+increment), validated with the range of the field named like the key, else of the field
+it sets (:func:`mc_sim_core.params.check_value`): ``K_pp`` > 0, ``b_m`` >= 0, ...
 
 Timing, in communication steps (ticks of ``comm_step``): a fault at ``t`` starts with the
 interval [t_i, t_{i+1}) of the first tick i at or after ``t``
@@ -120,6 +121,9 @@ def parse_axis_fault(item: Any, source: str, duration: float, key: str, axes: Ma
         raise ConfigError(source, f"{key}.axis", f"unknown axis {axis!r}; allowed axes: {', '.join(axes)}")
     names = field_names(axes[axis])
     twin = is_twin(names)
+    if kind == "twin_side_damage" and not twin:
+        raise ConfigError(source, f"{key}.axis", f"twin_side_damage needs a twin-driven axis; {axis} is not one "
+                          f"(twin-driven axes: {_twin_axes(axes)})")
     side = 0
     if "side" in item:
         if not twin:
@@ -129,12 +133,8 @@ def parse_axis_fault(item: Any, source: str, duration: float, key: str, axes: Ma
         if not float(side).is_integer():
             raise ConfigError(source, f"{key}.side", f"expected side 1 or 2, got {side:g}")
         side = int(side)
-    if kind == "twin_side_damage":
-        if not twin:
-            raise ConfigError(source, f"{key}.axis", f"twin_side_damage needs a twin-driven axis; {axis} is not one "
-                              f"(twin-driven axes: {_twin_axes(axes)})")
-        if not side:
-            raise ConfigError(source, f"{key}.side", "missing required key (1 or 2: the damaged side)")
+    if kind == "twin_side_damage" and not side:
+        raise ConfigError(source, f"{key}.side", "missing required key (1 or 2: the damaged side)")
     ramp = number_in(item, "ramp", source, key, ge=0.0, unit="s (duration of the linear ramp; 0: a step)",
                      default=0.0)
     here = [k for k in vkeys if side_fields(k, side, names)]
@@ -201,6 +201,7 @@ class AxisFaultSchedule:
 
     def __init__(self, base: Any, period_ns: int, faults: tuple[AxisFault, ...] | list[AxisFault] = ()) -> None:
         self.base = base
+        self._names = field_names(base)
         self._jit = as_jit(base)
         self.period_ns = int(period_ns)
         self.entries: list[_Entry] = []
@@ -220,10 +221,19 @@ class AxisFaultSchedule:
         at = next((j for j, o in enumerate(self.entries) if o.i0 > e.i0), len(self.entries))
         self.entries.insert(at, e)
         for j, o in enumerate(self.entries):  # every start value from the faults before it
-            o.start = {n: self._value(n, o.i0 - 1, j) for n in o.target}
+            o.start = {n: self._start(n, o.i0 - 1, j) for n in o.target}
         self.changes = frozenset(i for o in self.entries for i in range(o.i0, o.i0 + o.n + 1))
         self._sorted = sorted(self.changes)
         self._last = None
+
+    def _start(self, name: str, i: int, upto: int) -> float:
+        """The value a fault ramps ``name`` from: the one in force at interval ``i``; for a
+        side's own value of a field the axis has too (``K_pp1`` beside ``K_pp``), 0 stands
+        for the axis's value."""
+        v = self._value(name, i, upto)
+        if v == 0.0 and name[-1:] in ("1", "2") and name[:-1] in self._names:
+            v = self._value(name[:-1], i, upto)
+        return v
 
     def _value(self, name: str, i: int, upto: int | None = None) -> float:
         for e in reversed(self.entries[:upto]):
@@ -248,6 +258,8 @@ class AxisFaultSchedule:
     def segments(self, k0: int, k1: int) -> list[tuple[int, int, tuple]]:
         """Ticks ``k0 <= k < k1`` cut where the parameters change, as (first tick, end tick,
         kernel parameters of their intervals k - 1): what a compiled loop runs in one call."""
+        if k1 <= k0:
+            return []
         lo, hi = bisect.bisect_right(self._sorted, k0 - 1), bisect.bisect_left(self._sorted, k1 - 1)
         cuts = [k0, *(i + 1 for i in self._sorted[lo:hi]), k1]
         return [(a, b, self.kernel_params(a - 1)) for a, b in zip(cuts, cuts[1:])]

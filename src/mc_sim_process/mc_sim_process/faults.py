@@ -12,7 +12,7 @@ from mc_sim_core.cdr import Status
 from mc_sim_core.errors import ConfigError
 from mc_sim_process.axis_faults import AXIS_FAULT_KINDS, AxisFault, axis_fault_mapping, parse_axis_fault
 from mc_sim_core.steps import step_index
-from mc_sim_core.yamlio import check_keys, number_in, require_mapping
+from mc_sim_core.yamlio import check_keys, number_in, parse_yaml_text, require_mapping
 
 
 @dataclass(frozen=True)
@@ -101,13 +101,7 @@ def parse_live_fault(text: str, source: str, z: int, t_next: float, key: str = "
     axis: x, b_m: 2.0e-5}`` (at the next communication step ``t_next``) or with ``t`` (s,
     >= t_next); the one parser of live faults of every process and axis. A tooth breakage
     and an axis fault come back with origin ``live``."""
-    import yaml
-
-    try:
-        item = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(source, key, f"not valid YAML: {exc}") from None
-    item = dict(require_mapping(item, source, key))
+    item = dict(require_mapping(parse_yaml_text(text, source, key), source, key))
     item.setdefault("t", t_next)
     if isinstance(item["t"], (int, float)) and not isinstance(item["t"], bool) and item["t"] < t_next:
         raise ConfigError(source, f"{key}.t", f"{item['t']!r} s is in the past; allowed: [{t_next:g}, inf) s "

@@ -25,7 +25,7 @@ import numpy as np
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.jit import kernel
 from mc_sim_core.steps import step_index
-from mc_sim_core.yamlio import check_keys, number_in, require_mapping
+from mc_sim_core.yamlio import check_keys, number_in, parse_yaml_text, require_mapping
 from mc_sim_process.faults import ToothBreakage, fault_mapping, parse_faults
 
 
@@ -231,12 +231,7 @@ def from_parameter(text: str, source: str, key: str = "timeline", *, z: int = 64
     """The :class:`Timeline` of a ``timeline`` parameter (:func:`to_parameter`; YAML or
     JSON), validated as a scenario's (axis faults on the ``axes`` given): messages name
     ``<key>.setpoints...``/``<key>.faults...``."""
-    import yaml
-
-    try:
-        data = yaml.safe_load(text or "{}")
-    except yaml.YAMLError as exc:
-        raise ConfigError(source, key, f"not valid YAML/JSON: {exc}") from None
+    data = parse_yaml_text(text or "{}", source, key, "YAML/JSON")
     data = require_mapping(data if data is not None else {}, source, key)
     check_keys(data, source, key, set(), {"setpoints", "faults"})
     return parse_timeline(data, source, math.inf, z, prefix=key, kinds=kinds, axes=axes)

@@ -263,7 +263,8 @@ def reversal_steps(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray],
 
 def five_axis_rows(res: Any) -> list[str]:
     """The run summary in the evaluation window: per axis span, top speed, reversals, peak
-    following error and reversal step; ball-bar circularity and normal deviation; tool marks."""
+    following error and reversal step; the scenario's axis faults; ball-bar circularity and
+    normal deviation; tool marks."""
     scn = res.scenario
     ev = evaluate(scn, res.t, res.signals)
     p = scn.process.path
@@ -285,6 +286,8 @@ def five_axis_rows(res: Any) -> list[str]:
         rows.append(f"{a} | {pos.min() * scale:.2f} .. {pos.max() * scale:.2f} {unit} | {np.abs(vel).max() * scale:.2f} {sp} | "
                     + (", ".join(f"{round(th, 1) % 360:.1f}" for th, _ in steps) or "none") + f" | {ev.following[a] * es:.1f} {eu} | "
                     + (", ".join(f"{st * es:+.2f}" for _, st in steps) or "-") + f" {eu}")
+    for sched in fault_schedules(scn.timeline.faults, scn.machine.axes, round(scn.comm_step * 1e9)).values():
+        rows += [f"fault: {st.message}" for i in sched.event_ticks() for st in sched.statuses_at(i)]
     L = ev.dL + p.R_TCP
     rows.append(f"ball bar: circularity (max - min of L) {np.ptp(L) * 1e6:.2f} um, dL {ev.dL.min() * 1e6:+.2f} .. "
                 f"{ev.dL.max() * 1e6:+.2f} um; normal deviation d_n {ev.d_n.min() * 1e6:+.2f} .. {ev.d_n.max() * 1e6:+.2f} um")
