@@ -8,6 +8,8 @@ start ramp and final stop):
 * the compiled engine (``--engine direct``): wall time of its step loop (all ticks of all
   axes, ``RunResult.wall_s``) and of the whole run without and with the bag, as
   real-time factors;
+* the compiled engine on ``five_axis_faults`` (the same path with backlash growing on X
+  over a 5 s ramp, one kernel call per tick of it, and a damaged Y side), beside it;
 * the engine making the node graph's calls tick by tick in Python (``--engine lockstep``),
   the same numbers;
 * the evaluation from the recorded bag: reading it, the forward kinematics and ball bar,
@@ -65,6 +67,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         engine_row("compiled engine (direct)", scn, True, tmp)
+        faulted = load_scenario(ROOT / "config" / "scenarios" / "five_axis_faults.yaml")
+        engine_row("compiled, five_axis_faults", faulted, True, tmp)
         engine_row("graph's calls (lockstep)", scn, False, tmp)
         from mc_sim_diag.bagio import read_bag
         from mc_sim_process.five_axis_path import ball_bar

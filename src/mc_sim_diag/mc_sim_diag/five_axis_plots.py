@@ -9,11 +9,13 @@ metadata carries (``mc_sim.material``):
   Fig. 10);
 * ``b_tcp_deviation``: dL and the TCP deviation along the surface normal d_n against the
   path angle, with the commanded reversal angles of X, Y, Z and B marked;
-* ``c_following``: the following error of each axis against time;
+* ``c_following``: the following error of each axis against time (the start of each axis
+  fault, ``process/events``, marked on its axis);
 * ``d_tool_marks``: the machined surface's marks in the bottom and upper profile planes:
   spacing against the angle about the cone axis, disturbed marks highlighted;
 * ``e_axis_velocities``: the velocity of each axis against the path angle (paper Fig. 9);
-* ``f_torques``: the torque of every motor (twin drives: both) against time;
+* ``f_torques``: the torque of every motor against time (twin drives: both and their
+  difference tau_2 - tau_1), axis faults marked;
 * ``g_reversals``: one zoom per reversal, d_n against the path angle and the marks there
   (paper Fig. 11);
 * ``h_surface_map``: the unrolled surface (angle about the cone axis by z_W), every tool
@@ -142,9 +144,27 @@ def fig_tcp_deviation(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win: 
     return fig
 
 
+def _axis_faults(data: BagData) -> list[dict[str, Any]]:
+    """The axis faults' ground-truth events of the bag (none if it has no ``process/events``)."""
+    try:
+        return [e for e in data.fault_events() if "axis" in e]
+    except BagError:
+        return []
+
+
+def _mark_faults(ax: Any, faults: list[dict[str, Any]], axis: str, win: Window) -> None:
+    """A dotted line at the start of each fault of ``axis`` inside ``win``, with its type."""
+    for e in faults:
+        if e["axis"] == axis and win[0] <= e["t"] <= win[1]:
+            ax.axvline(e["t"], color="C3", ls=":", lw=0.9)
+            ax.annotate(e["type"], (e["t"], 1.0), xycoords=("data", "axes fraction"), xytext=(2, -2),
+                        textcoords="offset points", va="top", fontsize=7, color="C3")
+
+
 def fig_following(data: BagData, t_all: np.ndarray, win: Window) -> Any:
-    """Following error (command - position) of each axis against time."""
+    """Following error (command - position) of each axis against time, axis faults marked."""
     fig, axes = _figure(5, 9.0)
+    faults = _axis_faults(data)
     for ax, a in zip(axes, JOINTS):
         sig = f"feed_{a}.following_error"
         ts = data.t(sig)
@@ -152,7 +172,8 @@ def fig_following(data: BagData, t_all: np.ndarray, win: Window) -> Any:
         rot = a in ("b", "c")
         ax.plot(ts[m], data[sig][m] * (1e3 if rot else 1e6), color="C0", lw=0.7)
         ax.set_ylabel(f"{a.upper()} ({'mrad' if rot else 'um'})")
-    axes[-1].set_xlabel("time t (s)")
+        _mark_faults(ax, faults, a, win)
+    axes[-1].set_xlabel("time t (s); dotted: start of an axis fault")
     _title(fig, data, "following errors", win)
     return fig
 
@@ -198,18 +219,22 @@ def fig_axis_velocities(data: BagData, p: Any, t: np.ndarray, q: np.ndarray, win
 
 
 def fig_torques(data: BagData, win: Window) -> Any:
-    """Torque of every motor against time (the twin drives' two motors together)."""
+    """Torque of every motor against time (the twin drives' two motors together, and their
+    difference, which a damaged side shows), axis faults marked."""
     fig, axes = _figure(5, 9.0)
+    faults = _axis_faults(data)
     for ax, a in zip(axes, JOINTS):
         names = [f"feed_{a}.tau_1", f"feed_{a}.tau_2"] if f"feed_{a}.tau_1" in data.signals else [f"feed_{a}.tau"]
         for k, sig in enumerate(names):
             ts = data.t(sig)
             m = (ts >= win[0]) & (ts <= win[1])
             ax.plot(ts[m], data[sig][m], color=f"C{k}", lw=0.7, label=sig.split(".")[1])
-        ax.set_ylabel(f"{a.upper()} (N·m)")
         if len(names) > 1:
+            ax.plot(ts[m], (data[names[1]] - data[names[0]])[m], color="C2", lw=0.7, label="tau_2 - tau_1")
             ax.legend(loc="best", fontsize=7)
-    axes[-1].set_xlabel("time t (s)")
+        ax.set_ylabel(f"{a.upper()} (N·m)")
+        _mark_faults(ax, faults, a, win)
+    axes[-1].set_xlabel("time t (s); dotted: start of an axis fault")
     _title(fig, data, "motor torques", win)
     return fig
 
