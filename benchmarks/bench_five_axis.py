@@ -7,7 +7,7 @@ start ramp and final stop):
 
 * the compiled engine (``--engine direct``): wall time of its step loop (all ticks of all
   axes, ``RunResult.wall_s``) and of the whole run without and with the bag, as
-  real-time factors;
+  real-time factors, and the CPU time of the whole run (best of ``--repeat``);
 * the compiled engine on ``five_axis_faults`` (the same path with backlash growing on X
   over a 5 s ramp, one kernel call per tick of it, and a damaged Y side), beside it;
 * the engine making the node graph's calls tick by tick in Python (``--engine lockstep``),
@@ -42,23 +42,28 @@ from mc_sim_bringup.scenario import load_scenario  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def engine_row(label: str, scn, compiled: bool, tmp: Path) -> None:
-    t0 = time.perf_counter()
-    res = FiveAxisEngine(scn, compiled=compiled).run(bag=False)
-    whole = time.perf_counter() - t0
+def engine_row(label: str, scn, compiled: bool, tmp: Path, repeat: int = 1) -> None:
+    """Best of ``repeat`` runs without bag (wall time of the step loop and of the whole run,
+    CPU time of the whole run: a loaded machine stretches the wall times), one with bag."""
+    wall = whole = cpu = float("inf")
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = FiveAxisEngine(scn, compiled=compiled).run(bag=False)
+        whole, cpu = min(whole, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+        wall = min(wall, res.wall_s)
     scn_b = replace(scn, output=replace(scn.output, bag=tmp / f"bag_{label}"))
     t0 = time.perf_counter()
     res_b = FiveAxisEngine(scn_b, compiled=compiled).run(bag=True, overwrite=True)
     whole_b = time.perf_counter() - t0
-    print(f"{label:>28}: step loop {res.wall_s:7.3f} s ({scn.duration / res.wall_s:7.1f}x real time); whole run "
-          f"{whole:6.2f} s ({scn.duration / whole:6.1f}x); with bag {whole_b:6.2f} s ({scn.duration / whole_b:5.1f}x, "
-          f"{res_b.messages} messages, bag writing {res_b.bag_s:.2f} s)", flush=True)
+    print(f"{label:>28}: step loop {wall:7.3f} s ({scn.duration / wall:7.1f}x real time); whole run "
+          f"{whole:6.2f} s ({scn.duration / whole:6.1f}x; CPU {cpu:.3f} s); with bag {whole_b:6.2f} s "
+          f"({scn.duration / whole_b:5.1f}x, {res_b.messages} messages, bag writing {res_b.bag_s:.2f} s)", flush=True)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--graph-seconds", type=float, default=5.0)
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--graph-seconds", type=float, default=5.0, help="0: no node-graph rows")
+    ap.add_argument("--repeat", type=int, default=2, help="best of: node-graph rows, compiled engine rows")
     args = ap.parse_args()
     scn = load_scenario(ROOT / "config" / "scenarios" / "five_axis_s1.yaml")
     FiveAxisEngine(replace(scn, duration=0.01), compiled=True).run(bag=False)  # numba's cache loaded
@@ -66,9 +71,9 @@ def main() -> int:
           "(whole runs, start ramp and final stop included)")
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        engine_row("compiled engine (direct)", scn, True, tmp)
+        engine_row("compiled engine (direct)", scn, True, tmp, args.repeat)
         faulted = load_scenario(ROOT / "config" / "scenarios" / "five_axis_faults.yaml")
-        engine_row("compiled, five_axis_faults", faulted, True, tmp)
+        engine_row("compiled, five_axis_faults", faulted, True, tmp, args.repeat)
         engine_row("graph's calls (lockstep)", scn, False, tmp)
         from mc_sim_diag.bagio import read_bag
         from mc_sim_process.five_axis_path import ball_bar
@@ -95,6 +100,8 @@ def main() -> int:
         print(f"{'evaluation from the bag':>28}: read {t_read:.2f} s; FK and ball bar {t_bb:.3f} s; surface and marks "
               f"{t_marks:.2f} s ({marks.t_k.size} tooth instants x 2 planes, window {w0:g}-{w1:.2f} s); "
               f"all of evaluate() {t_eval:.2f} s", flush=True)
+    if args.graph_seconds <= 0:
+        return 0
     short = replace(scn, duration=args.graph_seconds)
     print(f"node graph over the first {args.graph_seconds:g} s of S1 only (not the whole run), best of "
           f"{args.repeat}; real-time factor = simulated time / wall time of the ticks", flush=True)
