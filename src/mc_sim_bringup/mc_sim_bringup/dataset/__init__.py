@@ -55,7 +55,11 @@ to copies of the machine and material files, so ``mc-sim run`` replays it) and l
 with the full scenario validation; the direct engine records at ``record_rate``
 (10 kHz, the quasi-continuous input of the sensor model's anti-alias filter); the
 sensor model turns the true currents into 1 kHz ADC samples; every other signal is
-sampled at 1 kHz. Runs go to ``workers`` processes (spawned).
+sampled at 1 kHz. Runs go to ``workers`` processes (spawned), or with ``--scheduler`` to
+Dask distributed, one task per run (:mod:`.cluster`). A data set directory is resumable:
+each run's bag is written under a temporary name and renamed when complete, then a
+completion marker is written; the same command again skips the complete runs and redoes
+the rest, and a command with other options refuses (:mod:`.campaign`).
 
 Output (``<out>``): ``labels.csv`` and ``labels.json`` (ground truth and conditions per
 run, plus the generator config and seed), and unless ``--no-bags`` one rosbag2 bag per
@@ -67,7 +71,8 @@ custom metadata (``mc_sim.labels``, ``mc_sim.sensors``).
 
 Modules: :mod:`.config` (ranges, sensor profile), :mod:`.draws` (the conditions of run i),
 :mod:`.scenarios` (each run's scenario file), :mod:`.running` (simulate, pool),
-:mod:`.labels` (ground truth and label files), :mod:`.command` (``mc-sim dataset``).
+:mod:`.labels` (ground truth and label files), :mod:`.campaign` (completion markers, resume),
+:mod:`.cluster` (Dask), :mod:`.command` (``mc-sim dataset``).
 """
 
 from __future__ import annotations
@@ -78,6 +83,7 @@ from mc_sim_bringup.dataset.scenarios import scenario_mapping, check_spec, prepa
 from mc_sim_bringup.dataset.labels import RECORD_SIGNALS, TRUTH_SIGNALS, RunRecord, labels_row, onset_time, LABEL_COLUMNS, write_labels
 from mc_sim_bringup.dataset.labels import GENERATOR_FORMAT, SPLITS, split_of
 from mc_sim_bringup.dataset.running import simulate, generate
+from mc_sim_bringup.dataset.campaign import WorkerLostError
 from mc_sim_bringup.dataset.command import add_arguments, cmd_dataset, add_parser
 
 __all__ = [
@@ -110,6 +116,7 @@ __all__ = [
     "split_of",
     "simulate",
     "generate",
+    "WorkerLostError",
     "add_arguments",
     "cmd_dataset",
     "add_parser",

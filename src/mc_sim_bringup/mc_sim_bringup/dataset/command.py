@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
@@ -19,13 +20,21 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     ap.add_argument("--out", type=Path, default=Path("runs/dataset"), help="output directory (default runs/dataset)")
     ap.add_argument("--no-bags", action="store_true", help="labels and scenario files only, no rosbag2 bags")
-    ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes of the local pool (default 2; "
+                    "not used with --scheduler)")
+    ap.add_argument("--scheduler", metavar="tcp://HOST:PORT|local:N",
+                    help="run on Dask distributed, one task per run: a running scheduler, or a LocalCluster of N "
+                    "worker processes on loopback; --out must be shared by every worker (same absolute path)")
     ap.add_argument("--config", type=Path, help="YAML with a 'dataset:' section (e.g. config/diagnosis.yaml)")
     ap.add_argument("--base", type=Path, help="base scenario (default config/scenarios/example2.yaml)")
     ap.add_argument("--sensors", type=Path, help="sensor file (default config/sensors.yaml)")
     ap.add_argument("--profile", default="default", help="sensor profile in the sensor file (default 'default'; "
                     "'noise-free' for none)")
-    ap.add_argument("--overwrite", action="store_true", help="replace existing bags in --out")
+    ap.add_argument("--overwrite", action="store_true", help="start over: forget the runs in --out (also one made "
+                    "with other options) and replace their bags; without it the same command resumes an "
+                    "interrupted data set, skipping its complete runs")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a "
+                    "terminal)")
     ap.add_argument("--test-fraction", type=float, help="share of the runs in the test split, in [0, 1] "
                     "(default: the config's test_fraction, 0.2); the split does not change the runs")
 
@@ -40,8 +49,14 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     if args.test_fraction is not None:
         cfg = with_test_fraction(cfg, args.test_fraction)
     sensors = load_sensor_profile(args.sensors, args.profile)
-    recs = generate(args.n, args.seed, out=args.out, bags=not args.no_bags, workers=args.workers, cfg=cfg,
-                    base=args.base, sensors=sensors, overwrite=args.overwrite, progress=True)
+    try:
+        recs = generate(args.n, args.seed, out=args.out, bags=not args.no_bags, workers=args.workers, cfg=cfg,
+                        base=args.base, sensors=sensors, overwrite=args.overwrite, progress=not args.quiet,
+                        scheduler=args.scheduler, keep_signals=False)
+    except KeyboardInterrupt:
+        print(f"mc-sim dataset: interrupted; the complete runs are kept in {args.out}: run the same command "
+              "again to resume", file=sys.stderr)
+        raise
     n_b = sum(r.spec.broken for r in recs)
     print(f"{len(recs)} runs ({len(recs) - n_b} healthy, {n_b} broken) in {args.out}: labels.csv, labels.json"
           + ("" if args.no_bags else ", bags/"))

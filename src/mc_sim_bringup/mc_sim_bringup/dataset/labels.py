@@ -38,11 +38,13 @@ TRUTH_SIGNALS = ("process.M", "process.Fx")
 
 @dataclass
 class RunRecord:
-    """One simulated run: conditions + ground truth, and the 1 kHz signals a control sees."""
+    """One simulated run: conditions + ground truth, and the 1 kHz signals a control sees
+    (``t`` and ``signals`` None for a run taken over from its completion marker, not
+    recomputed: :mod:`.campaign`)."""
 
     spec: RunSpec
-    t: np.ndarray
-    signals: dict[str, np.ndarray] = field(repr=False)
+    t: np.ndarray | None
+    signals: dict[str, np.ndarray] | None = field(repr=False)
     bag: str | None = None
 
     def labels(self) -> dict:

@@ -1,13 +1,16 @@
 """Running a data set: simulate each run with the direct engine, apply the sensor model, write its bag
-through the one recording loop, on a process pool."""
+through the one recording loop; the runs go to this process, a process pool or Dask
+(:mod:`.cluster`), with the resume bookkeeping of :mod:`.campaign`."""
 
 from __future__ import annotations
 
 import json
 import sys
 import tempfile
+from contextlib import closing
 from dataclasses import asdict, replace
 from pathlib import Path
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -20,9 +23,13 @@ from mc_sim_bringup.dataset.labels import RECORD_SIGNALS, TRUTH_SIGNALS, RunReco
 
 
 def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: dict, *, bag: bool = False,
-             overwrite: bool = False) -> RunRecord:
+             overwrite: bool = False, bag_dir: str | Path | None = None) -> RunRecord:
     """Run one scenario file with the direct engine, apply the sensor model, optionally
-    write the 1 kHz bag; return the sampled record with the ground-truth times filled in."""
+    write the 1 kHz bag; return the sampled record with the ground-truth times filled in.
+
+    ``bag_dir``: write the bag there instead of the scenario's ``output.bag``, which the
+    bag's metadata and the record still name (a campaign's temporary name, renamed when
+    the bag is complete: :mod:`.campaign`)."""
     from mc_sim_bringup.engines.mc5_direct import DirectEngine, bag_topics, scenario_events
     from mc_sim_bringup.engines.recording import ArrayStepper, Recording, bag_metadata, record_run
     from mc_sim_bringup.scenario import load_scenario
@@ -61,41 +68,63 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
                             labels=json.dumps(labels_row(spec), sort_keys=True))
         rec = Recording(topics=bag_topics(scn), metadata=meta, events=scenario_events(scn, 1.0 / cfg.sample_rate),
                         measured=(), sample_rate=cfg.sample_rate, chunk_rows=max(1, n))
-        record_run(scn, ArrayStepper(t, full, int(round(1e9 / cfg.sample_rate))), rec, overwrite=overwrite)
+        target = scn if bag_dir is None else replace(scn, output=replace(scn.output, bag=Path(bag_dir)))
+        record_run(target, ArrayStepper(t, full, int(round(1e9 / cfg.sample_rate))), rec, overwrite=overwrite)
         bag_path = str(scn.output.bag)
     keep = {k: full[k] for k in RECORD_SIGNALS + TRUTH_SIGNALS}
     return RunRecord(spec=spec, t=t, signals=keep, bag=bag_path)
 
 
-def _worker(job: tuple) -> RunRecord:
-    spec, path, cfg, sensors, bag, overwrite = job
-    return simulate(spec, Path(path), cfg, sensors, bag=bag, overwrite=overwrite)
-
-
 def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = True, workers: int = 2,
              cfg: DatasetConfig | None = None, base: str | Path | None = None,
-             sensors: dict | None = None, overwrite: bool = False, progress: bool = False) -> list[RunRecord]:
+             sensors: dict | None = None, overwrite: bool = False, progress: bool = False,
+             scheduler: str | None = None, resume: bool = True, keep_signals: bool = True) -> list[RunRecord]:
     """Draw, simulate and label ``n`` runs; write labels (and bags) into ``out``.
 
     Args:
         n: number of runs.
-        seed: master seed (the set is a pure function of seed, n, cfg, base, sensors).
+        seed: master seed (the set is a pure function of seed, n, cfg, base, sensors;
+            run i of a seed does not depend on n, the executor or the completion order).
         out: output directory; None: a temporary directory (nothing kept, no bags).
         bags: write one rosbag2 bag per run (``out/bags/run_NNNN``).
-        workers: processes (1: in this process).
+        workers: processes of the local pool (1: in this process); unused with ``scheduler``.
         cfg: generator ranges (default :class:`DatasetConfig`).
         base: base scenario (default ``config/scenarios/example2.yaml``).
         sensors: channel -> CurrentSensorParams (default: profile ``default`` of
             ``config/sensors.yaml``).
-        overwrite: replace existing bags.
+        overwrite: start over: forget the runs ``out`` holds and replace their bags, even
+            if ``out`` was made with other options.
+        progress: a progress bar on stderr (rate in simulated seconds per second, ETA)
+            when stderr is a terminal, and a line when an earlier command's runs are reused.
+        scheduler: ``tcp://HOST:PORT`` (a running Dask scheduler) or ``local:N`` (a Dask
+            LocalCluster of N worker processes): one Dask task per run
+            (:mod:`.cluster`); None: the local pool of ``workers``.
+        resume: take over the runs of an earlier, interrupted command on ``out`` whose
+            completion markers verify (:mod:`.campaign`) instead of computing them again.
+        keep_signals: return each run's 1 kHz signals (False: ``t`` and ``signals`` None,
+            nothing kept in memory).
 
     Returns:
-        The runs in index order.
+        The runs in index order; a run taken over (``resume``) has ``t`` and ``signals``
+        None.
+
+    Raises:
+        ConfigError: bad settings, or ``out`` made with other options (names
+            ``out/campaign.json`` and the key) unless ``overwrite``.
+        WorkerLostError: a worker process died; the complete runs are kept (resume).
     """
+    from mc_sim_bringup.dataset.campaign import Campaign, Job, WorkerLostError, campaign_options, run_job
+    from mc_sim_bringup.dataset.scenarios import base_files
+    from mc_sim_core.progress import progress as bar_of
+
     cfg = cfg or DatasetConfig()
     cfg.check("dataset config", "dataset")
     if n < 1:
         raise ConfigError("dataset", "n", f"{n!r} runs: expected a whole number >= 1")
+    if scheduler is not None:
+        from mc_sim_bringup.dataset.cluster import parse_scheduler
+
+        parse_scheduler(scheduler)  # a bad --scheduler fails before anything is written
     base = Path(base) if base is not None else default_base()
     sensors = load_sensor_profile() if sensors is None else sensors
     specs = draw_runs(cfg, n, seed, base)
@@ -107,36 +136,98 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
     else:
         root = Path(out)
     try:
-        scen_dir = prepare_dir(root, base)
-        jobs = []
-        for spec in specs:
-            bag = str((root / "bags" / f"run_{spec.index:04d}").resolve()) if bags else None
-            path = write_scenario(spec, base, cfg, scen_dir, bag)
-            jobs.append((spec, str(path), cfg, sensors, bags, overwrite))
-        records = _map(_worker, jobs, workers, progress)
+        options = campaign_options(n, seed, bags, cfg, base_files(base), sensors)
+        with Campaign(root, options, overwrite=overwrite) as camp:
+            scen_dir = prepare_dir(root, base)
+            done: dict[int, RunRecord] = {}
+            jobs = []
+            for spec in specs:
+                bag = str((root / "bags" / f"run_{spec.index:04d}").resolve()) if bags else None
+                path = write_scenario(spec, base, cfg, scen_dir, bag)
+                prev = camp.completed(spec, path, bag) if resume and not overwrite else None
+                if prev is not None:
+                    done[spec.index] = prev
+                    continue
+                camp.discard(spec.index, bag)
+                jobs.append(Job(spec, str(path), cfg, sensors, bag, str(camp.marker(spec.index)), camp.digest,
+                                keep_signals))
+            if jobs:
+                camp.drop_labels()
+                if progress and done:
+                    print(f"mc-sim dataset: {len(done)} of {n} runs complete in {root} already (resumed), "
+                          f"{len(jobs)} to run", file=sys.stderr, flush=True)
+            jobs.sort(key=lambda j: -j.spec.duration)  # longest first: the last runs to finish are short ones
+            with bar_of(total=round(sum(s.duration for s in specs), 3), initial=round(
+                    sum(r.spec.duration for r in done.values()), 3), desc="dataset", unit=" sim-s",
+                    quiet=not progress) as bar:
+                bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
+                try:
+                    with closing(_map(run_job, jobs, workers, scheduler)) as results:
+                        for rec in results:
+                            if not camp.marker(rec.spec.index).exists():
+                                raise ConfigError(str(root), "--out", f"run {rec.spec.index} was made by a worker "
+                                                  "that writes elsewhere: with --scheduler, --out must be one shared "
+                                                  "directory under the same absolute path on every worker")
+                            done[rec.spec.index] = rec
+                            bar.update(rec.spec.duration)
+                            bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
+                except WorkerLostError as exc:
+                    raise WorkerLostError(f"{exc}; the {len(done)} of {n} runs complete so far are kept in "
+                                          f"{root}: run the same command again to resume") from None
     finally:
         if tmp is not None:
             tmp.cleanup()
+    records = [done[i] for i in range(n)]
     if out is not None:
         write_labels(records, root, cfg, seed, base, sensors)
     return records
 
 
-def _map(fn, jobs: list, workers: int, progress: bool) -> list:
-    if workers <= 1 or len(jobs) <= 1:
-        res = []
-        for i, j in enumerate(jobs):
-            res.append(fn(j))
-            if progress and ((i + 1) % 20 == 0 or i + 1 == len(jobs)):
-                print(f"{i + 1}/{len(jobs)} runs", file=sys.stderr, flush=True)
+def _map(fn: Callable[[Any], RunRecord], jobs: list, workers: int, scheduler: str | None = None) -> Iterator[RunRecord]:
+    """``fn(job)`` for every job, yielded in completion order: on Dask (``scheduler``), on
+    a pool of ``workers`` spawned processes, or in this process (one worker or one job)."""
+    if scheduler is not None:
+        from mc_sim_bringup.dataset.cluster import dask_map
+
+        yield from dask_map(fn, jobs, scheduler)
+    elif workers <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield fn(job)
     else:
         import multiprocessing as mp
+        import os
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures.process import BrokenProcessPool
 
-        ctx = mp.get_context("spawn")
-        res = []
-        with ctx.Pool(min(workers, len(jobs))) as pool:
-            for i, r in enumerate(pool.imap(fn, jobs, chunksize=1)):
-                res.append(r)
-                if progress and ((i + 1) % 20 == 0 or i + 1 == len(jobs)):
-                    print(f"{i + 1}/{len(jobs)} runs", file=sys.stderr, flush=True)
-    return res
+        from mc_sim_bringup.dataset.campaign import WorkerLostError
+
+        pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn"),
+                                   initializer=_pool_worker_init, initargs=(os.getpid(),))
+        try:
+            futures = [pool.submit(fn, job) for job in jobs]
+            for fut in as_completed(futures):
+                try:
+                    yield fut.result()
+                except BrokenProcessPool:
+                    raise WorkerLostError("a worker process died (killed, or out of memory)") from None
+        except BaseException:  # an error, Ctrl-C or an early close: stop the runs still going
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                proc.terminate()
+            raise
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _pool_worker_init(parent: int) -> None:
+    """Pool worker set-up: Ctrl-C is the client's to handle, and (Linux) the worker is
+    killed when the client dies, so no orphan keeps writing into the data set."""
+    import os
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the client died before prctl took effect
+        os._exit(1)

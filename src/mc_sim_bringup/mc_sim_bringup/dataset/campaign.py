@@ -1,0 +1,282 @@
+"""Campaign bookkeeping that makes ``mc-sim dataset`` resumable.
+
+A data set directory ``<out>`` holds, beside ``scenarios/``, ``bags/`` and ``labels.*``:
+
+* ``campaign.json``: the options the directory is being made with (mc-sim version, seed,
+  n, bags, base scenario path and the SHA-256 of the base, machine and materials files,
+  generator config, sensor profile). A command with other options refuses with a
+  ConfigError naming this file and the first differing key, unless ``--overwrite``,
+  which starts over.
+* ``complete/run_NNNN.json``: the completion marker, written by the worker (atomically,
+  last) once run NNNN is complete: the run's label row, the campaign digest, and the
+  SHA-256 of its scenario file and of every file of its bag.
+* ``bags/.partial/<token>/run_NNNN/``: a bag being written. When it is closed it is
+  renamed to ``bags/run_NNNN`` (one ``rename`` on one file system: atomic), then the
+  marker is written. A bag under its final name is therefore complete.
+* ``.lock``: an advisory lock held by the client while it runs; a second command on the
+  same directory refuses.
+
+A restart (the same command again) skips every run whose marker verifies (same campaign,
+the run drawn the same, scenario and bag checksums equal) and redoes every other run from
+scratch; ``bags/.partial`` is emptied first. The client writes the labels from the
+markers' rows once all runs are complete, so the labels never list a bag that is not, and
+a restart rebuilds them without recomputing anything.
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import shutil
+import sys
+import uuid
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+from mc_sim_core.errors import ConfigError, McSimError
+from mc_sim_bringup.dataset.config import DatasetConfig
+from mc_sim_bringup.dataset.draws import RunSpec
+from mc_sim_bringup.dataset.labels import RunRecord, labels_row
+
+CAMPAIGN_FILE = "campaign.json"
+MARKER_DIR = "complete"
+PARTIAL_DIR = ".partial"
+LOCK_FILE = ".lock"
+#: RunSpec fields filled in by the simulation (the rest is drawn from seed and index)
+SIMULATED = ("t_onset", "t_first_contact", "t_cut_end")
+
+
+class WorkerLostError(McSimError):
+    """A worker process died (killed, out of memory) while it ran a run of the campaign."""
+
+
+def sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def campaign_options(n: int, seed: int, bags: bool, cfg: DatasetConfig, files: dict[str, Path],
+                     sensors: dict) -> dict[str, Any]:
+    """What a data set directory is made with (``campaign.json``); ``files`` from
+    :func:`~mc_sim_bringup.dataset.scenarios.base_files`."""
+    from mc_sim_core import __version__
+
+    return {"generator": "mc_sim_bringup.dataset", "version": __version__, "seed": int(seed), "n": int(n),
+            "bags": bool(bags), "base": str(files["base"].resolve()),
+            "sha256": {k: sha256(p) for k, p in files.items()}, "config": asdict(cfg),
+            "sensors": {ch: asdict(p) for ch, p in sorted(sensors.items())}}
+
+
+def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(d, dict):
+        out: dict[str, Any] = {}
+        for k, v in d.items():
+            out.update(_flat(v, f"{prefix}.{k}" if prefix else str(k)))
+        return out
+    return {prefix: d}
+
+
+def _write_json(path: Path, doc: Any) -> None:
+    """Write ``doc`` as JSON through a temporary file and a rename: readers see the old
+    file or the whole new one."""
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+def spec_from_row(row: dict) -> RunSpec:
+    """The RunSpec of a label row (lists back to tuples)."""
+    return RunSpec(**{f.name: tuple(row[f.name]) if isinstance(row[f.name], list) else row[f.name]
+                      for f in fields(RunSpec)})
+
+
+class Campaign:
+    """The bookkeeping of one data set directory for one command (a context manager:
+    takes the lock, checks or writes ``campaign.json``, empties ``bags/.partial``)."""
+
+    def __init__(self, root: Path, options: dict[str, Any], *, overwrite: bool = False) -> None:
+        self.root = Path(root)
+        self.options = options
+        self.overwrite = overwrite
+        self.digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()
+        self._lock: Any = None
+
+    @property
+    def file(self) -> Path:
+        return self.root / CAMPAIGN_FILE
+
+    def marker(self, index: int) -> Path:
+        """Completion marker of run ``index``."""
+        return self.root / MARKER_DIR / f"run_{index:04d}.json"
+
+    def __enter__(self) -> "Campaign":
+        self.root.mkdir(parents=True, exist_ok=True)
+        self._take_lock()
+        try:
+            self._check_options()
+        except BaseException:
+            self._release()
+            raise
+        shutil.rmtree(self.root / "bags" / PARTIAL_DIR, ignore_errors=True)
+        (self.root / MARKER_DIR).mkdir(exist_ok=True)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if exc[0] is None:  # every run complete: no partial bag can be left
+            shutil.rmtree(self.root / "bags" / PARTIAL_DIR, ignore_errors=True)
+        self._release()
+
+    def _take_lock(self) -> None:
+        if sys.platform == "win32":  # pragma: no cover - advisory lock on POSIX only
+            return
+        import fcntl
+
+        fh = open(self.root / LOCK_FILE, "a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            raise ConfigError(str(self.root), "--out", "another `mc-sim dataset` is writing into this directory "
+                              f"(it holds {LOCK_FILE}); wait for it or choose another --out") from None
+        self._lock = fh
+
+    def _release(self) -> None:
+        if self._lock is not None:
+            self._lock.close()  # closing the file drops the flock
+            self._lock = None
+
+    def _check_options(self) -> None:
+        old = None
+        if self.file.exists():
+            try:
+                old = json.loads(self.file.read_text())
+            except ValueError as exc:
+                if not self.overwrite:
+                    raise ConfigError(str(self.file), "", f"not readable as JSON ({exc}); pass --overwrite to "
+                                      "start over") from None
+        elif not self.overwrite:
+            stale = sorted(p.name for p in (self.root / "bags").glob("run_*") if p.is_dir())
+            if stale:
+                raise ConfigError(str(self.root / "bags" / stale[0]), "output.bag",
+                                  f"bag directory exists already ({len(stale)} bags, no {CAMPAIGN_FILE}: not made "
+                                  "by this version or another command); choose another --out or pass --overwrite")
+        if old is not None and not self.overwrite:
+            new_f, old_f = _flat(self.options), _flat(old)
+            for key in list(new_f) + [k for k in old_f if k not in new_f]:
+                if new_f.get(key) != old_f.get(key):
+                    raise ConfigError(str(self.file), key, f"this directory is being made with {old_f.get(key)!r}, "
+                                      f"this command gives {new_f.get(key)!r}: rerun with the options it was made "
+                                      "with to resume, choose another --out, or pass --overwrite to start over")
+            return
+        if self.overwrite:
+            shutil.rmtree(self.root / MARKER_DIR, ignore_errors=True)
+            for name in ("labels.csv", "labels.json"):
+                (self.root / name).unlink(missing_ok=True)
+        _write_json(self.file, self.options)
+
+    def completed(self, spec: RunSpec, scenario: Path, bag: str | None) -> RunRecord | None:
+        """The record of run ``spec.index`` from its marker, if that verifies (campaign,
+        drawn conditions, scenario and bag checksums); else None. ``t`` and ``signals``
+        of the record are None (not recomputed)."""
+        try:
+            doc = json.loads(self.marker(spec.index).read_text())
+            row = doc["labels"]
+            done = spec_from_row(row)
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        if (doc.get("campaign") != self.digest or replace(done, **{k: None for k in SIMULATED}) != spec
+                or row.get("bag") != bag or doc.get("scenario") != sha256(scenario)):
+            return None
+        if bag is not None and not _files_match(Path(bag), doc.get("files")):
+            return None
+        return RunRecord(spec=done, t=None, signals=None, bag=bag)
+
+    def discard(self, index: int, bag: str | None) -> None:
+        """Forget run ``index`` before it is redone: its marker, and a bag under its final
+        name (from a commit that was cut short, or an earlier campaign of this directory)."""
+        self.marker(index).unlink(missing_ok=True)
+        if bag is not None and Path(bag).exists():
+            remove_bag(Path(bag))
+
+    def drop_labels(self) -> None:
+        """Remove the label files while runs are missing (rewritten when all are complete)."""
+        for name in ("labels.csv", "labels.json"):
+            (self.root / name).unlink(missing_ok=True)
+
+
+def _files_match(bag: Path, files: Any) -> bool:
+    if not isinstance(files, dict) or not files or not bag.is_dir():
+        return False
+    if sorted(p.name for p in bag.iterdir()) != sorted(files):
+        return False
+    return all(sha256(bag / name) == digest for name, digest in files.items())
+
+
+def remove_bag(path: Path) -> None:
+    """Delete a bag directory; refuse one holding anything but rosbag2 files."""
+    odd = [p.name for p in path.iterdir()
+           if not (p.name == "metadata.yaml" or p.suffix in (".mcap", ".tmp") or ".db3" in p.name)]
+    if odd:
+        raise ConfigError(str(path), "output.bag", f"exists and is not a rosbag2 directory (it holds {odd[0]}); "
+                          "refusing to delete it")
+    shutil.rmtree(path)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run as a task: what :func:`run_job` needs (picklable; paths as strings)."""
+
+    spec: RunSpec
+    scenario: str
+    cfg: DatasetConfig
+    sensors: dict
+    bag: str | None  # final bag directory, or None (no bag)
+    marker: str
+    digest: str
+    keep_signals: bool = True
+
+
+def run_job(job: Job) -> RunRecord:
+    """Simulate one run, commit its bag (rename) and write its completion marker; the
+    worker function of every executor (in-process, process pool, Dask)."""
+    from mc_sim_bringup.dataset.running import simulate
+
+    partial = None
+    if job.bag is not None:
+        final = Path(job.bag)
+        partial = final.parent / PARTIAL_DIR / uuid.uuid4().hex / final.name
+    try:
+        rec = simulate(job.spec, Path(job.scenario), job.cfg, job.sensors, bag=job.bag is not None, bag_dir=partial)
+        files = {}
+        if partial is not None:
+            files = {p.name: sha256(p) for p in sorted(partial.iterdir())}
+            _commit(partial, final)
+        _write_json(Path(job.marker), {"index": job.spec.index, "campaign": job.digest,
+                                       "labels": labels_row(rec.spec, rec.bag), "scenario": sha256(Path(job.scenario)),
+                                       "files": files})
+    finally:
+        if partial is not None:
+            shutil.rmtree(partial.parent, ignore_errors=True)
+    if not job.keep_signals:
+        rec = replace(rec, t=None, signals=None)
+    return rec
+
+
+def _commit(partial: Path, final: Path) -> None:
+    """Move a closed bag to its final name (replacing a stale one)."""
+    if final.exists():
+        remove_bag(final)
+    try:
+        os.rename(partial, final)
+    except OSError as exc:
+        # another attempt of the same run (a task Dask ran twice) got there first: its
+        # bag is the same (the run is a function of seed and index), keep it
+        if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY) or not (final / "metadata.yaml").exists():
+            raise
