@@ -34,6 +34,7 @@ from dataclasses import replace
 from mc_sim_diag.breakage import BreakageDetector, BreakageDetectorParams
 from mc_sim_diag.scoring import evaluate_run, summarize, truth_from_labels
 from mc_sim_bringup.dataset import DatasetConfig, RunRecord, generate, labels_row, load_sensor_profile
+from mc_sim_core.progress import progress
 
 
 def evaluate(rec: RunRecord, params: BreakageDetectorParams):
@@ -128,18 +129,21 @@ def main(argv: list[str] | None = None) -> int:
                          "rate than the data-set default 0.25)")
     ap.add_argument("--profile", default="default", help="sensor profile of config/sensors.yaml (default "
                     "'default'; 'noise-free')")
+    ap.add_argument("--quiet", action="store_true", help="no progress bars (none either when stderr is no terminal)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     recs = generate(args.n, args.seed, out=args.out, bags=False, workers=args.workers, cfg=replace(DatasetConfig(), stationary_min_s=args.stationary_s),
-                    sensors=load_sensor_profile(None, args.profile), progress=True)
+                    sensors=load_sensor_profile(None, args.profile), progress=not args.quiet,
+                    resume=False)  # the detection needs every run's signals
     t1 = time.perf_counter()
     params = replace(BreakageDetectorParams(), latch=False)
     jobs = [(r, params) for r in recs]
+    bar = dict(total=len(jobs), desc="detection", unit="run", quiet=args.quiet)
     if args.workers > 1:
         with mp.get_context("spawn").Pool(args.workers) as pool:
-            results = pool.map(_eval_job, jobs, chunksize=4)
+            results = list(progress(pool.imap(_eval_job, jobs, chunksize=4), **bar))
     else:
-        results = [_eval_job(j) for j in jobs]
+        results = [_eval_job(j) for j in progress(jobs, **bar)]
     t2 = time.perf_counter()
     return report(results, {"gen": t1 - t0, "det": t2 - t1, "workers": args.workers})
 

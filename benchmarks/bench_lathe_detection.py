@@ -53,6 +53,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import lathe_sim  # noqa: E402
+from mc_sim_core.progress import progress  # noqa: E402
 
 D_RANGE = (0.5, 3.0)
 F_RANGE = (0.1, 0.5)
@@ -287,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--long-s", type=float, default=120.0, help="cut length of a long healthy run, s (default 120)")
     ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                     help="detector setting other than the default (repeatable), e.g. settle_load_s=0.04")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar (none either when stderr is no terminal)")
     args = ap.parse_args(argv)
     overrides = {}
     for kv in args.param:
@@ -300,11 +302,12 @@ def main(argv: list[str] | None = None) -> int:
     # the long runs first, so that the pool ends on short ones
     specs = [(s, overrides) for s in sorted(specs, key=lambda s: not s.get("long", False))]
     t0 = time.perf_counter()
+    bar = dict(total=len(specs), desc="lathe runs", unit="run", quiet=args.quiet)
     if args.workers > 1:
         with mp.get_context("spawn").Pool(args.workers) as pool:
-            results = pool.map(evaluate, specs, chunksize=1)
+            results = list(progress(pool.imap(evaluate, specs, chunksize=1), **bar))
     else:
-        results = [evaluate(s) for s in specs]
+        results = [evaluate(s) for s in progress(specs, **bar)]
     results.sort(key=lambda r: r.truth.index)
     if overrides:
         print("detector settings other than the default: " + ", ".join(f"{k} = {v:g}" for k, v in overrides.items()))

@@ -106,6 +106,12 @@ def test_dask_gives_the_process_pools_data_set(space):
     assert completion_order(tcp4) == sorted(range(4), key=lambda i: -durations[i]) != list(range(4))
 
 
+def test_dask_and_tqdm_are_imported_lazily():
+    code = ("import sys, mc_sim_bringup.cli, mc_sim_bringup.dataset, mc_sim_diag.scoring; "
+            "print([m for m in ('dask', 'distributed', 'tqdm') if m in sys.modules])")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "[]\n"
+
+
 def test_bad_scheduler_and_options_of_another_campaign(space, tmp_path, capsys):
     """Errors before anything runs: a malformed --scheduler, a scheduler that does not answer;
     a directory made with other options names campaign.json and the key; --overwrite starts
@@ -220,6 +226,7 @@ def test_killed_campaign_resumes(space):
         p3 = subprocess.run([*cmd, "--workers", "1"], capture_output=True, text=True, timeout=300)
         assert p3.returncode == 0, p3.stderr
         assert f"{len(kept)} of {n} runs complete" in p3.stderr and f"{n - len(kept)} to run" in p3.stderr
+        assert "sim-s/s" not in p3.stderr  # no progress bar into a pipe
         assert _stats(out, kept) == before  # skipped: the same files, not rewritten
         assert markers() == list(range(n))
     finally:

@@ -11,6 +11,11 @@ import sys
 from typing import IO, Any, Iterable
 
 
+#: tqdm's default layout, the rate always as units per second (tqdm turns a rate below 1/s
+#: into seconds per unit): "desc:  40%|####      | 4/10 [00:02<00:03, 1.9 run/s, ...]"
+BAR_FORMAT = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, {rate_noinv_fmt}{postfix}]"
+
+
 def progress(iterable: Iterable | None = None, *, total: float | None = None, desc: str = "",
              unit: str = "it", quiet: bool = False, file: IO[str] | None = None, **kw: Any) -> Any:
     """A ``tqdm`` bar over ``iterable`` (or a manual one of ``total`` units: ``.update(k)``).
@@ -32,6 +37,7 @@ def progress(iterable: Iterable | None = None, *, total: float | None = None, de
     from tqdm import tqdm
 
     stream = sys.stderr if file is None else file
+    kw.setdefault("bar_format", BAR_FORMAT)
     return tqdm(iterable, total=total, desc=desc, unit=unit, file=stream, disable=quiet or not is_terminal(stream),
                 dynamic_ncols=True, mininterval=0.5, **kw)
 

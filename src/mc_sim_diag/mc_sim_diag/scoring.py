@@ -679,18 +679,22 @@ def split_runs(doc: Mapping[str, Any], split: str, source: str = "labels.json") 
 
 
 def score_dataset(dataset: str | Path, detector: str, config: str | Path | None = None,
-                  out: str | Path | None = None, *, figs: bool = True, split: str = "all") -> dict:
+                  out: str | Path | None = None, *, figs: bool = True, split: str = "all",
+                  quiet: bool = False) -> dict:
     """Score detector ``detector`` (``module:Class``, file path or built-in name) with the
     settings of ``config`` (its section ``config_section``; default settings without a
     file) on the runs of split ``split`` (``train``, ``test`` or ``all``) of the data set
     ``dataset``; write ``report.json``, ``report.md`` and the figures into ``out`` (default
-    ``<dataset>/score``). Returns the report."""
+    ``<dataset>/score``). Returns the report. A progress bar goes to stderr when it is a
+    terminal, unless ``quiet``."""
+    from mc_sim_core.progress import progress
+
     root = Path(dataset)
     doc = load_labels(root)
     rows = split_runs(doc, split, str(root / "labels.json"))
     cls = load_detector_class(detector, "--detector", "")
     params = without_latch(params_from_file(cls, config))
-    results = [score_run(cls, params, root, row) for row in rows]
+    results = [score_run(cls, params, root, row) for row in progress(rows, desc="score", unit="run", quiet=quiet)]
     name = detector if detector.rpartition(":")[0].endswith(".py") else class_name(cls)
     rep = build_report(results, name, params, {"path": str(dataset), "seed": doc.get("seed"),
                                                "n": len(doc["runs"]), "split": split, "runs_in_split": len(rows),
@@ -716,7 +720,7 @@ def cmd_score(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     rep = score_dataset(args.dataset, args.detector, args.config, args.out, figs=not args.no_figures,
-                        split=args.split)
+                        split=args.split, quiet=args.quiet)
     s = rep["summary"]
     dest = args.out if args.out is not None else Path(args.dataset) / "score"
     which = "" if args.split == "all" else f" (split {args.split}: {s['runs']} runs)"
@@ -740,5 +744,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="reports only, no PNG figures")
     p.add_argument("--split", choices=SPLITS, default="all",
                    help="score only the runs of this split of labels.json (default: all runs)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a "
+                   "terminal)")
     p.set_defaults(fn=cmd_score)
     return p
