@@ -113,9 +113,8 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
             ``out/campaign.json`` and the key) unless ``overwrite``.
         WorkerLostError: a worker process died; the complete runs are kept (resume).
     """
-    from mc_sim_bringup.dataset.campaign import Campaign, Job, WorkerLostError, campaign_options, run_job
+    from mc_sim_bringup.dataset.campaign import Campaign, campaign_options
     from mc_sim_bringup.dataset.scenarios import base_files
-    from mc_sim_core.progress import progress as bar_of
 
     cfg = cfg or DatasetConfig()
     cfg.check("dataset config", "dataset")
@@ -134,58 +133,78 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
         root = Path(tmp.name)
         bags = False
     else:
-        root = Path(out)
+        root = Path(out).resolve()  # workers (Dask: on other hosts) get absolute paths
     try:
         options = campaign_options(n, seed, bags, cfg, base_files(base), sensors)
         with Campaign(root, options, overwrite=overwrite) as camp:
-            scen_dir = prepare_dir(root, base)
-            done: dict[int, RunRecord] = {}
-            jobs = []
-            for spec in specs:
-                bag = str((root / "bags" / f"run_{spec.index:04d}").resolve()) if bags else None
-                path = write_scenario(spec, base, cfg, scen_dir, bag)
-                prev = camp.completed(spec, path, bag) if resume and not overwrite else None
-                if prev is not None:
-                    done[spec.index] = prev
-                    continue
-                camp.discard(spec.index, bag)
-                jobs.append(Job(spec, str(path), cfg, sensors, bag, str(camp.marker(spec.index)), camp.digest,
-                                keep_signals))
-            if jobs:
-                camp.drop_labels()
-                if progress and done:
-                    print(f"mc-sim dataset: {len(done)} of {n} runs complete in {root} already (resumed), "
-                          f"{len(jobs)} to run", file=sys.stderr, flush=True)
-            jobs.sort(key=lambda j: -j.spec.duration)  # longest first: the last runs to finish are short ones
-            with bar_of(total=round(sum(s.duration for s in specs), 3), initial=round(
-                    sum(r.spec.duration for r in done.values()), 3), desc="dataset", unit=" sim-s",
-                    quiet=not progress) as bar:
-                bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
-                try:
-                    with closing(_map(run_job, jobs, workers, scheduler)) as results:
-                        for rec in results:
-                            if not camp.marker(rec.spec.index).exists():
-                                raise ConfigError(str(root), "--out", f"run {rec.spec.index} was made by a worker "
-                                                  "that writes elsewhere: with --scheduler, --out must be one shared "
-                                                  "directory under the same absolute path on every worker")
-                            done[rec.spec.index] = rec
-                            bar.update(rec.spec.duration)
-                            bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
-                except WorkerLostError as exc:
-                    raise WorkerLostError(f"{exc}; the {len(done)} of {n} runs complete so far are kept in "
-                                          f"{root}: run the same command again to resume") from None
+            done, jobs = _plan(camp, specs, base, cfg, sensors, bags, resume and not overwrite, keep_signals)
+            if jobs and done and progress:
+                print(f"mc-sim dataset: {len(done)} of {n} runs complete in {root} already (resumed), "
+                      f"{len(jobs)} to run", file=sys.stderr, flush=True)
+            _execute(camp, jobs, done, n, workers, scheduler, progress)
+            records = [done[i] for i in range(n)]
+            if out is not None:
+                write_labels(records, root, cfg, seed, base, sensors)
     finally:
         if tmp is not None:
             tmp.cleanup()
-    records = [done[i] for i in range(n)]
-    if out is not None:
-        write_labels(records, root, cfg, seed, base, sensors)
     return records
+
+
+def _plan(camp: Any, specs: list[RunSpec], base: Path, cfg: DatasetConfig, sensors: dict, bags: bool,
+          resume: bool, keep_signals: bool) -> tuple[dict[int, RunRecord], list]:
+    """Write every run's scenario; take over the runs whose completion markers verify
+    (``resume``), forget the others and make them jobs (longest first)."""
+    from mc_sim_bringup.dataset.campaign import Job
+
+    scen_dir = prepare_dir(camp.root, base)
+    done: dict[int, RunRecord] = {}
+    jobs = []
+    for spec in specs:
+        bag = str(camp.root / "bags" / f"run_{spec.index:04d}") if bags else None
+        path = write_scenario(spec, base, cfg, scen_dir, bag)
+        prev = camp.completed(spec, path, bag) if resume else None
+        if prev is not None:
+            done[spec.index] = prev
+            continue
+        camp.discard(spec.index, bag)
+        jobs.append(Job(spec, str(path), cfg, sensors, bag, str(camp.marker(spec.index)), camp.digest, keep_signals))
+    if jobs:
+        camp.drop_labels()
+    jobs.sort(key=lambda j: -j.spec.duration)  # longest first: the last to finish are short ones
+    return done, jobs
+
+
+def _execute(camp: Any, jobs: list, done: dict[int, RunRecord], n: int, workers: int, scheduler: str | None,
+             progress: bool) -> None:
+    """Run the jobs (:func:`_map`), filling ``done``; a progress bar in simulated seconds."""
+    from mc_sim_bringup.dataset.campaign import WorkerLostError, run_job
+    from mc_sim_core.progress import progress as bar_of
+
+    total = sum(j.spec.duration for j in jobs) + sum(r.spec.duration for r in done.values())
+    with bar_of(total=round(total, 3), initial=round(sum(r.spec.duration for r in done.values()), 3),
+                desc="dataset", unit=" sim-s", quiet=not progress) as bar:
+        bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
+        try:
+            with closing(_map(run_job, jobs, workers, scheduler)) as results:
+                for rec in results:
+                    if not camp.marker(rec.spec.index).exists():
+                        raise ConfigError(str(camp.root), "--out", f"run {rec.spec.index} was made by a worker "
+                                          "that writes elsewhere: with --scheduler, --out must be one shared "
+                                          "directory under the same absolute path on every worker")
+                    done[rec.spec.index] = rec
+                    bar.update(rec.spec.duration)
+                    bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
+        except WorkerLostError as exc:
+            raise WorkerLostError(f"{exc}; the {len(done)} of {n} runs complete so far are kept in {camp.root}: "
+                                  "run the same command again to resume") from None
 
 
 def _map(fn: Callable[[Any], RunRecord], jobs: list, workers: int, scheduler: str | None = None) -> Iterator[RunRecord]:
     """``fn(job)`` for every job, yielded in completion order: on Dask (``scheduler``), on
     a pool of ``workers`` spawned processes, or in this process (one worker or one job)."""
+    if not jobs:  # everything taken over: no cluster, no pool
+        return
     if scheduler is not None:
         from mc_sim_bringup.dataset.cluster import dask_map
 
