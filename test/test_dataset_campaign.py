@@ -1,7 +1,8 @@
-"""Data-set campaigns: Dask distributed gives the process pool's data set (a real
-LocalCluster on loopback, 1 and 2 workers), and a campaign killed mid-run (a SIGKILLed
-pool worker, then Ctrl-C) resumes: complete runs untouched, partial ones redone, no
-half-written bag under a final name, the end result equal to a set made in one go.
+"""Data-set campaigns: Dask distributed gives the process pool's data set (real
+LocalClusters on loopback, 1 and 2 workers, one of them SIGKILLed mid-run), and a
+campaign killed mid-run (a SIGKILLed pool worker, then Ctrl-C) resumes: complete runs
+untouched, partial ones redone, no half-written bag under a final name, the end result
+equal to a set made in one go.
 
 Every set is made under the same absolute path (``made``) and moved aside afterwards:
 labels and bag metadata name their own paths, so equal sets are equal byte for byte."""
@@ -80,10 +81,12 @@ def completion_order(root: Path) -> list[int]:
     return [int(p.stem[4:]) for p in markers]
 
 
+@pytest.mark.slow
 def test_dask_gives_the_process_pools_data_set(space):
     """The local pool (``--workers 2`` without bags, 4 runs; ``--workers 1`` with bags, 3
     runs) against Dask: a LocalCluster on loopback started here and reached by its tcp://
-    address (1 worker), and ``--scheduler local:2`` of the CLI (2 worker processes)."""
+    address (1 worker), and ``mc-sim dataset --scheduler local:2`` (2 worker processes),
+    one of which is SIGKILLed while it writes a bag: Dask redoes that run elsewhere."""
     from distributed import LocalCluster
 
     cfg_file = str(space / "small.yaml")
@@ -96,14 +99,23 @@ def test_dask_gives_the_process_pools_data_set(space):
         assert address.startswith("tcp://127.0.0.1:")
         tcp4 = made(space, "tcp4", lambda p: ds.generate(4, SEED, out=p, bags=False, scheduler=address, cfg=CFG))
         tcp3 = made(space, "tcp3", lambda p: ds.generate(3, SEED, out=p, bags=True, scheduler=address, cfg=CFG))
-    local3 = made(space, "local3", lambda p: cli_main(["dataset", "--n", "3", "--seed", str(SEED), "--out", str(p),
-                                                        "--config", cfg_file, "--scheduler", "local:2"]))
+    local3 = made(space, "local3", lambda p: _local_cluster_with_a_killed_worker(p, cfg_file))
     assert_same_set(pool4, tcp4, bags=False)
     assert_same_set(pool3, tcp3, bags=True)
     assert_same_set(pool3, local3, bags=True)
     # the runs were submitted longest first, so they completed out of index order
     durations = [r["duration"] for r in yaml.safe_load((pool4 / "labels.json").read_text())["runs"]]
     assert completion_order(tcp4) == sorted(range(4), key=lambda i: -durations[i]) != list(range(4))
+
+
+def _local_cluster_with_a_killed_worker(out: Path, cfg_file: str) -> None:
+    proc = subprocess.Popen([str(MC_SIM), "dataset", "--n", "3", "--seed", str(SEED), "--out", str(out),
+                             "--config", cfg_file, "--scheduler", "local:2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    os.kill(_wait_for(proc, lambda: list((out / "complete").glob("run_*")) and _bag_writer(proc.pid)),
+            signal.SIGKILL)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
 
 
 def test_dask_and_tqdm_are_imported_lazily():

@@ -63,4 +63,4 @@ def test_dataset_bar(terminal, tmp_path, monkeypatch):
                                   "exit_s": 0.1})
     ds.generate(1, 5, out=tmp_path / "set", bags=False, workers=1, cfg=cfg, progress=True)
     text = shown()
-    assert re.search(r"dataset: 100%.*\[\d\d:\d\d<\d\d:\d\d, .* sim-s/s, 1/1 runs\]", text), text
+    assert re.search(r"dataset: 100%.* (\d+\.\d)/\1 \[\d\d:\d\d<\d\d:\d\d, .* sim-s/s, 1/1 runs\]", text), text

@@ -22,8 +22,8 @@ def progress(iterable: Iterable | None = None, *, total: float | None = None, de
 
     Args:
         iterable: what to iterate; None for a manual bar.
-        total: number of units (default ``len(iterable)``); floats are allowed
-            (e.g. simulated seconds).
+        total: number of units (default ``len(iterable)``); a float (e.g. simulated
+            seconds) is shown with one decimal.
         desc: label in front of the bar.
         unit: name of one unit; the rate reads ``<unit>/s``.
         quiet: no bar at all (``--quiet``).
@@ -37,7 +37,8 @@ def progress(iterable: Iterable | None = None, *, total: float | None = None, de
     from tqdm import tqdm
 
     stream = sys.stderr if file is None else file
-    kw.setdefault("bar_format", BAR_FORMAT)
+    kw.setdefault("bar_format", BAR_FORMAT if not isinstance(total, float) else
+                  BAR_FORMAT.replace("{n_fmt}/{total_fmt}", "{n:.1f}/{total:.1f}"))
     return tqdm(iterable, total=total, desc=desc, unit=unit, file=stream, disable=quiet or not is_terminal(stream),
                 dynamic_ncols=True, mininterval=0.5, **kw)
 
