@@ -2,9 +2,9 @@
 
 A data set directory ``<out>`` holds, beside ``scenarios/``, ``bags/`` and ``labels.*``:
 
-* ``campaign.json``: the options the directory is being made with (mc-sim version, seed,
-  n, bags, base scenario path and the SHA-256 of the base, machine and materials files,
-  generator config, sensor profile). A command with other options refuses with a
+* ``campaign.json``: the options the directory is being made with (mc-sim version and
+  generator format, seed, n, bags, base scenario path and the SHA-256 of the base, machine
+  and materials files, generator config but its test fraction, sensor profile). A command with other options refuses with a
   ConfigError naming this file and the first differing key, unless ``--overwrite``,
   which starts over.
 * ``complete/run_NNNN.json``: the completion marker, written by the worker (atomically,
@@ -65,12 +65,16 @@ def sha256(path: Path) -> str:
 def campaign_options(n: int, seed: int, bags: bool, cfg: DatasetConfig, files: dict[str, Path],
                      sensors: dict) -> dict[str, Any]:
     """What a data set directory is made with (``campaign.json``); ``files`` from
-    :func:`~mc_sim_bringup.dataset.scenarios.base_files`."""
+    :func:`~mc_sim_bringup.dataset.scenarios.base_files`. Everything the runs depend on;
+    not the test fraction (the split is the labels' business: a complete set can be
+    relabelled with another one)."""
     from mc_sim_core import __version__
+    from mc_sim_bringup.dataset.labels import GENERATOR_FORMAT
 
-    return {"generator": "mc_sim_bringup.dataset", "version": __version__, "seed": int(seed), "n": int(n),
-            "bags": bool(bags), "base": str(files["base"].resolve()),
-            "sha256": {k: sha256(p) for k, p in files.items()}, "config": asdict(cfg),
+    config = {k: v for k, v in asdict(cfg).items() if k != "test_fraction"}
+    return {"generator": "mc_sim_bringup.dataset", "version": __version__, "generator_format": GENERATOR_FORMAT,
+            "seed": int(seed), "n": int(n), "bags": bool(bags), "base": str(files["base"].resolve()),
+            "sha256": {k: sha256(p) for k, p in files.items()}, "config": config,
             "sensors": {ch: asdict(p) for ch, p in sorted(sensors.items())}}
 
 
