@@ -255,7 +255,7 @@ def report(results: list, wall: float, workers: int) -> None:
         print(f"| of which long healthy runs | {len(long)} runs, {sum(r.cut_s for r in long) / 3600.0:.4f} h, "
               f"{sum(len(r.info['spec']['changes']) for r in long)} set-point changes |")
     print(f"| false alarms per hour of cutting | {s['false_alarms_per_h']:.1f} /h (95 % upper bound "
-          f"{s['false_alarms_per_h_upper95']:.0f} /h) |")
+          f"{s['false_alarms_per_h_upper95']:.3g} /h) |")
     top = max(results, key=lambda r: r.info["max_score"][0])
     print(f"| largest healthy score (alarm at 1) | {top.info['max_score'][0]:.2f} (run {top.truth.index}, "
           f"t = {top.info['max_score'][1]:.3f} s) |")
