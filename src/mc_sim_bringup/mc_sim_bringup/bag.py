@@ -3,8 +3,11 @@ loop), and the Jazzy-complete writer of the recorder, written with rosbags (no R
 
 Messages are standard common_interfaces types, encoded to CDR by the same
 :class:`~mc_sim_core.topics.TopicEncoder` the nodes publish with, stamped with sim time
-(header stamp = bag timestamp = k * period). The bag is written chunk by chunk, so a run
-that stops early (blow-up, Ctrl-C) still leaves a complete, readable bag of what ran.
+(header stamp = bag timestamp = k * period). For MCAP the messages of a block of samples
+are encoded and appended in bulk (numpy rows of fixed-layout CDR, :mod:`.mcap_bulk`; the
+file is the one rosbags writes), with optional zstd or lz4 chunk compression. The bag is
+written block by block, so a run that stops early (blow-up, Ctrl-C) still leaves a
+complete, readable bag of what ran.
 :class:`JazzyWriter` (also the recorder's and ``mc-sim recover``'s) adds what rosbag2 Jazzy
 writes and rosbags leaves out: offered QoS and type hash per channel, ``ros_distro`` jazzy.
 """
@@ -24,9 +27,11 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from mc_sim_core.cdr import Status, pack_diagnostic_array
+from mc_sim_core.cdr import Status, pack_diagnostic_array, put_column
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS, Topic, TopicEncoder
+
+from mc_sim_bringup.mcap_bulk import HEAD, HEAD_SIZE, BulkMcap, check_compression, supports
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # MCAP message record: opcode, length, channel, sequence, log/publish time
@@ -141,9 +146,28 @@ class JazzyWriter(Writer):
 
             st.close = close_sqlite
 
+    def add_connection(self, topic: str, msgtype: str, *, typestore: Any = None, msgdef: str | None = None,
+                       rihs01: str | None = None, **kwargs: Any) -> Any:
+        """rosbags' ``add_connection``; the message definition and RIHS01 hash of a type of
+        :data:`TYPESTORE` are generated once per process, not once per bag."""
+        if typestore is TYPESTORE and (msgdef is None or rihs01 is None):
+            msgdef, rihs01 = _msgdef(msgtype)
+        return super().add_connection(topic, msgtype, typestore=typestore, msgdef=msgdef, rihs01=rihs01, **kwargs)
+
     def close(self) -> None:
         super().close()
         self.metapath.write_text(_distro(self.metapath.read_text()))
+
+
+_MSGDEFS: dict[str, tuple[str, str]] = {}
+
+
+def _msgdef(msgtype: str) -> tuple[str, str]:
+    """(message definition, RIHS01 hash) of ``msgtype`` in :data:`TYPESTORE`, as rosbags'
+    ``add_connection`` generates them."""
+    if msgtype not in _MSGDEFS:
+        _MSGDEFS[msgtype] = (TYPESTORE.generate_msgdef(msgtype, ros_version=2)[0], TYPESTORE.hash_rihs01(msgtype))
+    return _MSGDEFS[msgtype]
 
 
 def _distro(yaml_text: str) -> str:
@@ -203,11 +227,14 @@ class BagSink:
         topics: the per-sample topics (default: the MC5 table); ground-truth topics such
             as :func:`~mc_sim_core.topics.teeth_topic` are added here.
         events: also create the ``process/events`` topic (:meth:`write_events`).
+        compression: MCAP chunk compression, ``none``, ``zstd`` or ``lz4`` (mcap storage only).
     """
 
     def __init__(self, path: str | Path, storage: str, namespace: str, metadata: Mapping[str, str],
-                 *, overwrite: bool = False, topics: Sequence[Topic] = TOPICS, events: bool = False) -> None:
+                 *, overwrite: bool = False, topics: Sequence[Topic] = TOPICS, events: bool = False,
+                 compression: str = "none") -> None:
         self.path = Path(path)
+        check_compression(compression, storage, str(self.path), "output.compression")
         if self.path.exists():
             if not overwrite:
                 raise ConfigError(str(self.path), "output.bag",
@@ -233,9 +260,26 @@ class BagSink:
                        if events else None)
         self._write = fast_write(self.writer)
         self.count = 0
+        self._bulk = BulkMcap(self.writer, compression) if supports(self.writer) else None
+        if self._bulk is None and compression != "none":
+            raise ConfigError(str(self.path), "output.compression", "chunk compression needs rosbags' MCAP writer")
+        if self._bulk is not None:
+            # one row per sample: every topic's message record (head + CDR) in connection order
+            heads = []
+            for conn, enc in self.connections:
+                template, _ = enc.layout()
+                heads.append(HEAD.pack(0x05, 22 + len(template), conn.id, 0, 0, 0) + template)
+            sizes = np.array([len(h) for h in heads], dtype=np.int64)
+            self._row = np.frombuffer(b"".join(heads), dtype=np.uint8)
+            self._starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+            self._sizes = sizes
+            self._cids = np.array([conn.id for conn, _ in self.connections], dtype=np.int64)
 
     def write(self, stamps_ns: np.ndarray, signals: Mapping[str, np.ndarray]) -> None:
         """Write samples ``i`` of every topic; ``signals[name][i]`` belongs to ``stamps_ns[i]``."""
+        if self._bulk is not None:
+            self._write_bulk(np.asarray(stamps_ns, dtype=np.int64), signals)
+            return
         names = sorted({f.signal for _, enc in self.connections for f in enc.topic.fields if f.signal})
         columns = {name: signals[name].tolist() for name in names}
         for i, ns in enumerate(stamps_ns.tolist()):
@@ -244,14 +288,39 @@ class BagSink:
                 self._write(conn, ns, encoder.encode(ns, values))
                 self.count += 1
 
+    def _write_bulk(self, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> None:
+        """:meth:`write` for MCAP: all records of the block as rows of one byte array."""
+        n, k = len(t), len(self.connections)
+        if n == 0:
+            return
+        rows = np.empty((n, self._row.size), dtype=np.uint8)
+        rows[:] = self._row
+        for (conn, enc), o, size in zip(self.connections, self._starts.tolist(), self._sizes.tolist()):
+            put_column(rows, o + 15, t, "<u8")  # log time
+            put_column(rows, o + 23, t, "<u8")  # publish time
+            enc.encode_rows(rows[:, o + HEAD_SIZE:o + size], t, signals)
+        starts = (np.arange(n, dtype=np.int64)[:, None] * self._row.size + self._starts[None, :]).ravel()
+        self._bulk.append(rows.reshape(-1), starts, starts + np.tile(self._sizes, n), np.tile(self._cids, n),
+                          np.repeat(t, k))
+        self.count += n * k
+
     def write_events(self, t_ns: int, statuses: Sequence[Status]) -> None:
         """One ``process/events`` message (ground-truth fault events) stamped ``t_ns``."""
         if self.events is not None and statuses:
-            self.writer.write(self.events, int(t_ns), pack_diagnostic_array(int(t_ns), statuses))
+            data = pack_diagnostic_array(int(t_ns), statuses)
+            if self._bulk is not None:
+                self._bulk.write_one(self.events.id, int(t_ns), data)
+            else:
+                self.writer.write(self.events, int(t_ns), data)
             self.count += 1
 
     def close(self) -> None:
         """Finish the bag (writes metadata.yaml); safe to call twice."""
         if self.writer is not None:
-            self.writer.close()
-            self.writer = None
+            writer, self.writer = self.writer, None
+            try:
+                if self._bulk is not None:
+                    self._bulk.flush()
+            finally:
+                writer.close()
+

@@ -58,11 +58,13 @@ class Machine:
 
 @dataclass(frozen=True)
 class Output:
-    """What a run records: sampling period (s), bag storage, bag path (None: no bag)."""
+    """What a run records: sampling period (s), bag storage, bag path (None: no bag) and the
+    MCAP chunk compression (``none``, ``zstd``, ``lz4``)."""
 
     period: float
     storage: str
     bag: Path | None
+    compression: str = "none"
 
 
 @dataclass(frozen=True)
@@ -242,7 +244,7 @@ def finish_scenario(path: Path, data: dict, name: str, namespace: str, duration:
     if abs(ratio - round(ratio)) > 1e-9 * ratio:
         raise ConfigError(src, "duration", f"{duration:g} s must be a whole multiple of comm_step = {comm_step:g} s")
     out = require_mapping(data.get("output", {}) or {}, src, "output")
-    check_keys(out, src, "output", set(), {"period", "storage", "bag"})
+    check_keys(out, src, "output", set(), {"period", "storage", "bag", "compression"})
     period = number_in(out, "period", src, "output", gt=0.0, le=duration, unit="s", default=comm_step)
     ratio = period / dt
     if abs(ratio - round(ratio)) > 1e-9 * ratio:
@@ -250,6 +252,10 @@ def finish_scenario(path: Path, data: dict, name: str, namespace: str, duration:
     st = storage or out.get("storage", "mcap")
     if st not in STORAGES:
         raise ConfigError(src, "output.storage", f"unknown storage {st!r}; allowed: {', '.join(STORAGES)}")
+    compression = out.get("compression", "none")
+    from mc_sim_bringup.mcap_bulk import check_compression
+
+    check_compression(compression, st, src, "output.compression")
     bag_path = Path(bag) if bag is not None else Path(out.get("bag", f"runs/{name}"))
     sensors, sensor_seed, _ = load_sensors_key(data.get("sensors"), src, path.parent)
     from mc_sim_drives.measurement import CurrentSensor
@@ -263,7 +269,7 @@ def finish_scenario(path: Path, data: dict, name: str, namespace: str, duration:
             raise ConfigError(src, f"faults[{i}].t", f"{f.t:g} s is after the end of the run ({duration:g} s)")
     return Scenario(name=name, source=src, description=str(data.get("description", "")), namespace=namespace,
                     duration=duration, dt=dt, machine=machine, process=process, material_name=mat_name,
-                    timeline=timeline, output=Output(period, st, bag_path), raw=data, comm_step=comm_step,
+                    timeline=timeline, output=Output(period, st, bag_path, compression), raw=data, comm_step=comm_step,
                     sensors=sensors, sensor_seed=sensor_seed)
 
 

@@ -4,14 +4,18 @@ geometry_msgs/WrenchStamped.
 
 The lockstep nodes publish and subscribe raw bytes with these codecs instead of building
 Python message objects: the byte layout is the standard one (checked against rclpy's own
-serialization in the tests), so any ROS tool reads the topics as usual. Pure Python, no
-rclpy.
+serialization in the tests), so any ROS tool reads the topics as usual. The same fixed
+layouts encode many messages at once (:func:`put_stamps`, :func:`put_column`: one row of a
+2-D byte array per message, written column by column with numpy), for the bag writer.
+Pure Python and numpy, no rclpy.
 """
 
 from __future__ import annotations
 
 import struct
 from typing import NamedTuple, Sequence
+
+import numpy as np
 
 NS = 1_000_000_000
 _HDR = b"\x00\x01\x00\x00"  # CDR little endian encapsulation
@@ -86,6 +90,21 @@ class StampedDoublesCodec:
         _STAMP.pack_into(buf, 4, t_ns // NS, t_ns % NS)
         self.fmt.pack_into(buf, self.offset, *values)
         return bytes(buf)
+
+
+def put_stamps(rows: np.ndarray, t_ns: np.ndarray) -> None:
+    """Header stamps of many messages at once: ``rows`` (n, L) uint8, one message starting
+    with a std_msgs/Header per row (a view with contiguous rows is fine); ``t_ns`` (n,) ns."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    put_column(rows, 4, t // NS, "<i4")
+    put_column(rows, 8, t % NS, "<u4")
+
+
+def put_column(rows: np.ndarray, offset: int, values: np.ndarray, dtype: str = "<f8") -> None:
+    """Write ``values`` (n,) as ``dtype`` at byte ``offset`` of every row of ``rows`` (n, L)
+    uint8 (offsets count from the start of the row, i.e. include the 4-byte CDR header)."""
+    size = np.dtype(dtype).itemsize
+    rows[:, offset:offset + size].view(dtype)[:, 0] = values
 
 
 class JointStateView(NamedTuple):

@@ -8,6 +8,9 @@ topics, relative to the machine namespace (``/mc5/...``). Signals are addressed 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -247,6 +250,35 @@ class TopicEncoder:
             a = self.arrays
             return self.codec.pack(t_ns, a["position"], a["velocity"], a["effort"])
         return self.codec.pack(t_ns, self.values)
+
+    def layout(self) -> tuple[bytes, tuple[tuple[int, str], ...]]:
+        """The fixed layout of this topic's messages: the CDR bytes of the message stamped 0
+        with every signal 0 (constant fields as :meth:`encode` leaves them), and the byte
+        offset (from the start of the message) and signal of every float64 field a signal
+        fills, in field order."""
+        enc = TopicEncoder(self.topic)
+        template = enc.encode(0, {sig: 0.0 for _, _, sig in enc.slots})
+        if self.joint:
+            starts = dict(zip(("position", "velocity", "effort"), self.codec.offsets))
+            cols = tuple((starts[f.path.split("[")[0]] + 8 * int(f.path[:-1].split("[")[1]), f.signal)
+                         for f in self.topic.fields if f.signal)
+        else:
+            cols = tuple((self.codec.offset + 8 * i, f.signal) for i, f in enumerate(self.topic.fields) if f.signal)
+        return template, cols
+
+    def encode_rows(self, rows: "np.ndarray", t_ns: "np.ndarray", values: "Mapping[str, np.ndarray]") -> None:
+        """Many messages at once, bytes equal to :meth:`encode`'s: row ``i`` of ``rows`` (n, L)
+        uint8, L = len(template) (a view with contiguous rows is fine) becomes the message
+        stamped ``t_ns[i]`` (ns) with ``values[signal][i]`` in its fields."""
+        from mc_sim_core.cdr import put_column, put_stamps
+
+        if not hasattr(self, "_layout"):
+            self._layout = self.layout()
+        template, cols = self._layout
+        rows[:] = np.frombuffer(template, dtype=np.uint8)
+        put_stamps(rows, t_ns)
+        for off, sig in cols:
+            put_column(rows, off, values[sig])
 
 
 # --- the five-axis machine of paper C -------------------------------------------------------

@@ -114,7 +114,7 @@ def record_run(scn: Scenario, stepper: Stepper, rec: Recording, *, bag: bool = T
     sink = None
     if bag and scn.output.bag is not None:
         sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, rec.metadata, overwrite=overwrite,
-                       topics=rec.topics, events=True)
+                       topics=rec.topics, events=True, compression=scn.output.compression)
     rate = rec.sample_rate
     meas = Measurements(scn, rate, rec.measured)
     events = list(rec.events)
