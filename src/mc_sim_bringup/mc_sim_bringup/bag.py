@@ -18,7 +18,7 @@ import re
 import shutil
 import struct
 import threading
-from io import BytesIO
+from io import BytesIO, StringIO
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -26,6 +26,7 @@ import numpy as np
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
+from ruamel.yaml import YAML as _RuamelYAML
 
 from mc_sim_core.cdr import Status, pack_diagnostic_array, put_column
 from mc_sim_core.errors import ConfigError
@@ -152,7 +153,15 @@ class JazzyWriter(Writer):
         :data:`TYPESTORE` are generated once per process, not once per bag."""
         if typestore is TYPESTORE and (msgdef is None or rihs01 is None):
             msgdef, rihs01 = _msgdef(msgtype)
-        return super().add_connection(topic, msgtype, typestore=typestore, msgdef=msgdef, rihs01=rihs01, **kwargs)
+        from rosbags.rosbag2 import writer as rw
+
+        with _CLOSE_LOCK:  # rosbags dumps the QoS profiles with ruamel: once per distinct list
+            rw.YAML = _QosYaml
+            try:
+                return super().add_connection(topic, msgtype, typestore=typestore, msgdef=msgdef, rihs01=rihs01,
+                                              **kwargs)
+            finally:
+                rw.YAML = _RuamelYAML
 
     def close(self) -> None:
         super().close()
@@ -160,6 +169,19 @@ class JazzyWriter(Writer):
 
 
 _MSGDEFS: dict[str, tuple[str, str]] = {}
+_QOS_TEXT: dict[str, str] = {}
+
+
+class _QosYaml(_RuamelYAML):
+    """ruamel's YAML whose ``dump`` of a value dumped before writes the same text again."""
+
+    def dump(self, data: Any, stream: Any = None, **kwargs: Any) -> Any:
+        key = repr(data)
+        if key not in _QOS_TEXT:
+            out = StringIO()
+            super().dump(data, out, **kwargs)
+            _QOS_TEXT[key] = out.getvalue()
+        stream.write(_QOS_TEXT[key])
 
 
 def _msgdef(msgtype: str) -> tuple[str, str]:

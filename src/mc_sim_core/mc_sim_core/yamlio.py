@@ -17,8 +17,9 @@ from mc_sim_core.errors import ConfigError
 MAX_YAML_BYTES = 4 * 1024 * 1024
 
 
-class _Loader(yaml.SafeLoader):
-    """Safe loader that also reads ``1e-5`` and ``3.0e4`` as floats (YAML 1.2 style)."""
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+    """Safe loader that also reads ``1e-5`` and ``3.0e4`` as floats (YAML 1.2 style); on
+    libyaml's parser where PyYAML has it (the same documents, several times faster)."""
 
 
 _Loader.add_implicit_resolver(

@@ -37,6 +37,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     "terminal)")
     ap.add_argument("--test-fraction", type=float, help="share of the runs in the test split, in [0, 1] "
                     "(default: the config's test_fraction, 0.2); the split does not change the runs")
+    ap.add_argument("--compression", metavar="{none,zstd,lz4}",
+                    help="MCAP chunk compression of the bags (default: the base scenario's output.compression, none)")
 
 
 def cmd_dataset(args: argparse.Namespace) -> int:
@@ -52,7 +54,7 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     try:
         recs = generate(args.n, args.seed, out=args.out, bags=not args.no_bags, workers=args.workers, cfg=cfg,
                         base=args.base, sensors=sensors, overwrite=args.overwrite, progress=not args.quiet,
-                        scheduler=args.scheduler, keep_signals=False)
+                        scheduler=args.scheduler, keep_signals=False, compression=args.compression)
     except KeyboardInterrupt:
         print(f"mc-sim dataset: interrupted; the complete runs are kept in {args.out}: run the same command "
               "again to resume", file=sys.stderr)

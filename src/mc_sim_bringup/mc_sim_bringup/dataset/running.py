@@ -78,7 +78,8 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
 def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = True, workers: int = 2,
              cfg: DatasetConfig | None = None, base: str | Path | None = None,
              sensors: dict | None = None, overwrite: bool = False, progress: bool = False,
-             scheduler: str | None = None, resume: bool = True, keep_signals: bool = True) -> list[RunRecord]:
+             scheduler: str | None = None, resume: bool = True, keep_signals: bool = True,
+             compression: str | None = None) -> list[RunRecord]:
     """Draw, simulate and label ``n`` runs; write labels (and bags) into ``out``.
 
     Args:
@@ -103,6 +104,9 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
             completion markers verify (:mod:`.campaign`) instead of computing them again.
         keep_signals: return each run's 1 kHz signals (False: ``t`` and ``signals`` None,
             nothing kept in memory).
+        compression: MCAP chunk compression of the bags, ``none``, ``zstd`` or ``lz4``
+            (None: the base scenario's ``output.compression``, default none); in each run's
+            scenario file, so a run resumed with another compression is redone.
 
     Returns:
         The runs in index order; a run taken over (``resume``) has ``t`` and ``signals``
@@ -124,6 +128,10 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
         from mc_sim_bringup.dataset.cluster import parse_scheduler
 
         parse_scheduler(scheduler)  # a bad --scheduler fails before anything is written
+    if compression is not None:
+        from mc_sim_bringup.mcap_bulk import check_compression
+
+        check_compression(compression, "mcap", "dataset", "compression")
     base = Path(base) if base is not None else default_base()
     sensors = load_sensor_profile() if sensors is None else sensors
     specs = draw_runs(cfg, n, seed, base)
@@ -137,7 +145,8 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
     try:
         options = campaign_options(n, seed, bags, cfg, base_files(base), sensors)
         with Campaign(root, options, overwrite=overwrite) as camp:
-            done, jobs = _plan(camp, specs, base, cfg, sensors, bags, resume and not overwrite, keep_signals)
+            done, jobs = _plan(camp, specs, base, cfg, sensors, bags, resume and not overwrite, keep_signals,
+                               compression)
             if jobs and done and progress:
                 print(f"mc-sim dataset: {len(done)} of {n} runs complete in {root} already (resumed), "
                       f"{len(jobs)} to run", file=sys.stderr, flush=True)
@@ -152,7 +161,7 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
 
 
 def _plan(camp: Any, specs: list[RunSpec], base: Path, cfg: DatasetConfig, sensors: dict, bags: bool,
-          resume: bool, keep_signals: bool) -> tuple[dict[int, RunRecord], list]:
+          resume: bool, keep_signals: bool, compression: str | None = None) -> tuple[dict[int, RunRecord], list]:
     """Write every run's scenario; take over the runs whose completion markers verify
     (``resume``), forget the others and make them jobs (longest first)."""
     from mc_sim_bringup.dataset.campaign import Job
@@ -162,7 +171,7 @@ def _plan(camp: Any, specs: list[RunSpec], base: Path, cfg: DatasetConfig, senso
     jobs = []
     for spec in specs:
         bag = str(camp.root / "bags" / f"run_{spec.index:04d}") if bags else None
-        path = write_scenario(spec, base, cfg, scen_dir, bag)
+        path = write_scenario(spec, base, cfg, scen_dir, bag, compression)
         prev = camp.completed(spec, path, bag) if resume else None
         if prev is not None:
             done[spec.index] = prev
