@@ -128,7 +128,7 @@ class DirectEngine:
         """
         scn = self.scenario
         self._kernel(0, 0)  # load (or compile) the kernel outside the timing
-        rec = Recording(topics=bag_topics(scn), metadata=bag_metadata(scn, "direct"),
+        rec = Recording(topics=bag_topics(scn), metadata=bag_metadata(scn, "direct") if bag else {},
                         events=scenario_events(scn, scn.output.period), measured=measured_channels(scn),
                         sample_rate=1.0 / scn.output.period,
                         chunk_rows=max(1, int(round(chunk_s / scn.dt / scn.decimation))))
