@@ -67,7 +67,9 @@ run, ``bags/run_NNNN``, written with the engine's bag writer
 (:class:`mc_sim_bringup.bag.BagSink`, same topics and metadata as ``mc-sim run``) at
 1 kHz, with the **measured** currents on ``spindle/current`` and ``feed/x/current``
 (the topic table calls them "measured") and the labels and sensor settings in the bag's
-custom metadata (``mc_sim.labels``, ``mc_sim.sensors``).
+custom metadata (``mc_sim.labels``, ``mc_sim.sensors``). ``--compression zstd`` or ``lz4``
+compresses the bags' MCAP chunks (about 1.3 MB per simulated second uncompressed; sizes
+and throughput in docs/benchmarks.md).
 
 Modules: :mod:`.config` (ranges, sensor profile), :mod:`.draws` (the conditions of run i),
 :mod:`.scenarios` (each run's scenario file), :mod:`.running` (simulate, pool),
