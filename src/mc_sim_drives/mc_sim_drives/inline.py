@@ -11,13 +11,6 @@ numerics are identical: same operations, same order, no fastmath.
 
 from __future__ import annotations
 
-from typing import Any, Callable, TypeVar
+from mc_sim_core.jit import inline_kernel
 
-import numba
-
-F = TypeVar("F", bound=Callable[..., Any])
-
-
-def inline_kernel(fn: F) -> F:
-    """``fn`` compiled for IR inlining into other kernels (no fastmath, numpy error model)."""
-    return numba.njit(inline="always", fastmath=False, error_model="numpy", nogil=True)(fn)  # type: ignore[return-value]
+__all__ = ["inline_kernel"]

@@ -38,7 +38,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from mc_sim_core.errors import ConfigError, SimulationError
-from mc_sim_core.jit import kernel
+from mc_sim_core.jit import inline_kernel, kernel
 from mc_sim_core.params import as_jit, check_value, from_mapping, param
 from mc_sim_process.kienzle import KienzleMaterial
 
@@ -313,8 +313,7 @@ def _finish_pass(teeth, i):
     teeth[i, COL_PASSES] += 1.0
 
 
-@kernel
-def step(xb, teeth, p, phi_SH, x_T, out):
+def _step(xb, teeth, p, phi_SH, x_T, out):
     """One sample step of the border-line model (spec A.3.2 steps 1-4, A.3.3, A.3.4).
 
     Args:
@@ -328,9 +327,15 @@ def step(xb, teeth, p, phi_SH, x_T, out):
         Number of teeth that completed a pass (left the material) in this step (see
         :func:`_step_forces` for the details).
     """
-    n_done, upd_mask = _step_forces(xb, teeth, p, phi_SH, x_T, out)
-    _update_border(xb, teeth, p, upd_mask)
+    n_done, upd_mask = _step_forces_inline(xb, teeth, p, phi_SH, x_T, out)
+    _update_border_inline(xb, teeth, p, upd_mask)
     return n_done
+
+
+step = kernel(_step)
+#: :func:`step` inlined at numba-IR level into a fused loop (the same numbers; a real call
+#: passes the parameter tuple flattened on every step)
+step_inline = inline_kernel(_step)
 
 
 @kernel
@@ -345,8 +350,7 @@ def step_saving(xb, teeth, p, phi_SH, x_T, out, bak, rng):
     return n_done
 
 
-@kernel
-def _step_forces(xb, teeth, p, phi_SH, x_T, out):
+def _step_forces_py(xb, teeth, p, phi_SH, x_T, out):
     """Pass 1 of :func:`step` (same arguments): tooth positions, f_z from the border line
     as it stood after the previous step, h, forces, pass bookkeeping (spec A.3.2 steps 1-3,
     A.3.3, A.3.4); ``xb`` is only read.
@@ -471,8 +475,11 @@ def _step_forces(xb, teeth, p, phi_SH, x_T, out):
     return n_done, upd_mask
 
 
-@kernel
-def _chord_cells(teeth, p, i):
+_step_forces = kernel(_step_forces_py)
+_step_forces_inline = inline_kernel(_step_forces_py)
+
+
+def _chord_cells_py(teeth, p, i):
     """Border-line cells jlo..jhi under tooth row ``i``'s chord P(k-1) -> P(k) and the chord
     x = a y + b (jhi < jlo: none)."""
     n = int(p.n_cells)
@@ -503,15 +510,18 @@ def _chord_cells(teeth, p, i):
     return jlo, jhi, a, b
 
 
-@kernel
-def _update_border(xb, teeth, p, upd_mask):
+_chord_cells = kernel(_chord_cells_py)
+_chord_cells_inline = inline_kernel(_chord_cells_py)
+
+
+def _update_border_py(xb, teeth, p, upd_mask):
     """Pass 2 of one sample step: border-line update along the chords of the teeth in
     ``upd_mask`` (spec A.3.2 step 4, one-line max form)."""
     dy = p.dy
     for i in range(teeth.shape[0]):
         if (upd_mask >> i) & 1 == 0:
             continue
-        jlo, jhi, a, b = _chord_cells(teeth, p, i)
+        jlo, jhi, a, b = _chord_cells_inline(teeth, p, i)
         if jhi < jlo:
             continue
         # x on the chord at y_j = j dy: a y_j + b (spec A.3.2 step 4). A view with a
@@ -521,6 +531,10 @@ def _update_border(xb, teeth, p, upd_mask):
             v = a * ((jlo + jj) * dy) + b
             old = seg[jj]
             seg[jj] = v if v > old else old
+
+
+_update_border = kernel(_update_border_py)
+_update_border_inline = inline_kernel(_update_border_py)
 
 
 @kernel

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_core.jit import kernel
+from mc_sim_core.jit import inline_kernel, kernel
 from mc_sim_core.steps import step_index
 from mc_sim_core.yamlio import check_keys, number_in, parse_yaml_text, require_mapping
 from mc_sim_process.faults import ToothBreakage, fault_mapping, parse_faults
@@ -126,8 +126,7 @@ class Timeline:
         return (s.rpm if s else 0.0, v.velocity if v else 0.0, c.depth if c else 0.0, c.feed if c else 0.0)
 
 
-@kernel
-def segment_at(k, keys):
+def _segment_at(k, keys):
     """Index of the table entry in force at step ``k``: the last i with ``keys[i] <= k``
     (``keys`` ascending step indices), -1 before the first."""
     j = -1
@@ -137,22 +136,31 @@ def segment_at(k, keys):
     return j
 
 
-@kernel
-def setpoint_at(k, dt, sp_k, sp_w, fx_k, fx_x0, fx_v, cut_k, cut_d, cut_f):
+segment_at = kernel(_segment_at)
+_segment_at_inline = inline_kernel(_segment_at)
+
+
+def _setpoint_at(k, dt, sp_k, sp_w, fx_k, fx_x0, fx_v, cut_k, cut_d, cut_f):
     """The set points in force at integration step ``k`` (step ``dt`` s), from the tables of
     :meth:`Timeline.tables`: (motor speed rad/s, x position m, x velocity m/s, depth of cut
     m, feed m/rev); 0 before the first entry of each. The position follows the velocity
     ramp from its segment's start. The one definition, compiled: the engines' loops and
     the nodes call it."""
-    i = segment_at(k, sp_k)
+    i = _segment_at_inline(k, sp_k)
     w_set = sp_w[i] if i >= 0 else 0.0
-    i = segment_at(k, fx_k)
+    i = _segment_at_inline(k, fx_k)
     x_set = fx_x0[i] + fx_v[i] * (k - fx_k[i]) * dt if i >= 0 else 0.0
     v_set = fx_v[i] if i >= 0 else 0.0
-    i = segment_at(k, cut_k)
+    i = _segment_at_inline(k, cut_k)
     d = cut_d[i] if i >= 0 else 0.0
     f = cut_f[i] if i >= 0 else 0.0
     return w_set, x_set, v_set, d, f
+
+
+setpoint_at = kernel(_setpoint_at)
+#: :func:`setpoint_at` inlined at numba-IR level into a fused loop (the same numbers; a
+#: real call passes the eight tables flattened on every step)
+setpoint_at_inline = inline_kernel(_setpoint_at)
 
 
 def parse_cut(sp: Any, source: str, prefix: str = "setpoints") -> tuple[CutStep, ...]:

@@ -31,7 +31,7 @@ from mc_sim_drives import pmsm_feed_drive as feed_drive
 from mc_sim_process import milling
 from mc_sim_core.steps import step_index
 from mc_sim_process.faults import breakage_status, runout_status
-from mc_sim_process.timeline import setpoint_at
+from mc_sim_process.timeline import setpoint_at_inline
 
 from mc_sim_bringup.engines.recording import Events, Recording, RunResult, bag_metadata, measured_channels, \
     record_run
@@ -52,12 +52,12 @@ def _run_chunk(k0, k1, n_steps, dt, decim, s_sd, buf_sd, p_sd, s_fd, p_fd, xb, t
     z = teeth.shape[0]
     for k in range(k0, k1):
         # 1. set points and faults of step k
-        w_set, x_set, v_set, _, _ = setpoint_at(k, dt, sp_k, sp_w, fx_k, fx_x0, fx_v, cut_k, cut_d, cut_f)
+        w_set, x_set, v_set, _, _ = setpoint_at_inline(k, dt, sp_k, sp_w, fx_k, fx_x0, fx_v, cut_k, cut_d, cut_f)
         for i in range(brk_k.shape[0]):
             if brk_k[i] == k:
                 teeth[brk_tooth[i], milling.COL_BROKEN] = 1.0
         # 2. process at t_k
-        done = milling.step(xb, teeth, p_ml, s_sd[spindle_drive.PHI_SH], s_fd[feed_drive.X_T], out)
+        done = milling.step_inline(xb, teeth, p_ml, s_sd[spindle_drive.PHI_SH], s_fd[feed_drive.X_T], out)
         if done > 0:
             x_A = s_fd[feed_drive.X_T] + p_ml.x_A0
             n_pass[0] = min(milling.log_passes(teeth, passes, n_pass[0], k * dt, x_A), passes.shape[0])
