@@ -178,3 +178,21 @@ def test_unknown_or_impossible_compression_is_refused(make_scenario, tmp_path):
     with pytest.raises(ConfigError, match=r"dataset: compression.*'gzip'"):
         ds.generate(1, 0, out=tmp_path / "set", compression="gzip")
     assert cli_main(["dataset", "--n", "1", "--compression", "gzip", "--out", str(tmp_path / "cli")]) == 2
+
+
+def test_dataset_compression_reaches_every_bag(tmp_path):
+    """``generate(compression=...)`` writes it into each run's scenario (``output.compression``)
+    and the run's bag has chunks of that compression."""
+    from dataclasses import replace
+
+    from mc_sim_bringup import dataset as ds
+
+    small = replace(ds.DatasetConfig(), stationary_min_s=0.1, stationary_min_rev=3.0, v_min_mm_s=10.0, exit_s=0.1)
+    (rec,) = ds.generate(1, 5, out=tmp_path, bags=True, workers=1, cfg=small, compression="lz4")
+    assert yaml.safe_load((tmp_path / "scenarios" / "run_0000.yaml").read_text())["output"]["compression"] == "lz4"
+    msgs, comp = mcap_messages(Path(rec.bag))
+    assert comp == {"lz4"}
+    counts: dict[str, int] = {}
+    for topic, *_ in msgs:
+        counts[topic] = counts.get(topic, 0) + 1
+    assert len(counts) == 10 and all(c == len(rec.t) for tp, c in counts.items() if tp != "/mc5/process/events")
