@@ -196,3 +196,50 @@ def test_dataset_compression_reaches_every_bag(tmp_path):
     for topic, *_ in msgs:
         counts[topic] = counts.get(topic, 0) + 1
     assert len(counts) == 10 and all(c == len(rec.t) for tp, c in counts.items() if tp != "/mc5/process/events")
+
+
+def test_metadata_yaml_is_ruamels_text(tmp_path, monkeypatch):
+    """JazzyWriter's metadata texts (bag_yaml.metadata_text) are ruamel's dumps of the same
+    data, byte for byte: the dicts rosbags' own Writer.close dumps, with and without custom
+    data (JSON with quotes and unicode, ': ' and ' #', an empty string, a long line), and a
+    topic name that is no simple name (the fallback to ruamel); only custom_data and the
+    fallback go through ruamel."""
+    import copy
+    import json
+
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2 import writer as rw
+
+    import mc_sim_bringup.bag_yaml as by
+
+    seen = []
+
+    class Capture(rw.YAML):
+        def dump(self, data, stream=None, **kwargs):
+            seen.append(copy.deepcopy(data))
+            return super().dump(data, stream, **kwargs)
+
+    monkeypatch.setattr(rw, "YAML", Capture)
+    long = json.dumps({"description": "Fräsen µm: 'a' \"b\" # c " * 6, "radii": [0.025, 0.0251] * 20})
+    cases = [({}, "/mc5/spindle/current"), ({"mc_sim.scenario": long, "mc_sim.x": "a: b # c", "mc_sim.e": ""},
+                                            "/mc5/spindle/current"), ({"k": "v"}, "/mc5/odd topic: yes")]
+    for i, (custom, odd) in enumerate(cases):
+        w = Writer(tmp_path / f"b{i}", version=9, storage_plugin=StoragePlugin.MCAP)
+        w.open()
+        for key, value in custom.items():
+            w.set_custom_data(key, value)
+        for name in ("/mc5/nc/setpoints", odd):
+            c = w.add_connection(name, "geometry_msgs/msg/Vector3Stamped", typestore=TYPESTORE,
+                                 offered_qos_profiles=[LOCKSTEP_OFFERED])
+            w.write(c, 5, b"\x00\x01\x00\x00" + bytes(32))
+        w.close()
+    metadata = [d for d in seen if isinstance(d, dict)]
+    assert len(metadata) == 6  # metadata.yaml and the MCAP record of each bag
+    calls = []
+    ruamel = by._ruamel
+    monkeypatch.setattr(by, "_ruamel", lambda data: calls.append(data) or ruamel(data))
+    for d in metadata:
+        calls.clear()
+        assert by.metadata_text(d) == ruamel(d)
+        if "odd" not in str(d):  # only custom_data went through ruamel
+            assert all(list(c.get("rosbag2_bagfile_information", c)) == ["custom_data"] for c in calls)

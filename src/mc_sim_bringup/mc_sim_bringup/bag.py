@@ -120,7 +120,7 @@ LOCKSTEP_OFFERED = Qos(history=QosHistory.KEEP_LAST, depth=10000, reliability=Qo
                        lifespan=_time(_INFINITE_NS), liveliness=QosLiveliness.AUTOMATIC,
                        liveliness_lease_duration=_time(_INFINITE_NS), avoid_ros_namespace_conventions=False)
 
-_CLOSE_LOCK = threading.Lock()
+_CLOSE_LOCK = threading.RLock()  # while rosbags' writer module has a name swapped (below)
 
 
 class JazzyWriter(Writer):
@@ -164,7 +164,18 @@ class JazzyWriter(Writer):
                 rw.YAML = _RuamelYAML
 
     def close(self) -> None:
-        super().close()
+        """rosbags' ``close``; its two dumps of the bag metadata written by
+        :class:`~.bag_yaml.MetadataYaml` (ruamel's text, without most of its cost)."""
+        from rosbags.rosbag2 import writer as rw
+
+        from mc_sim_bringup.bag_yaml import MetadataYaml
+
+        with _CLOSE_LOCK:
+            rw.YAML = MetadataYaml
+            try:
+                super().close()
+            finally:
+                rw.YAML = _RuamelYAML
         self.metapath.write_text(_distro(self.metapath.read_text()))
 
 
