@@ -31,6 +31,16 @@ def cpu_s() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def reap_workers(timeout: float = 60.0) -> None:
+    """Wait until the pool's worker processes have exited and are reaped (generate() does
+    not wait for them), so that their CPU time is in ``RUSAGE_CHILDREN``."""
+    import multiprocessing as mp
+
+    end = time.perf_counter() + timeout
+    while mp.active_children() and time.perf_counter() < end:
+        time.sleep(0.01)
+
+
 def bag_bytes(root: Path) -> int:
     """Bytes of every file under ``root/bags``."""
     bags = root / "bags"
@@ -52,7 +62,9 @@ def run(n: int, seed: int, workers: int, bags: bool, compression: str, per_messa
         c0, t0 = cpu_s(), time.perf_counter()
         recs = generate(n, seed, out=out, bags=bags, workers=workers,
                         compression=compression if bags else None)
-        wall, cpu = time.perf_counter() - t0, cpu_s() - c0
+        wall = time.perf_counter() - t0
+        reap_workers()
+        cpu = cpu_s() - c0
     finally:
         bag_mod.supports = supports
     return sum(r.spec.duration for r in recs), wall, cpu, bag_bytes(out)
