@@ -295,7 +295,10 @@ class BagSink:
         self.count = 0
         self._bulk = BulkMcap(self.writer, compression) if supports(self.writer) else None
         if self._bulk is None and compression != "none":
-            raise ConfigError(str(self.path), "output.compression", "chunk compression needs rosbags' MCAP writer")
+            self.writer.abort()
+            shutil.rmtree(self.path, ignore_errors=True)
+            raise ConfigError(str(self.path), "output.compression", "chunk compression needs rosbags 0.11's MCAP "
+                              "writer (another rosbags version is installed); use compression 'none'")
         if self._bulk is not None:
             # one row per sample: every topic's message record (head + CDR) in connection order
             heads = []
