@@ -216,12 +216,14 @@ def test_killed_campaign_resumes(space):
         _, err = p1.communicate(timeout=120)
         assert p1.returncode == 3 and "worker process died" in err and "run the same command again" in err, err
         done1 = markers()
-        assert 1 <= len(done1) < n and not (out / "labels.json").exists()
+        assert 1 <= len(done1) <= n - 3 and not (out / "labels.json").exists()
         assert sorted(int(p.name[4:]) for p in (out / "bags").glob("run_*")) == done1  # no half bag at a final name
         assert partial()  # what was cut short stays under its temporary name
         # 2. the same command again in one process, interrupted (Ctrl-C) in a later run
         p2 = subprocess.Popen([*cmd, "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        _wait_for(p2, lambda: len(markers()) > len(done1) and partial())
+        # interrupted in a run that is not the last: a Ctrl-C sent while the last run's bag is
+        # renamed could arrive after the command has finished (exit 0, nothing to resume)
+        _wait_for(p2, lambda: len(done1) < len(markers()) <= n - 2 and partial())
         p2.send_signal(signal.SIGINT)
         _, err = p2.communicate(timeout=120)
         assert p2.returncode == 130 and f"{len(done1)} of {n} runs complete" in err and "to resume" in err, err
