@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from dataclasses import fields, replace
 from pathlib import Path
@@ -51,6 +52,9 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     if args.test_fraction is not None:
         cfg = with_test_fraction(cfg, args.test_fraction)
     sensors = load_sensor_profile(args.sensors, args.profile)
+    # Ctrl-C interrupts the campaign (resumable) also when the shell started it with SIGINT
+    # ignored (a background job of a script), as the nodes do
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         recs = generate(args.n, args.seed, out=args.out, bags=not args.no_bags, workers=args.workers, cfg=cfg,
                         base=args.base, sensors=sensors, overwrite=args.overwrite, progress=not args.quiet,
