@@ -58,6 +58,8 @@ from mc_sim_core.progress import progress  # noqa: E402
 D_RANGE = (0.5, 3.0)
 F_RANGE = (0.1, 0.5)
 RPM_RANGE = (600.0, 1500.0)
+#: NC program key of each kind of set-point change
+KEY = {"depth": "d", "feed": "f", "speed": "rpm"}
 
 
 def _other(rng: np.random.Generator, lo: float, hi: float, cur: float) -> float:
@@ -89,8 +91,8 @@ def make_specs(n: int, seed: int) -> list[dict]:
             factor = 0.0 if rng.random() < 0.1 else float(rng.uniform(1.15, 1.6))
             frac = (round(t_fr, 6), factor)
         changes = [] if kind == "none" else [(t_ch, kind, new)]
-        specs.append({"index": i, "rpm": rpm, "d": d, "f": f, "t_on": t_on, "t_off": t_off, "change": kind,
-                      "t_change": t_ch, "new": new, "changes": changes, "noise": noise, "ramp": ramp,
+        specs.append({"index": i, "rpm": rpm, "d": d, "f": f, "t_on": t_on, "t_off": t_off,
+                      "changes": changes, "noise": noise, "ramp": ramp,
                       "fracture": frac, "seed": seed * 1000 + i})
     return specs
 
@@ -105,7 +107,6 @@ def make_long_specs(hours: float, long_s: float, seed: int, first_index: int) ->
     rng = np.random.default_rng(seed + LONG_SEED_OFFSET)
     n = math.ceil(hours * 3600.0 / long_s - 1e-9)
     ranges = {"depth": D_RANGE, "feed": F_RANGE, "speed": RPM_RANGE}
-    key = {"depth": "d", "feed": "f", "speed": "rpm"}
     specs = []
     for j in range(n):
         cur = {"rpm": float(rng.uniform(*RPM_RANGE)), "d": float(rng.uniform(*D_RANGE)),
@@ -117,14 +118,13 @@ def make_long_specs(hours: float, long_s: float, seed: int, first_index: int) ->
         t = t_on + float(rng.uniform(2.0, 8.0))
         while t < t_off - 0.3:
             kind = ["depth", "feed", "speed"][int(rng.integers(3))]
-            new = _other(rng, *ranges[kind], cur[key[kind]])
-            cur[key[kind]] = new
+            new = _other(rng, *ranges[kind], cur[KEY[kind]])
+            cur[KEY[kind]] = new
             changes.append((t, kind, new))
             t += float(rng.uniform(2.0, 8.0))
-        first = changes[0] if changes else (math.nan, "none", math.nan)
         i = first_index + j
         specs.append({"index": i, "rpm": start["rpm"], "d": start["d"], "f": start["f"],
-                      "t_on": t_on, "t_off": t_off, "change": first[1], "t_change": first[0], "new": first[2],
+                      "t_on": t_on, "t_off": t_off,
                       "changes": changes, "noise": float(rng.uniform(0.5, 2.0)),
                       "ramp": float(rng.uniform(0.0, 0.02)), "fracture": None, "seed": seed * 1000 + i,
                       "long": True})
@@ -133,9 +133,8 @@ def make_long_specs(hours: float, long_s: float, seed: int, first_index: int) ->
 
 def lathe_run(sp: dict) -> lathe_sim.LatheRun:
     ch = [(0.0, {"rpm": sp["rpm"], "f": sp["f"]}), (sp["t_on"], {"d": sp["d"]}), (sp["t_off"], {"d": 0.0})]
-    key = {"depth": "d", "feed": "f", "speed": "rpm"}
     for t_ch, kind, new in sp["changes"]:
-        ch.append((t_ch, {key[kind]: new}))
+        ch.append((t_ch, {KEY[kind]: new}))
     prog = lathe_sim.program(ch)
     # round the NC times to the 1 ms tick (the NC works on its interpolation clock)
     prog = tuple((round(b[0], 3), *b[1:]) for b in prog)
@@ -178,8 +177,8 @@ def evaluate(job: tuple[dict, dict]):
         # blind windows: within settle + 2 windows + learn_min after the entry or a set-point change
         p = params
         marks = [(t_on, p.settle_load_s)]
-        if sp["change"] != "none":
-            marks.append((round(sp["t_change"], 3), p.settle_speed_s if sp["change"] == "speed" else p.settle_load_s))
+        for t_ch, kind, _ in sp["changes"]:
+            marks.append((round(t_ch, 3), p.settle_speed_s if kind == "speed" else p.settle_load_s))
         info["blind"] = any(0.0 <= frac[0] - tm < st + 2 * p.window_s + p.learn_min_s for tm, st in marks)
     out.info = info
     return out
@@ -196,9 +195,10 @@ def conditions(r) -> str:
          f"noise x{sp['noise']:.2f} cut {sp['t_on']:.3f}..{sp['t_off']:.3f} s")
     if len(sp["changes"]) > 1:
         s += f", {len(sp['changes'])} set-point changes (long healthy run)"
-    elif sp["change"] != "none":
-        unit = {"depth": "mm", "feed": "mm/rev", "speed": "rpm"}[sp["change"]]
-        s += f", {sp['change']} -> {sp['new']:.3f} {unit} at {sp['t_change']:.3f} s"
+    elif sp["changes"]:
+        t_ch, kind, new = sp["changes"][0]
+        unit = {"depth": "mm", "feed": "mm/rev", "speed": "rpm"}[kind]
+        s += f", {kind} -> {new:.3f} {unit} at {t_ch:.3f} s"
     if r.info["droop"] > 0.02:
         s += f", droop {r.info['droop']:.0%}"
     if sp["fracture"]:

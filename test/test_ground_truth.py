@@ -104,17 +104,14 @@ class _Injector(Node):
             self.values = []
 
 
-def test_live_fault_injection_and_replay(tmp_path):
-    """A breakage injected through the parameter service while the graph runs lands in the
-    bag as a live event; a bad one is refused with the allowed range. Replaying the event
-    as a scenario fault reproduces the run bit for bit."""
-    scn = short("example1", 0.9)
-    bag = tmp_path / "live"
+def _run_injecting(scn, bag, node: str, at: float, values: list[str]):
+    """Run ``scn``'s graph in process, setting ``inject_fault`` of ``node`` to each of
+    ``values`` (one parameter call) at sim time ``at``; returns the run result and the
+    set_parameters results."""
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=fresh_domain())
     try:
-        inj = _Injector(ctx, "/mc5/cutting_process", 0.6,
-                        ["{type: tooth_breakage, tooth: 9}", "{type: tooth_breakage, tooth: 2}"])
+        inj = _Injector(ctx, node, at, values)
         with InProcessGraph(scn, bag=bag, context=ctx, extra_nodes=(inj,)) as g:
             res = g.run(wall_limit=300)
             while inj.results and inj.results[0] is None:  # pragma: no cover - normally done
@@ -122,8 +119,18 @@ def test_live_fault_injection_and_replay(tmp_path):
         inj.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+    return res, inj.results[0].results
+
+def test_live_fault_injection_and_replay(tmp_path):
+    """A breakage injected through the parameter service while the graph runs lands in the
+    bag as a live event; a bad one is refused with the allowed range. Replaying the event
+    as a scenario fault reproduces the run bit for bit."""
+    scn = short("example1", 0.9)
+    bag = tmp_path / "live"
+    res, results = _run_injecting(scn, bag, "/mc5/cutting_process", 0.6,
+                                  ["{type: tooth_breakage, tooth: 9}", "{type: tooth_breakage, tooth: 2}"])
     assert res.exit_code == 0
-    bad, good = inj.results[0].results
+    bad, good = results
     assert not bad.successful and "tooth" in bad.reason and "[1, 3]" in bad.reason
     assert good.successful
     msgs = read(bag)
@@ -171,20 +178,11 @@ def test_five_axis_live_axis_fault_and_its_replay(tmp_path):
 
     scn = short("five_axis_s1", 0.5)
     bag = tmp_path / "live"
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=fresh_domain())
-    try:
-        inj = _Injector(ctx, "/five_axis/feed_axes", 0.2, ["{type: backlash_growth, axis: b, b_m: 1.0e-5}",
-                                                          "{type: backlash_growth, axis: x, b_m: 2e-5, ramp: 0.05}"])
-        with InProcessGraph(scn, bag=bag, context=ctx, extra_nodes=(inj,)) as g:
-            res = g.run(wall_limit=300)
-            while inj.results and inj.results[0] is None:  # pragma: no cover - normally done
-                g.executor.spin_once(timeout_sec=0.05)
-        inj.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    res, results = _run_injecting(scn, bag, "/five_axis/feed_axes", 0.2,
+                                  ["{type: backlash_growth, axis: b, b_m: 1.0e-5}",
+                                   "{type: backlash_growth, axis: x, b_m: 2e-5, ramp: 0.05}"])
     assert res.exit_code == 0
-    bad, good = inj.results[0].results
+    bad, good = results
     assert not bad.successful and "inject_fault.b_m" in bad.reason and "axis b has no b_m" in bad.reason
     assert good.successful
     (ev,) = read_bag(bag).fault_events()
