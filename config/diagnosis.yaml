@@ -39,15 +39,18 @@ dataset:
   broken_fraction: 0.5        # -, fraction of runs with a tooth breakage
   z_min: 2          # -, fewest teeth
   z_max: 8          # -, most teeth
-  radius_mm: 25.0       # mm, nominal tooth radius
-  runout_max_um: 20.0       # um, radial run-out per tooth, uniform in [0, max]
+  radius_min_mm: 16.0      # mm, smallest nominal cutter radius (must exceed the distance from the cutter axis to either workpiece edge: the cutter covers the width)
+  radius_max_mm: 40.0      # mm, largest nominal cutter radius, uniform in [min, max]
+  runout_max_um: 25.0       # um, radial run-out per tooth, uniform in [0, max]
+  entry_gap_mm: 0.5        # mm, air gap between the cutter and the workpiece edge at the feed start (x_A0 = -(r + gap); larger than the run-out)
+  c45_share: 0.5        # -, share of the runs cut in C45 (materials.yaml c45); the rest in St 50 (st50)
   rpm_min: 400.0      # rpm, lowest spindle speed (also after a change)
-  rpm_max: 2000.0     # rpm, highest spindle speed (also after a change)
-  tooth_freq_max: 180.0      # Hz, highest tooth-passing frequency n z / 60 (1 kHz recording)
+  rpm_max: 2400.0     # rpm, highest spindle speed (also after a change)
+  tooth_freq_max: 200.0      # Hz, highest tooth-passing frequency n z / 60 (1 kHz recording)
   fz_min_mm: 0.05       # mm, smallest feed per tooth (also after a change)
   fz_max_mm: 0.25       # mm, largest feed per tooth (also after a change)
-  a_p_min_mm: 0.5        # mm, smallest depth of cut
-  a_p_max_mm: 2.0        # mm, largest depth of cut
+  a_p_min_mm: 0.3        # mm, smallest depth of cut
+  a_p_max_mm: 3.0        # mm, largest depth of cut
   v_min_mm_s: 3.0        # mm/s, slowest feed velocity (entry length 5.5 mm / v)
   power_max_kw: 7.0        # kW, highest mean cutting power (10 kW main drive)
   change_probability: 0.6        # -, probability of a set-point change in the cut
@@ -59,11 +62,18 @@ dataset:
   noise_scale_max: 2.0        # -, largest factor on the sensor profile's rms noise
   t_spindle: 0.01       # s, spindle start
   t_feed: 0.8        # s, feed start (spindle idle before)
+  runup_start_probability: 0.2        # -, probability that the feed starts while the spindle still runs up: feed start uniform in [t_spindle + runup_feed_min_s, t_spindle + runup_feed_max_s] instead of t_feed
+  runup_feed_min_s: 0.02       # s, earliest feed start after the spindle start in a run-up run
+  runup_feed_max_s: 0.4        # s, latest feed start after the spindle start in a run-up run
+  runup_settle_s: 1.0        # s, time after the spindle start before which no stationary cut (and no breakage) starts: the spindle is at speed under load
   stationary_min_s: 0.25       # s, shortest stationary phase
   stationary_min_rev: 5.0        # rev, shortest stationary phase in spindle revolutions
   settle_s: 0.35       # s, settling time after a set-point change (no breakage within settle_s + arm_rev revolutions)
   arm_rev: 2.0        # rev, revolutions after settle_s (and after the entry) before the stationary cut starts
-  margin_rev: 2.0        # rev, revolutions between a breakage and the next change / the end
+  margin_rev: 3.0        # rev, revolutions between a breakage and the next change / the end
+  long_fraction: 0.0        # -, share of the healthy runs that are long passes (false-alarm exposure: hours of healthy cutting)
+  long_cut_s: 120.0      # s, stationary cut of a long pass (split in two by a set-point change; shorter when travel_max_mm ends it first)
+  travel_max_mm: 1000.0     # mm, longest x travel of a pass, entry included (bounds a long pass)
   exit_s: 0.3        # s, simulated time after the exit starts
   record_rate: 10000.0    # Hz, engine recording rate (sensor-model input)
   sample_rate: 1000.0     # Hz, ADC / bag sampling rate of the data set

@@ -166,11 +166,11 @@ def _children(pid: int) -> list[int]:
 
 
 def _bag_writer(pid: int) -> int | None:
-    """The pool worker of the CLI process ``pid`` that has a bag under its temporary name
-    open (not multiprocessing's resource tracker), or None."""
+    """The pool worker (forked or spawned) of the CLI process ``pid`` that has a bag under
+    its temporary name open (not multiprocessing's resource tracker), or None."""
     for kid in _children(pid):
         try:
-            if b"spawn_main" not in Path(f"/proc/{kid}/cmdline").read_bytes():
+            if b"resource_tracker" in Path(f"/proc/{kid}/cmdline").read_bytes():
                 continue
             if any("/.partial/" in os.readlink(fd) for fd in Path(f"/proc/{kid}/fd").iterdir()):
                 return kid
@@ -180,13 +180,13 @@ def _bag_writer(pid: int) -> int | None:
 
 
 def _wait_for(proc: subprocess.Popen, ready):
-    """Poll the campaign until ``ready()`` is true, return it (the test fails if the
-    command ends first)."""
+    """Poll the campaign every millisecond until ``ready()`` is true, return it (the test
+    fails if the command ends first; a short run has its bag open for a few ms only)."""
     deadline = time.monotonic() + 300
     while not (value := ready()):
         assert proc.poll() is None, f"the command ended before the interruption point: {proc.communicate()}"
         assert time.monotonic() < deadline
-        time.sleep(0.01)
+        time.sleep(0.001)
     return value
 
 
@@ -212,7 +212,7 @@ def test_killed_campaign_resumes(space):
     try:
         # 1. a pool worker killed while a bag is being written
         p1 = subprocess.Popen([*cmd, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        os.kill(_wait_for(p1, lambda: markers() and _bag_writer(p1.pid)), signal.SIGKILL)
+        os.kill(_wait_for(p1, lambda: markers() and partial() and _bag_writer(p1.pid)), signal.SIGKILL)
         _, err = p1.communicate(timeout=120)
         assert p1.returncode == 3 and "worker process died" in err and "run the same command again" in err, err
         done1 = markers()

@@ -35,7 +35,7 @@ def test_labels_record_the_provenance_and_the_split(tmp_path):
     ds.generate(5, 11, out=tmp_path, bags=False, workers=1, cfg=SMALL, base=BASE, sensors=sensors)
     doc = json.loads((tmp_path / "labels.json").read_text())
     assert doc["generator"] == "mc_sim_bringup.dataset" and doc["generator_version"] == mc_sim_core.__version__
-    assert doc["generator_format"] == ds.GENERATOR_FORMAT == 1
+    assert doc["generator_format"] == ds.GENERATOR_FORMAT == 2
     assert (doc["seed"], doc["n"], doc["config"]) == (11, 5, asdict(SMALL))
     assert doc["base"] == str(BASE) and doc["base_sha256"] == sha(BASE)
     assert doc["files_sha256"] == {"machines/mc5.yaml": sha(ROOT / "config" / "machines" / "mc5.yaml"),

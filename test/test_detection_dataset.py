@@ -51,7 +51,7 @@ def test_reproducible_from_the_seed(sets):
             np.testing.assert_array_equal(ra.signals[k], rb.signals[k])
     # run i depends on (seed, i) only: a larger set starts with the same runs, another seed differs
     info = ds.base_info(BASE)
-    drawn = [replace(r.spec, t_onset=None, t_first_contact=None, t_cut_end=None) for r in a]
+    drawn = [replace(r.spec, **dict.fromkeys(ds.draws.SIMULATED)) for r in a]
     assert [ds.draw_run(SMALL, SEED, i, info) for i in range(6)] == drawn
     assert ds.draw_run(SMALL, SEED + 1, 0, info) != ds.draw_run(SMALL, SEED, 0, info)
 
@@ -64,8 +64,14 @@ def test_labels_match_the_scenarios(sets):
         sp = rec.spec
         scn = load_scenario(root / "scenarios" / f"run_{sp.index:04d}.yaml")  # full validation
         assert int(row["index"]) == sp.index and int(row["z"]) == sp.z == len(scn.process.radii)
-        np.testing.assert_allclose(scn.process.radii, 0.025 + np.array(sp.runout_um) * 1e-6, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(scn.process.radii, sp.radius_mm * 1e-3 + np.array(sp.runout_um) * 1e-6, rtol=0,
+                                   atol=1e-12)
+        assert SMALL.radius_min_mm <= sp.radius_mm <= SMALL.radius_max_mm
         assert all(0 <= r <= SMALL.runout_max_um for r in sp.runout_um)
+        assert scn.material_name == sp.material == row["material"] and sp.material in ds.MATERIALS
+        # the cutter starts entry_gap_mm before the workpiece edge, the axis as in the base
+        assert scn.process.x_A0 == pytest.approx(-(sp.radius_mm + SMALL.entry_gap_mm) * 1e-3, abs=1e-12)
+        assert scn.process.y_A0 == pytest.approx(sp.y_A0_mm * 1e-3) == load_scenario(BASE).process.y_A0
         assert scn.process.a_p == pytest.approx(sp.a_p_mm * 1e-3)
         assert scn.timeline.spindle[0].rpm == sp.rpm and scn.timeline.feed_x[0].velocity == pytest.approx(
             sp.v_mm_s * 1e-3)
@@ -90,6 +96,13 @@ def test_labels_match_the_scenarios(sets):
         else:
             assert scn.timeline.faults == () and row["tooth"] == "" and sp.t_onset is None
         assert sp.t_first_contact < sp.t_stationary < sp.t_cut_end
+        # run-up labels from the simulated spindle speed (2 % of the first set point)
+        w = rec.signals["spindle.omega_SH"]
+        w_set = sp.rpm * 2 * math.pi / 60
+        k = int(np.searchsorted(rec.t, sp.t_at_speed - 1e-9))
+        assert abs(w[k] - w_set) <= 0.021 * w_set and np.all(np.abs(w[1:k - 1] - w_set) > 0.019 * w_set)
+        assert sp.feed_in_runup == (sp.t_first_contact < sp.t_at_speed)
+        assert sp.t_at_speed < sp.t_stationary  # no breakage while running up
         # the spindle load of the run (ground truth) is present and real
         assert rec.signals["process.M"].max() > 0.3
 
@@ -127,10 +140,17 @@ def test_out_of_range_settings_give_config_errors(tmp_path):
     with pytest.raises(ConfigError, match=r"tooth_freq_max.*half the sampling rate"):
         ds.config_from_mapping({"tooth_freq_max": 250.0, "sample_rate": 400.0})
     cfg_file = tmp_path / "diag.yaml"
-    cfg_file.write_text("dataset:\n  runout_max_um: 35.0\n")
+    cfg_file.write_text("dataset:\n  runout_max_um: 60.0\n")
     with pytest.raises(ConfigError) as exc:
         ds.load_config(cfg_file)
     assert str(cfg_file) in str(exc.value) and "dataset.runout_max_um" in str(exc.value)
+    with pytest.raises(ConfigError, match=r"dataset\.radius_min_mm.*must not exceed radius_max_mm"):
+        ds.config_from_mapping({"radius_min_mm": 30.0, "radius_max_mm": 20.0})
+    with pytest.raises(ConfigError, match=r"dataset\.runup_feed_min_s.*must not exceed runup_feed_max_s"):
+        ds.config_from_mapping({"runup_feed_min_s": 0.5, "runup_feed_max_s": 0.1})
+    # a cutter narrower than the workpiece half-width (15 mm in example2): refused with the base named
+    with pytest.raises(ConfigError, match=r"dataset\.radius_min_mm.*15 mm.*example2"):
+        ds.draw_run(replace(SMALL, radius_min_mm=12.0), SEED, 0, ds.base_info(BASE))
     # a fault outside the run: a tooth the cutter does not have, a time outside the cut
     spec = ds.draw_run(SMALL, SEED, 1, ds.base_info(BASE))
     with pytest.raises(ConfigError, match=rf"tooth.*outside the allowed range \[1, {spec.z}\]"):
@@ -158,4 +178,26 @@ def test_command_line(tmp_path, capsys):
     ds.add_parser(sub)
     args = ap.parse_args(["dataset", "--n", "4", "--seed", "1", "--no-bags"])
     assert args.fn is ds.cmd_dataset and args.n == 4 and args.no_bags and args.workers == 2
-    assert math.isclose(SMALL.tooth_freq_max, 180.0)
+    assert math.isclose(SMALL.tooth_freq_max, 200.0)
+
+
+def test_runup_starts_and_long_passes(tmp_path):
+    """Feed starts during the spindle run-up (labelled from the simulated speed) and long
+    healthy passes bounded by the x travel."""
+    cfg = replace(SMALL, runup_start_probability=1.0, rpm_min=1800.0, broken_fraction=0.0, long_fraction=1.0,
+                  long_cut_s=3.0, travel_max_mm=80.0, change_probability=0.0, exit_probability=0.0)
+    recs = ds.generate(3, SEED, out=tmp_path, bags=False, workers=1, cfg=cfg, base=BASE)
+    for rec in recs:
+        sp = rec.spec
+        assert sp.long and not sp.broken
+        assert cfg.t_spindle + cfg.runup_feed_min_s <= sp.t_feed <= cfg.t_spindle + cfg.runup_feed_max_s + 1e-4
+        # at >= 1800 rpm the MC5 spindle needs > 0.4 s to run up: the cutter enters at a fraction of the speed
+        assert sp.feed_in_runup and sp.t_first_contact < sp.t_at_speed
+        w = rec.signals["spindle.omega_SH"][np.searchsorted(rec.t, sp.t_first_contact)]
+        assert w < 0.98 * sp.rpm * 2 * math.pi / 60
+        # the pass: long_cut_s of stationary cut, unless the travel ends it first
+        x_end = rec.signals["feed_x.x_T"][-1]
+        stat = sp.duration - sp.t_stationary
+        assert stat == pytest.approx(3.0, abs=2e-3) or x_end <= cfg.travel_max_mm * 1e-3 + 1e-6
+        assert x_end <= cfg.travel_max_mm * 1e-3 + 1e-6
+        assert stat > 0.5

@@ -14,6 +14,7 @@ writes and rosbags leaves out: offered QoS and type hash per channel, ``ros_dist
 
 from __future__ import annotations
 
+import functools
 import re
 import shutil
 import struct
@@ -32,6 +33,7 @@ from mc_sim_core.cdr import Status, pack_diagnostic_array, put_column
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.topics import EVENTS_TOPIC, EVENTS_TYPE, TOPICS, Topic, TopicEncoder
 
+from mc_sim_bringup.bag_yaml import MetadataYaml, PlugInsOnce
 from mc_sim_bringup.mcap_bulk import HEAD, HEAD_SIZE, BulkMcap, check_compression, supports
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -134,7 +136,15 @@ class JazzyWriter(Writer):
     :meth:`add_connection` (rosbag2 Jazzy: one profile per publisher)."""
 
     def open(self) -> None:
-        super().open()
+        from rosbags.rosbag2 import storage_mcap as sm
+
+        with _CLOSE_LOCK:  # the MCAP header names rosbags' version: looked up once per process
+            version = sm.version
+            sm.version = _package_version
+            try:
+                super().open()
+            finally:
+                sm.version = version
         st = self.storage
         close = st.close
         if type(st).__name__ == "McapWriter":
@@ -165,25 +175,31 @@ class JazzyWriter(Writer):
 
     def close(self) -> None:
         """rosbags' ``close``; its two dumps of the bag metadata written by
-        :class:`~.bag_yaml.MetadataYaml` (ruamel's text, without most of its cost)."""
+        :class:`_JazzyMetadataYaml` (ruamel's text, without most of its cost, with
+        ``ros_distro: jazzy``)."""
         from rosbags.rosbag2 import writer as rw
 
-        from mc_sim_bringup.bag_yaml import MetadataYaml
-
         with _CLOSE_LOCK:
-            rw.YAML = MetadataYaml
+            rw.YAML = _JazzyMetadataYaml
             try:
                 super().close()
             finally:
                 rw.YAML = _RuamelYAML
-        self.metapath.write_text(_distro(self.metapath.read_text()))
 
 
 _MSGDEFS: dict[str, tuple[str, str]] = {}
 _QOS_TEXT: dict[str, str] = {}
 
 
-class _QosYaml(_RuamelYAML):
+@functools.lru_cache(maxsize=None)
+def _package_version(name: str) -> str:
+    """``importlib.metadata.version`` (it scans the installed distributions on every call)."""
+    from importlib.metadata import version
+
+    return version(name)
+
+
+class _QosYaml(PlugInsOnce):
     """ruamel's YAML whose ``dump`` of a value dumped before writes the same text again."""
 
     def dump(self, data: Any, stream: Any = None, **kwargs: Any) -> Any:
@@ -193,6 +209,19 @@ class _QosYaml(_RuamelYAML):
             super().dump(data, out, **kwargs)
             _QOS_TEXT[key] = out.getvalue()
         stream.write(_QOS_TEXT[key])
+
+
+class _JazzyMetadataYaml(MetadataYaml):
+    """:class:`~.bag_yaml.MetadataYaml` whose text has rosbag2 Jazzy's ``ros_distro``
+    (:func:`_distro`), so that rosbags writes metadata.yaml as it stays."""
+
+    def dump(self, data: Any, stream: Any = None, **kwargs: Any) -> Any:
+        if stream is None:
+            return super().dump(data, stream, **kwargs)
+        out = StringIO()
+        super().dump(data, out, **kwargs)
+        stream.write(_distro(out.getvalue()))
+        return None
 
 
 def _msgdef(msgtype: str) -> tuple[str, str]:
@@ -261,11 +290,13 @@ class BagSink:
             as :func:`~mc_sim_core.topics.teeth_topic` are added here.
         events: also create the ``process/events`` topic (:meth:`write_events`).
         compression: MCAP chunk compression, ``none``, ``zstd`` or ``lz4`` (mcap storage only).
+        digest: keep the SHA-256 of the bag's files, :attr:`sha256` after :meth:`close`
+            (the MCAP file's hashed as it is written, not read again).
     """
 
     def __init__(self, path: str | Path, storage: str, namespace: str, metadata: Mapping[str, str],
                  *, overwrite: bool = False, topics: Sequence[Topic] = TOPICS, events: bool = False,
-                 compression: str = "none") -> None:
+                 compression: str = "none", digest: bool = False) -> None:
         self.path = Path(path)
         check_compression(compression, storage, str(self.path), "output.compression")
         if self.path.exists():
@@ -279,6 +310,9 @@ class BagSink:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer = JazzyWriter(self.path, version=9, storage_plugin=_PLUGINS[storage])
         self.writer.open()
+        #: file name -> hex SHA-256 of the closed bag's files (``digest``; empty before close)
+        self.sha256: dict[str, str] = {}
+        self._hashing = _HashingFile.wrap(self.writer.storage) if digest else None
         for key, value in metadata.items():
             self.writer.set_custom_data(key, value)
         ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
@@ -359,4 +393,50 @@ class BagSink:
                     self._bulk.flush()
             finally:
                 writer.close()
+            if self._hashing is not None:
+                self.sha256 = self._hashing.digests(self.path)
+
+
+class _HashingFile:
+    """The MCAP storage's output file, hashed (SHA-256) as rosbags writes it (it only
+    writes and tells, never seeks); :meth:`digests` of the closed bag: that hash for the
+    MCAP file if its size is the size written (else the file is read), metadata.yaml read."""
+
+    def __init__(self, fh: Any, name: str) -> None:
+        import hashlib
+
+        self.fh, self.name = fh, name
+        fh.flush()
+        with open(fh.name, "rb") as head:  # what the storage wrote when it opened (magic, header)
+            self.hash = hashlib.sha256(head.read())
+        self.size = fh.tell()
+
+    @classmethod
+    def wrap(cls, storage: Any) -> "_HashingFile | None":
+        fh = getattr(storage, "bio", None)
+        if type(storage).__name__ != "McapWriter" or fh is None or not hasattr(fh, "name"):
+            return None
+        wrapped = cls(fh, Path(fh.name).name)
+        storage.bio = wrapped
+        return wrapped
+
+    def write(self, data: Any) -> int:
+        self.hash.update(data)
+        n = self.fh.write(data)
+        self.size += n
+        return n
+
+    def __getattr__(self, name: str) -> Any:  # tell, flush, close, ...: the file's own
+        return getattr(self.fh, name)
+
+    def digests(self, bag: Path) -> dict[str, str]:
+        import hashlib
+
+        out = {}
+        for p in sorted(bag.iterdir()):
+            if p.name == self.name and p.stat().st_size == self.size:
+                out[p.name] = self.hash.hexdigest()
+            else:
+                out[p.name] = hashlib.sha256(p.read_bytes()).hexdigest()
+        return out
 

@@ -56,7 +56,7 @@ def _mapping(d: dict, indent: int, lines: list[str], first: str | None, raw: dic
             lines.append(head + raw[key][indent:])
         elif isinstance(v, dict) and v:
             lines.append(f"{head}{key}:")
-            _mapping(v, indent + 2, lines, None, {})
+            _nested(v, indent + 2, lines, None)
         elif isinstance(v, list) and v:
             lines.append(f"{head}{key}:")
             _sequence(v, indent, lines)
@@ -66,18 +66,50 @@ def _mapping(d: dict, indent: int, lines: list[str], first: str | None, raw: dic
             lines.append(f"{head}{key}: {_scalar(v)}")
 
 
+#: (indent, first line's head, repr of a mapping) -> its lines: the parts of a bag's
+#: metadata that repeat from bag to bag (a topic's name, type, QoS and hash) are written once
+_LINES: dict[tuple[int, str | None, str], list[str]] = {}
+
+
+def _nested(d: dict, indent: int, lines: list[str], first: str | None) -> None:
+    """:func:`_mapping` of a nested mapping, from :data:`_LINES` when written before
+    (``repr`` tells the values and their types apart: the same repr, the same text)."""
+    key = (indent, first, repr(d))
+    got = _LINES.get(key)
+    if got is None:
+        got = []
+        _mapping(d, indent, got, first, {})
+        if len(_LINES) >= 4096:
+            _LINES.clear()
+        _LINES[key] = got
+    lines.extend(got)
+
+
 def _sequence(items: list, indent: int, lines: list[str]) -> None:
     for item in items:
         if isinstance(item, dict) and item:
-            _mapping(item, indent + 2, lines, " " * indent + "- ", {})
+            _nested(item, indent + 2, lines, " " * indent + "- ")
         elif isinstance(item, (dict, list)):
             raise _Fallback
         else:
             lines.append(" " * indent + "- " + _scalar(item))
 
 
+class PlugInsOnce(YAML):
+    """ruamel's ``YAML`` that lists ruamel's plug-in directories once per process: ruamel
+    globs its package directory on every construction (some 0.1 ms), and rosbags makes
+    one per topic and two per bag closed. Everything else is ruamel's."""
+
+    _found: list | None = None
+
+    def official_plug_ins(self) -> Any:
+        if PlugInsOnce._found is None:
+            PlugInsOnce._found = list(super().official_plug_ins())
+        return list(PlugInsOnce._found)
+
+
 def _ruamel(data: Any) -> str:
-    yaml = YAML(typ="safe")
+    yaml = PlugInsOnce(typ="safe")
     yaml.default_flow_style = False
     out = StringIO()
     yaml.dump(data, out)
@@ -113,7 +145,7 @@ def metadata_text(data: dict) -> str:
         return _ruamel(data)
 
 
-class MetadataYaml(YAML):
+class MetadataYaml(PlugInsOnce):
     """ruamel's ``YAML`` whose ``dump`` writes :func:`metadata_text` (what rosbags' writer
     dumps: the bag metadata and QoS profile lists); put in place of ``YAML`` in rosbags'
     writer module while a bag is opened and closed."""

@@ -154,8 +154,10 @@ class BulkMcap:
         """Write the pending chunk, its message index records and its chunk index entry, as
         rosbags' ``McapWriter.close_chunk`` does."""
         st = self.st
-        if self._parts:
-            data = b"".join(self._parts) if len(self._parts) > 1 else bytes(self._parts[0])
+        if len(self._parts) > 1:
+            data: Any = b"".join(self._parts)
+        elif self._parts:  # one block: no copy where the chunk is stored as it is
+            data = memoryview(self._parts[0]) if not st.compression else bytes(self._parts[0])
         else:
             data = b""
         comp = st.compression.encode()
@@ -168,18 +170,23 @@ class BulkMcap:
         chunk_end = st.bio.tell()
         offsets = []
         if self._index:
-            cids = np.concatenate([c for c, _, _ in self._index])
-            times = np.concatenate([t for _, t, _ in self._index]).astype("<u8")
-            offs = np.concatenate([o for _, _, o in self._index]).astype("<u8")
-            ids, first = np.unique(cids, return_index=True)
-            for cid in ids[np.argsort(first)].tolist():
-                sel = cids == cid
-                entries = np.empty((int(sel.sum()), 2), dtype="<u8")
-                entries[:, 0] = times[sel]
-                entries[:, 1] = offs[sel]
+            cids = np.concatenate([c for c, _, _ in self._index]).astype(np.uint16)  # MCAP channel ids: uint16
+            times = np.concatenate([t for _, t, _ in self._index])
+            offs = np.concatenate([o for _, _, o in self._index])
+            # the records grouped by channel, each channel's in chunk order (a stable sort)
+            perm = np.argsort(cids, kind="stable")
+            grouped = cids[perm]
+            starts = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1]])
+            ends = np.r_[starts[1:], len(grouped)]
+            entries = np.empty((len(perm), 2), dtype="<u8")
+            entries[:, 0] = times[perm]
+            entries[:, 1] = offs[perm]
+            # one message index record per channel, channels by their first record in the chunk
+            for g in np.argsort(perm[starts], kind="stable").tolist():
+                cid, block = int(grouped[starts[g]]), entries[starts[g]:ends[g]]
                 offsets.append((cid, st.bio.tell()))
-                st.bio.write(struct.pack("<BQHI", 0x07, 6 + entries.nbytes, cid, entries.nbytes))
-                st.bio.write(entries.tobytes())
+                st.bio.write(struct.pack("<BQHI", 0x07, 6 + block.nbytes, cid, block.nbytes))
+                st.bio.write(block.tobytes())
         rec = BytesIO()
         rec.write(struct.pack("<QQQQI", self._t0, self._t1, chunk_start, chunk_end - chunk_start, 10 * len(offsets)))
         for cid, off in offsets:

@@ -218,6 +218,10 @@ def axis_topics(axis: str) -> tuple[Topic, ...]:
     return tuple(out)
 
 
+#: topic -> :meth:`TopicEncoder.layout` (topics are frozen: one layout each)
+_LAYOUTS: dict[Topic, tuple[bytes, tuple[tuple[int, str], ...]]] = {}
+
+
 class TopicEncoder:
     """CDR bytes of one topic of the table from named signal values (SI units).
 
@@ -255,7 +259,13 @@ class TopicEncoder:
         """The fixed layout of this topic's messages: the CDR bytes of the message stamped 0
         with every signal 0 (constant fields as :meth:`encode` leaves them), and the byte
         offset (from the start of the message) and signal of every float64 field a signal
-        fills, in field order."""
+        fills, in field order (made once per topic and process)."""
+        lay = _LAYOUTS.get(self.topic)
+        if lay is None:
+            lay = _LAYOUTS[self.topic] = self._make_layout()
+        return lay
+
+    def _make_layout(self) -> tuple[bytes, tuple[tuple[int, str], ...]]:
         enc = TopicEncoder(self.topic)
         template = enc.encode(0, {sig: 0.0 for _, _, sig in enc.slots})
         if self.joint:
@@ -272,9 +282,7 @@ class TopicEncoder:
         stamped ``t_ns[i]`` (ns) with ``values[signal][i]`` in its fields."""
         from mc_sim_core.cdr import put_column, put_stamps
 
-        if not hasattr(self, "_layout"):
-            self._layout = self.layout()
-        template, cols = self._layout
+        template, cols = self.layout()
         rows[:] = np.frombuffer(template, dtype=np.uint8)
         put_stamps(rows, t_ns)
         for off, sig in cols:

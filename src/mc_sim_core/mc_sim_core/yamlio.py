@@ -49,6 +49,35 @@ def load_yaml(path: str | Path) -> Any:
         raw = p.read_bytes()
     except OSError as exc:
         raise ConfigError(str(p), "", f"cannot read file: {exc.strerror or exc}") from None
+    return _parse(p, raw)
+
+
+#: (path, file bytes) -> parsed document of :func:`load_yaml_shared`
+_SHARED: dict[tuple[str, bytes], Any] = {}
+
+
+def load_yaml_shared(path: str | Path) -> Any:
+    """:func:`load_yaml`, parsed once per file content and process (a data set's runs
+    share one base scenario and one machine file). The document is shared: do not change
+    it (copy first)."""
+    p = Path(path)
+    try:
+        small = p.is_file() and p.stat().st_size <= MAX_YAML_BYTES
+        raw = p.read_bytes() if small else None
+    except OSError:
+        raw = None
+    if raw is None:
+        return load_yaml(p)  # its error, or an uncached document
+    key = (str(p), raw)
+    if key not in _SHARED:
+        if len(_SHARED) >= 16:
+            _SHARED.clear()
+        _SHARED[key] = _parse(p, raw)
+    return _SHARED[key]
+
+
+def _parse(p: Path, raw: bytes) -> Any:
+    """The YAML document of file ``p`` whose bytes are ``raw`` (ConfigError naming ``p``)."""
     if b"\0" in raw[:8192]:
         raise ConfigError(str(p), "", "binary file (NUL bytes), expected UTF-8 YAML text")
     try:

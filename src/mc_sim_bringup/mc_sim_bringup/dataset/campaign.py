@@ -10,9 +10,10 @@ A data set directory ``<out>`` holds, beside ``scenarios/``, ``bags/`` and ``lab
 * ``complete/run_NNNN.json``: the completion marker, written by the worker (atomically,
   last) once run NNNN is complete: the run's label row, the campaign digest, and the
   SHA-256 of its scenario file and of every file of its bag.
-* ``bags/.partial/<token>/run_NNNN/``: a bag being written. When it is closed it is
-  renamed to ``bags/run_NNNN`` (one ``rename`` on one file system: atomic), then the
-  marker is written. A bag under its final name is therefore complete.
+* ``bags/.partial/<token>/run_NNNN/``: a bag being written (``<token>``: a random name,
+  one per worker process and thread). When it is closed it is renamed to
+  ``bags/run_NNNN`` (one ``rename`` on one file system: atomic), then the marker is
+  written. A bag under its final name is therefore complete.
 * ``.lock``: an advisory lock held by the client while it runs; a second command on the
   same directory refuses.
 
@@ -31,6 +32,7 @@ import json
 import os
 import shutil
 import sys
+import threading
 import uuid
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
@@ -38,15 +40,13 @@ from typing import Any
 
 from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_bringup.dataset.config import DatasetConfig
-from mc_sim_bringup.dataset.draws import RunSpec
+from mc_sim_bringup.dataset.draws import SIMULATED, RunSpec
 from mc_sim_bringup.dataset.labels import RunRecord, labels_row
 
 CAMPAIGN_FILE = "campaign.json"
 MARKER_DIR = "complete"
 PARTIAL_DIR = ".partial"
 LOCK_FILE = ".lock"
-#: RunSpec fields filled in by the simulation (the rest is drawn from seed and index)
-SIMULATED = ("t_onset", "t_first_contact", "t_cut_end")
 
 
 class WorkerLostError(McSimError):
@@ -136,6 +136,11 @@ class Campaign:
         if exc[0] is None:  # every run complete: no partial bag can be left
             shutil.rmtree(self.root / "bags" / PARTIAL_DIR, ignore_errors=True)
         self._release()
+
+    def lock_fds(self) -> tuple[int, ...]:
+        """The descriptor of the held lock (empty if none): pool workers forked while
+        the lock is held close their copy."""
+        return (self._lock.fileno(),) if self._lock is not None else ()
 
     def _take_lock(self) -> None:
         if sys.platform == "win32":  # pragma: no cover - advisory lock on POSIX only
@@ -255,22 +260,37 @@ def run_job(job: Job) -> RunRecord:
     partial = None
     if job.bag is not None:
         final = Path(job.bag)
-        partial = final.parent / PARTIAL_DIR / uuid.uuid4().hex / final.name
+        partial = final.parent / PARTIAL_DIR / _worker_token() / final.name
     try:
-        rec = simulate(job.spec, Path(job.scenario), job.cfg, job.sensors, bag=job.bag is not None, bag_dir=partial)
+        hashes: dict[str, str] = {}  # hashed while written
+        rec = simulate(job.spec, Path(job.scenario), job.cfg, job.sensors, bag=job.bag is not None, bag_dir=partial,
+                       hashes=hashes)
         files = {}
         if partial is not None:
-            files = {p.name: sha256(p) for p in sorted(partial.iterdir())}
+            files = {p.name: hashes.get(p.name) or sha256(p) for p in sorted(partial.iterdir())}
             _commit(partial, final)
         _write_json(Path(job.marker), {"index": job.spec.index, "campaign": job.digest,
                                        "labels": labels_row(rec.spec, rec.bag), "scenario": sha256(Path(job.scenario)),
                                        "files": files})
     finally:
-        if partial is not None:
-            shutil.rmtree(partial.parent, ignore_errors=True)
+        if partial is not None and partial.exists():  # cut short: not committed
+            shutil.rmtree(partial, ignore_errors=True)
     if not job.keep_signals:
         rec = replace(rec, t=None, signals=None)
     return rec
+
+
+_TOKEN = threading.local()
+
+
+def _worker_token() -> str:
+    """The name of this worker's (process and thread) directory under ``bags/.partial``:
+    random, made once per worker and kept for all its runs (one directory operation less
+    per run than a directory per run; the client empties ``bags/.partial``)."""
+    token = getattr(_TOKEN, "value", None)
+    if token is None or token[0] != os.getpid():  # none yet, or inherited through a fork
+        token = _TOKEN.value = (os.getpid(), uuid.uuid4().hex)
+    return token[1]
 
 
 def _commit(partial: Path, final: Path) -> None:

@@ -17,16 +17,24 @@ class DatasetConfig:
     broken_fraction: float = param("-", "fraction of runs with a tooth breakage", ge=0, le=1, default=0.5)
     z_min: int = param("-", "fewest teeth", ge=2, le=8, kind=int, default=2)
     z_max: int = param("-", "most teeth", ge=2, le=8, kind=int, default=8)
-    radius_mm: float = param("mm", "nominal tooth radius", ge=20, le=25.4, default=25.0)
-    runout_max_um: float = param("um", "radial run-out per tooth, uniform in [0, max]", ge=0, le=20, default=20.0)
+    radius_min_mm: float = param("mm", "smallest nominal cutter radius (must exceed the distance from the cutter "
+                                 "axis to either workpiece edge: the cutter covers the width)", ge=5, le=60,
+                                 default=16.0)
+    radius_max_mm: float = param("mm", "largest nominal cutter radius, uniform in [min, max]", ge=5, le=60,
+                                 default=40.0)
+    runout_max_um: float = param("um", "radial run-out per tooth, uniform in [0, max]", ge=0, le=50, default=25.0)
+    entry_gap_mm: float = param("mm", "air gap between the cutter and the workpiece edge at the feed start "
+                                "(x_A0 = -(r + gap); larger than the run-out)", gt=0.05, le=50, default=0.5)
+    c45_share: float = param("-", "share of the runs cut in C45 (materials.yaml c45); the rest in St 50 (st50)",
+                             ge=0, le=1, default=0.5)
     rpm_min: float = param("rpm", "lowest spindle speed (also after a change)", ge=100, le=3000, default=400.0)
-    rpm_max: float = param("rpm", "highest spindle speed (also after a change)", ge=100, le=3000, default=2000.0)
+    rpm_max: float = param("rpm", "highest spindle speed (also after a change)", ge=100, le=3000, default=2400.0)
     tooth_freq_max: float = param("Hz", "highest tooth-passing frequency n z / 60 (1 kHz recording)", gt=0, le=250,
-                                  default=180.0)
+                                  default=200.0)
     fz_min_mm: float = param("mm", "smallest feed per tooth (also after a change)", ge=0.02, le=0.4, default=0.05)
     fz_max_mm: float = param("mm", "largest feed per tooth (also after a change)", ge=0.02, le=0.4, default=0.25)
-    a_p_min_mm: float = param("mm", "smallest depth of cut", ge=0.1, le=5, default=0.5)
-    a_p_max_mm: float = param("mm", "largest depth of cut", ge=0.1, le=5, default=2.0)
+    a_p_min_mm: float = param("mm", "smallest depth of cut", ge=0.1, le=5, default=0.3)
+    a_p_max_mm: float = param("mm", "largest depth of cut", ge=0.1, le=5, default=3.0)
     v_min_mm_s: float = param("mm/s", "slowest feed velocity (entry length 5.5 mm / v)", gt=0, le=50, default=3.0)
     power_max_kw: float = param("kW", "highest mean cutting power (10 kW main drive)", gt=0, le=10, default=7.0)
     change_probability: float = param("-", "probability of a set-point change in the cut", ge=0, le=1, default=0.6)
@@ -42,7 +50,16 @@ class DatasetConfig:
                                    default=2.0)
     t_spindle: float = param("s", "spindle start", ge=0, le=1, default=0.01)
     t_feed: float = param("s", "feed start (spindle idle before)", gt=0, le=5, default=0.8)
-    stationary_min_s: float = param("s", "shortest stationary phase", gt=0, le=10, default=0.25)
+    runup_start_probability: float = param("-", "probability that the feed starts while the spindle still runs "
+                                           "up: feed start uniform in [t_spindle + runup_feed_min_s, t_spindle + "
+                                           "runup_feed_max_s] instead of t_feed", ge=0, le=1, default=0.2)
+    runup_feed_min_s: float = param("s", "earliest feed start after the spindle start in a run-up run", ge=0,
+                                    le=5, default=0.02)
+    runup_feed_max_s: float = param("s", "latest feed start after the spindle start in a run-up run", ge=0,
+                                    le=5, default=0.4)
+    runup_settle_s: float = param("s", "time after the spindle start before which no stationary cut (and no "
+                                  "breakage) starts: the spindle is at speed under load", ge=0, le=10, default=1.0)
+    stationary_min_s: float = param("s", "shortest stationary phase", gt=0, le=600, default=0.25)
     stationary_min_rev: float = param("rev", "shortest stationary phase in spindle revolutions", ge=3, le=100,
                                       default=5.0)
     settle_s: float = param("s", "settling time after a set-point change (no breakage within settle_s + arm_rev "
@@ -50,7 +67,13 @@ class DatasetConfig:
     arm_rev: float = param("rev", "revolutions after settle_s (and after the entry) before the stationary cut "
                            "starts", ge=0, le=20, default=2.0)
     margin_rev: float = param("rev", "revolutions between a breakage and the next change / the end", ge=1.5,
-                              le=50, default=2.0)
+                              le=50, default=3.0)
+    long_fraction: float = param("-", "share of the healthy runs that are long passes (false-alarm exposure: "
+                                 "hours of healthy cutting)", ge=0, le=1, default=0.0)
+    long_cut_s: float = param("s", "stationary cut of a long pass (split in two by a set-point change; shorter "
+                              "when travel_max_mm ends it first)", gt=0, le=3600, default=120.0)
+    travel_max_mm: float = param("mm", "longest x travel of a pass, entry included (bounds a long pass)", gt=10,
+                                 le=10000, default=1000.0)
     exit_s: float = param("s", "simulated time after the exit starts", gt=0, le=5, default=0.3)
     record_rate: float = param("Hz", "engine recording rate (sensor-model input)", gt=0, le=50000, default=10000.0)
     sample_rate: float = param("Hz", "ADC / bag sampling rate of the data set", gt=0, le=10000, default=1000.0)
@@ -65,6 +88,7 @@ class DatasetConfig:
 
         for lo, hi in (("z_min", "z_max"), ("rpm_min", "rpm_max"), ("fz_min_mm", "fz_max_mm"),
                        ("a_p_min_mm", "a_p_max_mm"), ("change_min", "change_max"),
+                       ("radius_min_mm", "radius_max_mm"), ("runup_feed_min_s", "runup_feed_max_s"),
                        ("noise_scale_min", "noise_scale_max")):
             if getattr(self, lo) > getattr(self, hi):
                 raise ConfigError(source, key(lo), f"{getattr(self, lo)!r} must not exceed {hi} = "

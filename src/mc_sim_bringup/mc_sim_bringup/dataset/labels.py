@@ -19,7 +19,7 @@ from mc_sim_bringup.dataset.draws import RunSpec
 #: Format of the generator's draws, seeds and split rule, recorded in ``labels.json`` beside
 #: the mc-sim version. Bump it whenever the same (seed, n, config, base, sensors) would give
 #: other runs or splits than before (a change in draws.py, the seeds or :func:`split_of`).
-GENERATOR_FORMAT = 1
+GENERATOR_FORMAT = 2
 
 SPLITS = ("train", "test")
 #: step of the split sequence: the golden ratio's fractional part (a low-discrepancy Weyl sequence)
@@ -106,10 +106,11 @@ def onset_time(spec: RunSpec, t: np.ndarray, phi: np.ndarray, y_A0: float, y_W: 
     return float(t[k - 1] + frac * (t[k] - t[k - 1]))
 
 
-LABEL_COLUMNS = ("index", "split", "broken", "tooth", "t_break", "t_onset", "z", "radius_mm", "rpm", "rpm_after", "fz_mm", "fz_after_mm",
-                 "a_p_mm", "v_mm_s", "tooth_freq_hz", "runout_um", "change", "t_change", "change_factor", "exit",
-                 "t_exit", "noise_scale", "t_spindle", "t_feed", "t_first_contact", "t_stationary", "t_cut_end",
-                 "duration", "seed", "sensor_seed", "bag")
+LABEL_COLUMNS = ("index", "split", "broken", "tooth", "t_break", "t_onset", "z", "radius_mm", "material", "rpm",
+                 "rpm_after", "fz_mm", "fz_after_mm", "a_p_mm", "v_mm_s", "tooth_freq_hz", "runout_um", "x_A0_mm",
+                 "y_A0_mm", "change", "t_change", "change_factor", "exit", "t_exit", "noise_scale", "long",
+                 "t_spindle", "t_feed", "t_at_speed", "feed_in_runup", "t_first_contact", "t_stationary",
+                 "t_cut_end", "duration", "seed", "sensor_seed", "bag")
 
 
 def file_sha256(path: str | Path) -> str:

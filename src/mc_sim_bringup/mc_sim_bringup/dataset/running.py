@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import sys
 import tempfile
+import threading
 from contextlib import closing
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -22,25 +23,48 @@ from mc_sim_bringup.dataset.labels import RECORD_SIGNALS, TRUTH_SIGNALS, RunReco
     write_labels
 
 
+#: ``.rows``: the direct engine's record rows of this thread (RowBuffers), reused run after run
+_ROWS = threading.local()
+
+#: relative spindle speed error below which the spindle counts as run up (label ``t_at_speed``)
+AT_SPEED_TOL = 0.02
+
+
+def at_speed_time(t: np.ndarray, omega: np.ndarray, rpm: float, t_start: float) -> float | None:
+    """First time at or after ``t_start`` (s) at which the spindle speed ``omega`` (rad/s)
+    is within :data:`AT_SPEED_TOL` of ``rpm``; None if never."""
+    w = rpm * 2.0 * np.pi / 60.0
+    idx = np.flatnonzero((t >= t_start) & (np.abs(omega - w) <= AT_SPEED_TOL * w))
+    return float(t[idx[0]]) if idx.size else None
+
+
 def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: dict, *, bag: bool = False,
-             overwrite: bool = False, bag_dir: str | Path | None = None) -> RunRecord:
+             overwrite: bool = False, bag_dir: str | Path | None = None,
+             hashes: dict[str, str] | None = None, extra_signals: tuple[str, ...] = ()) -> RunRecord:
     """Run one scenario file with the direct engine, apply the sensor model, optionally
     write the 1 kHz bag; return the sampled record with the ground-truth times filled in.
 
     ``bag_dir``: write the bag there instead of the scenario's ``output.bag``, which the
     bag's metadata and the record still name (a campaign's temporary name, renamed when
-    the bag is complete: :mod:`.campaign`)."""
-    from mc_sim_bringup.engines.mc5_direct import DirectEngine, bag_topics, scenario_events
+    the bag is complete: :mod:`.campaign`). ``hashes``: filled with the SHA-256 (hex) of
+    the bag's files, hashed while they were written (file name -> digest).
+    ``extra_signals``: 1 kHz signals kept in the record beyond :data:`RECORD_SIGNALS` and
+    :data:`TRUTH_SIGNALS` (e.g. ``spindle.M_M``, ``truth.F_c_1``: a benchmark's SNR)."""
+    from mc_sim_bringup.engines.mc5_direct import DirectEngine, RowBuffers, bag_topics, mc5_signals, scenario_events
     from mc_sim_bringup.engines.recording import ArrayStepper, Recording, bag_metadata, record_run
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_drives.measurement import CHANNELS, CurrentSensor, channel_seed
 
     scn = load_scenario(scenario_path)
-    res = DirectEngine(scn).run(bag=False)
+    rows = getattr(_ROWS, "rows", None)
+    if rows is None:
+        rows = _ROWS.rows = RowBuffers()
+    eng = DirectEngine(scn, rows)  # record rows reused run after run: only copies leave this function
+    eng.run_to_end()
+    rsd, rfd, rout, rh, rnc = eng.rec  # the state rows at the record rate
     decim = int(round(cfg.record_rate / cfg.sample_rate))
-    sig = res.signals
-    n = (len(res.t) - 1) // decim + 1
-    idx = np.arange(n) * decim
+    t_rec = np.arange(eng.n_rows) * scn.decimation * scn.dt
+    sig = mc5_signals(scn, rsd, rfd, rout, rnc)  # at the record rate: views, no per-tooth truth
     out: dict[str, np.ndarray] = {}
     used = {}
     for c, ch in enumerate(CHANNELS):
@@ -51,27 +75,35 @@ def simulate(spec: RunSpec, scenario_path: Path, cfg: DatasetConfig, sensors: di
         s = CurrentSensor(p, cfg.record_rate, channel_seed(spec.sensor_seed, c), source=str(scenario_path), key=ch)
         out[ch] = s.decimate(s.measure_array(sig[ch]))
         used[ch] = {**asdict(p), "seed": s.seed, "input_rate": cfg.record_rate}
-    # true signals at the sample rate, the data set's own measurements under the channel names
-    # (not the base scenario's sensor outputs ``*_meas``)
-    full = {k: v[idx] for k, v in sig.items() if not k.endswith("_meas")}
+    # true signals at the sample rate (every decim-th row, named and derived from those rows
+    # alone: element by element the same numbers), the data set's own measurements under
+    # the channel names
+    full = mc5_signals(scn, *(np.array(r[::decim]) for r in (rsd, rfd, rout, rnc)), rh=np.array(rh[::decim]))
     full.update(out)
-    t = res.t[idx]
-    onset = onset_time(spec, res.t, sig["spindle.phi_SH"], scn.process.y_A0, scn.process.y_W)
+    t = np.array(t_rec[::decim])
+    n = len(t)
+    onset = onset_time(spec, t_rec, sig["spindle.phi_SH"], scn.process.y_A0, scn.process.y_W)
     cut = np.flatnonzero(sig["process.M"] > 0)
-    spec = replace(spec, t_onset=None if onset is None else round(onset, 6),
-                   t_first_contact=float(res.t[cut[0]]) if cut.size else None,
-                   t_cut_end=float(res.t[cut[-1]]) if cut.size else None)
+    t_contact = float(t_rec[cut[0]]) if cut.size else None
+    t_speed = at_speed_time(t_rec, sig["spindle.omega_SH"], spec.rpm, spec.t_spindle)
+    spec = replace(spec, t_onset=None if onset is None else round(onset, 6), t_first_contact=t_contact,
+                   t_cut_end=float(t_rec[cut[-1]]) if cut.size else None,
+                   t_at_speed=None if t_speed is None else round(t_speed, 6),
+                   feed_in_runup=None if t_contact is None else bool(t_speed is None or t_contact < t_speed))
     bag_path = None
     if bag and scn.output.bag is not None:
         # the resampled, measured rows go through the one recording loop in one chunk
         meta = bag_metadata(scn, "direct", period=repr(1.0 / cfg.sample_rate), sensors=json.dumps(used, sort_keys=True),
                             labels=json.dumps(labels_row(spec), sort_keys=True))
         rec = Recording(topics=bag_topics(scn), metadata=meta, events=scenario_events(scn, 1.0 / cfg.sample_rate),
-                        measured=(), sample_rate=cfg.sample_rate, chunk_rows=max(1, n))
+                        measured=(), sample_rate=cfg.sample_rate, chunk_rows=max(1, n), digest=hashes is not None)
         target = scn if bag_dir is None else replace(scn, output=replace(scn.output, bag=Path(bag_dir)))
-        record_run(target, ArrayStepper(t, full, int(round(1e9 / cfg.sample_rate))), rec, overwrite=overwrite)
+        written = record_run(target, ArrayStepper(t, full, int(round(1e9 / cfg.sample_rate))), rec,
+                             overwrite=overwrite)
+        if hashes is not None:
+            hashes.update(written.files)
         bag_path = str(scn.output.bag)
-    keep = {k: full[k] for k in RECORD_SIGNALS + TRUTH_SIGNALS}
+    keep = {k: full[k] for k in RECORD_SIGNALS + TRUTH_SIGNALS + tuple(extra_signals)}
     return RunRecord(spec=spec, t=t, signals=keep, bag=bag_path)
 
 
@@ -191,68 +223,160 @@ def _execute(camp: Any, jobs: list, done: dict[int, RunRecord], n: int, workers:
     from mc_sim_core.progress import progress as bar_of
 
     total = sum(j.spec.duration for j in jobs) + sum(r.spec.duration for r in done.values())
-    with bar_of(total=round(total, 3), initial=round(sum(r.spec.duration for r in done.values()), 3),
-                desc="dataset", unit=" sim-s", quiet=not progress) as bar:
+    # the pool's workers start before the bar (whose monitor thread a fork must not copy)
+    with closing(_map(run_job, jobs, workers, scheduler, worker_closes=camp.lock_fds())) as results, \
+            bar_of(total=round(total, 3), initial=round(sum(r.spec.duration for r in done.values()), 3),
+                   desc="dataset", unit=" sim-s", quiet=not progress) as bar:
         bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
         try:
-            with closing(_map(run_job, jobs, workers, scheduler)) as results:
-                for rec in results:
-                    if not camp.marker(rec.spec.index).exists():
-                        raise ConfigError(str(camp.root), "--out", f"run {rec.spec.index} was made by a worker "
-                                          "that writes elsewhere: with --scheduler, --out must be one shared "
-                                          "directory under the same absolute path on every worker")
-                    done[rec.spec.index] = rec
-                    bar.update(rec.spec.duration)
-                    bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
+            for rec in results:
+                if not camp.marker(rec.spec.index).exists():
+                    raise ConfigError(str(camp.root), "--out", f"run {rec.spec.index} was made by a worker "
+                                      "that writes elsewhere: with --scheduler, --out must be one shared "
+                                      "directory under the same absolute path on every worker")
+                done[rec.spec.index] = rec
+                bar.update(rec.spec.duration)
+                bar.set_postfix_str(f"{len(done)}/{n} runs", refresh=False)
         except WorkerLostError as exc:
             raise WorkerLostError(f"{exc}; the {len(done)} of {n} runs complete so far are kept in {camp.root}: "
                                   "run the same command again to resume") from None
 
 
-def _map(fn: Callable[[Any], RunRecord], jobs: list, workers: int, scheduler: str | None = None) -> Iterator[RunRecord]:
+def _map(fn: Callable[[Any], RunRecord], jobs: list, workers: int, scheduler: str | None = None,
+         worker_closes: tuple[int, ...] = ()) -> Iterator[RunRecord]:
     """``fn(job)`` for every job, yielded in completion order: on Dask (``scheduler``), on
-    a pool of ``workers`` spawned processes, or in this process (one worker or one job)."""
+    a pool of ``workers`` processes (:class:`_Pool`, started at once), or in this process
+    (one worker or one job). ``worker_closes``: descriptors of this process that pool workers
+    forked from it close (the campaign's lock). The iterator has ``close()``."""
     if not jobs:  # everything taken over: no cluster, no pool
-        return
+        return (rec for rec in ())
     if scheduler is not None:
         from mc_sim_bringup.dataset.cluster import dask_map
 
-        yield from dask_map(fn, jobs, scheduler)
-    elif workers <= 1 or len(jobs) <= 1:
-        for job in jobs:
-            yield fn(job)
-    else:
+        return dask_map(fn, jobs, scheduler)
+    if workers <= 1 or len(jobs) <= 1:
+        return (fn(job) for job in jobs)
+    return _Pool(fn, jobs, min(workers, len(jobs)), worker_closes)
+
+
+def fork_is_safe() -> bool:
+    """Whether pool workers may be forked from this process: Linux, rclpy not imported
+    (its middleware threads and sockets must not be copied), and no other thread running
+    (a lock held by one would stay held in the child)."""
+    _stop_idle_tqdm_monitor()
+    return sys.platform.startswith("linux") and "rclpy" not in sys.modules and threading.active_count() == 1
+
+
+def _stop_idle_tqdm_monitor() -> None:
+    """Stop (join) tqdm's monitor thread when no bar is open: tqdm leaves it running for
+    up to 10 s after a disabled bar (a quiet one), idle."""
+    std = sys.modules.get("tqdm.std")
+    if std is None:
+        return
+    cls = std.tqdm
+    with cls.get_lock():
+        mon = getattr(cls, "monitor", None)
+        if mon is None or cls._instances:
+            return
+        cls.monitor = None
+    mon.exit()
+
+
+def warm_up(job: Any) -> None:
+    """Import what a run needs and load its compiled kernels in this process (the direct
+    engine's step loop, the current sensor's block), so that pool workers forked from it
+    start warm instead of importing and loading them each (about a second of CPU)."""
+    from mc_sim_bringup import bag  # noqa: F401 (imported for the workers)
+    from mc_sim_bringup.dataset import campaign  # noqa: F401
+    from mc_sim_bringup.engines import recording  # noqa: F401
+    from mc_sim_bringup.engines.mc5_direct import DirectEngine
+    from mc_sim_bringup.scenario import load_scenario
+    from mc_sim_drives.measurement import CurrentSensor
+
+    DirectEngine(load_scenario(job.scenario))._kernel(0, 0)  # no step: loads the cached machine code
+    cfg = job.cfg
+    for p in job.sensors.values():
+        CurrentSensor(replace(p, sample_rate=cfg.sample_rate), cfg.record_rate, 0).measure_array(np.zeros(16))
+
+
+class _Pool:
+    """The jobs on a process pool, results in completion order (an iterator with
+    ``close``). Workers are forked from this process, warmed first (:func:`warm_up`), when
+    :func:`fork_is_safe`; else spawned (each imports everything anew). A worker that dies
+    raises :class:`~.campaign.WorkerLostError`; an error, Ctrl-C or an early ``close``
+    stops the runs still going."""
+
+    def __init__(self, fn: Callable[[Any], RunRecord], jobs: list, workers: int,
+                 worker_closes: tuple[int, ...]) -> None:
         import multiprocessing as mp
         import os
         from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        method = "spawn"
+        if fork_is_safe():
+            try:
+                warm_up(jobs[0])
+            except Exception:  # noqa: BLE001 - the worker that runs the job reports its error
+                pass
+            if fork_is_safe():  # still (the warm-up started no thread)
+                method = "fork"
+        self.method = method
+        self.pool = ProcessPoolExecutor(workers, mp_context=mp.get_context(method), initializer=_pool_worker_init,
+                                        initargs=(os.getpid(), worker_closes if method == "fork" else ()))
+        try:
+            self.futures = [self.pool.submit(fn, job) for job in jobs]  # a fork pool starts its workers here
+        except BaseException:
+            self.close()
+            raise
+        self._done = as_completed(self.futures)
+        self._left = len(self.futures)
+
+    def __iter__(self) -> "_Pool":
+        return self
+
+    def __next__(self) -> RunRecord:
         from concurrent.futures.process import BrokenProcessPool
 
         from mc_sim_bringup.dataset.campaign import WorkerLostError
 
-        pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn"),
-                                   initializer=_pool_worker_init, initargs=(os.getpid(),))
+        if self._left == 0:
+            raise StopIteration
         try:
-            futures = [pool.submit(fn, job) for job in jobs]
-            for fut in as_completed(futures):
-                try:
-                    yield fut.result()
-                except BrokenProcessPool:
-                    raise WorkerLostError("a worker process died (killed, or out of memory)") from None
-        except BaseException:  # an error, Ctrl-C or an early close: stop the runs still going
+            fut = next(self._done)
+            self._left -= 1
+            try:
+                return fut.result()
+            except BrokenProcessPool:
+                raise WorkerLostError("a worker process died (killed, or out of memory)") from None
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Stop the pool; terminate the workers if runs are still going."""
+        pool, self.pool = getattr(self, "pool", None), None
+        if pool is None:
+            return
+        if getattr(self, "_left", 1):
             for proc in list((getattr(pool, "_processes", None) or {}).values()):
                 proc.terminate()
-            raise
-        finally:
-            pool.shutdown(wait=False, cancel_futures=True)
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _pool_worker_init(parent: int) -> None:
+def _pool_worker_init(parent: int, close_fds: tuple[int, ...] = ()) -> None:
     """Pool worker set-up: Ctrl-C is the client's to handle, and (Linux) the worker is
-    killed when the client dies, so no orphan keeps writing into the data set."""
+    killed when the client dies, so no orphan keeps writing into the data set; a forked
+    worker closes the client's descriptors ``close_fds`` (its copy of the campaign's lock
+    would hold the lock after the client released it)."""
     import os
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for fd in close_fds:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
     if sys.platform.startswith("linux"):
         import ctypes
 

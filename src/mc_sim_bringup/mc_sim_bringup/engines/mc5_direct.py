@@ -91,14 +91,33 @@ def _run_chunk(k0, k1, n_steps, dt, decim, s_sd, buf_sd, p_sd, s_fd, p_fd, xb, t
     return 0, k1
 
 
+class RowBuffers:
+    """Record-row arrays reused by the runs one after the other in one process (a data
+    set's worker): no fresh memory, so no page faults, per run. The arrays of a run are
+    valid until the next run takes them; rows past the last recorded one hold an earlier
+    run's numbers (the engine reads only recorded rows)."""
+
+    def __init__(self) -> None:
+        self._arrays: dict[int, np.ndarray] = {}
+
+    def take(self, i: int, n: int, width: int) -> np.ndarray:
+        """Array ``i`` as ``n`` rows of ``width`` float64 (C-contiguous)."""
+        a = self._arrays.get(i)
+        if a is None or a.shape[0] < n or a.shape[1] != width:
+            a = self._arrays[i] = np.zeros((n, width))
+        return a[:n]
+
+
 class DirectEngine:
     """Runs one MC5 scenario with all models in one compiled loop.
 
     Args:
         scenario: a validated scenario of kind ``mc5``.
+        rows: reuse these record-row arrays (:class:`RowBuffers`: valid until the next
+            run with them) instead of new ones.
     """
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, rows: "RowBuffers | None" = None) -> None:
         self.scenario = scn = scenario
         m = scn.machine
         self.p_sd = as_jit(m.spindle)
@@ -116,8 +135,9 @@ class DirectEngine:
         self.n_pass = np.zeros(1, dtype=np.int64)
         self.n_rows = scn.n_steps // scn.decimation + 1
         self.period_ns = scn.decimation * round(scn.dt * 1e9)
-        self.rec = (np.zeros((self.n_rows, self.s_sd.shape[0])), np.zeros((self.n_rows, self.s_fd.shape[0])),
-                    np.zeros((self.n_rows, 4)), np.zeros((self.n_rows, z)), np.zeros((self.n_rows, 3)))
+        widths = (self.s_sd.shape[0], self.s_fd.shape[0], 4, z, 3)
+        new = rows.take if rows is not None else (lambda i, n, w: np.zeros((n, w)))
+        self.rec = tuple(new(i, self.n_rows, w) for i, w in enumerate(widths))
         self._k = 0
 
     def run(self, *, bag: bool = True, chunk_s: float = 0.1, overwrite: bool = False) -> RunResult:
@@ -133,6 +153,18 @@ class DirectEngine:
                         sample_rate=1.0 / scn.output.period,
                         chunk_rows=max(1, int(round(chunk_s / scn.dt / scn.decimation))))
         return record_run(scn, self, rec, bag=bag, overwrite=overwrite)
+
+    def run_to_end(self) -> None:
+        """Every step in one kernel call, no bag and no :class:`RunResult`: the recorded
+        state rows stay in :attr:`rec` (spindle, feed, process outputs, chip thickness,
+        set points; the numbers of :meth:`run`, which steps the same loop chunk by chunk).
+
+        Raises:
+            SimulationError: a state became NaN/inf.
+        """
+        _, error = self.advance(self.n_rows)
+        if error is not None:
+            raise error
 
     def _kernel(self, k0: int, k1: int) -> tuple[int, int]:
         scn, tb = self.scenario, self.tables

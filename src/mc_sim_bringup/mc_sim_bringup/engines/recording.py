@@ -58,6 +58,8 @@ class RunResult:
     bag_s: float = 0.0
     messages: int = 0
     error: SimulationError | None = field(default=None, repr=False)
+    #: file name -> hex SHA-256 of the bag's files (when :attr:`Recording.digest`)
+    files: dict[str, str] = field(default_factory=dict)
     #: what a result read back from a bag lacks, one line per topic with missing ticks
     #: (``topic /x: 1639 of 1701 ticks, missing 1505-1569 (...)``); empty when complete
     gaps: tuple[str, ...] = ()
@@ -100,6 +102,7 @@ class Recording:
     measured: tuple[str, ...]
     sample_rate: float  #: Hz, the rate the current sensors sample at (1 / row period)
     chunk_rows: int = 100
+    digest: bool = False  #: keep the SHA-256 of the bag's files (:attr:`RunResult.files`)
 
 
 def record_run(scn: Scenario, stepper: Stepper, rec: Recording, *, bag: bool = True,
@@ -114,7 +117,7 @@ def record_run(scn: Scenario, stepper: Stepper, rec: Recording, *, bag: bool = T
     sink = None
     if bag and scn.output.bag is not None:
         sink = BagSink(scn.output.bag, scn.output.storage, scn.namespace, rec.metadata, overwrite=overwrite,
-                       topics=rec.topics, events=True, compression=scn.output.compression)
+                       topics=rec.topics, events=True, compression=scn.output.compression, digest=rec.digest)
     rate = rec.sample_rate
     meas = Measurements(scn, rate, rec.measured)
     events = list(rec.events)
@@ -144,7 +147,8 @@ def record_run(scn: Scenario, stepper: Stepper, rec: Recording, *, bag: bool = T
     sig.update(Measurements(scn, rate, rec.measured).apply(sig))
     result = RunResult(scenario=scn, signals=sig,
                        bag=sink.path if sink is not None else None, wall_s=wall, bag_s=bag_s,
-                       messages=sink.count if sink is not None else 0, error=error, **stepper.extra(written))
+                       messages=sink.count if sink is not None else 0, error=error,
+                       files=sink.sha256 if sink is not None else {}, **stepper.extra(written))
     if error is not None:
         raise error
     return result
@@ -211,14 +215,14 @@ def write_events_until(sink: Any, events: Events, t_ns: int) -> None:
 def bag_metadata(scn: Scenario, engine: str, **extra: str) -> dict[str, str]:
     """Custom metadata making a bag self-describing (scenario, machine, version, engine);
     ``extra`` adds or replaces ``mc_sim.<key>`` entries."""
-    from mc_sim_core.yamlio import load_yaml
+    from mc_sim_core.yamlio import load_yaml_shared
 
     meta = {
         "mc_sim.version": core_version,
         "mc_sim.engine": engine,
         "mc_sim.scenario_file": scn.source,
         "mc_sim.scenario": json.dumps(scn.raw, sort_keys=True),
-        "mc_sim.machine": json.dumps(load_yaml(scn.machine.source), sort_keys=True),
+        "mc_sim.machine": json.dumps(load_yaml_shared(scn.machine.source), sort_keys=True),
         "mc_sim.kind": scn.kind,
         "mc_sim.material": machine_kind(scn.kind).hook("process_metadata")(scn),
         "mc_sim.sensors": json.dumps({"seed": scn.sensor_seed,
