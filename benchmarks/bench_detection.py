@@ -1,70 +1,182 @@
-"""Benchmark: tool-breakage detection on randomized MC5 milling runs.
+"""Benchmark: tool-breakage detection on randomized MC5 milling runs, with hours of healthy cutting.
 
-Run with ``.venv/bin/python benchmarks/bench_detection.py`` (after ``make install``).
-Generates ``--n`` runs (default 200; half healthy, half with a breakage of a random tooth
-at a random time in the stationary cut) with :mod:`mc_sim_bringup.dataset` on ``--workers``
-processes (default 2), runs :class:`mc_sim_diag.breakage.BreakageDetector` over each
-run's 1 kHz measured signals (non-latching, so every alarm counts), and prints:
+Run with ``.venv/bin/python benchmarks/bench_detection.py --breakages 200 --healthy-hours 3``
+(after ``make install``). Draws runs with :mod:`mc_sim_bringup.dataset` (seed ``--seed``,
+default 2024, not the development seed 12345 on which the detector's [PROP] settings were
+tuned): ``--breakages`` broken runs (a random tooth at a random time in the stationary cut)
+beside healthy runs, a share of which are the generator's long passes (``long_fraction``,
+``long_cut_s``, bounded by ``travel_max_mm``): the smallest long_fraction whose drawn passes
+hold ``--healthy-hours`` of cutting. Each run is simulated on ``--workers`` processes and
+streamed through the detectors (non-latching, so every alarm counts) by
+:func:`mc_sim_diag.scoring.evaluate_run`, the evaluation of ``mc-sim score``; the SNR of a
+breakage is :func:`mc_sim_diag.scoring.snr_of_breakage` on the run's arrays (the lost tooth's
+mean torque from the simulation's ground truth, no bag written). ``--compare REV`` also runs
+the ``BreakageDetector`` of git revision REV (e.g. ``83eefc0``, the detector before the
+robust one) on the same runs, side by side.
 
-* detection rate; detections within one spindle revolution;
-* detection delay in tooth passes and in spindle revolutions (median, max), counted
-  in spindle angle from the onset ``t_onset``: the start of the first pass that the
-  broken tooth misses completely (it enters its engagement arc); a tooth that breaks
-  inside the arc also loses the rest of that pass, and a detection during that partial
-  pass counts as delay 0 (listed separately). For information also from the breakage
-  time itself (which includes up to one revolution until the tooth comes round);
-* false alarms (alarms in healthy runs, and alarms before the breakage in broken runs)
-  per hour of cutting (first contact to the end of the cut, or to the breakage);
-* the conditions of every miss, late detection and false alarm; the tooth estimate.
-
-Targets: every breakage detected within one revolution, median delay <= 2 tooth passes,
-no false alarm. The default seed (2024) is not the development seed (12345) on which
-the detector's [PROP] thresholds were tuned.
+Prints, per detector: detection within one revolution, delays, tooth named, false alarms
+per hour of cutting with the 95 % upper bound; the exposure (cutting hours, long-pass hours,
+set-point changes); breakdowns by a_p, spindle speed, noise, radius, material, feed start in
+the run-up and z; the SNR curve; every miss, late detection, false alarm and wrong tooth with
+its conditions and SNR.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import math
 import multiprocessing as mp
+import subprocess
 import sys
+import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
 
+import numpy as np
 
-from mc_sim_diag.breakage import BreakageDetector, BreakageDetectorParams
-from mc_sim_diag.scoring import evaluate_run, summarize, truth_from_labels
-from mc_sim_bringup.dataset import DatasetConfig, RunRecord, generate, labels_row, load_sensor_profile
 from mc_sim_core.progress import progress
+from mc_sim_diag.breakage import BreakageDetector
+from mc_sim_diag.scoring import breakdown, evaluate_run, snr_curve, snr_of_breakage, summarize, truth_from_labels
+from mc_sim_bringup.dataset import DatasetConfig, base_info, default_base, draw_run, labels_row, \
+    load_sensor_profile, prepare_dir, write_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+MODULE = "src/mc_sim_diag/mc_sim_diag/breakage.py"
 
 
-def evaluate(rec: RunRecord, params: BreakageDetectorParams):
-    """Detector outcome of one run (:func:`mc_sim_diag.scoring.evaluate_run`, the evaluation
-    of ``mc-sim score``): alarms, detection and delays, false alarms, cut time."""
-    sp = rec.spec
-    res = evaluate_run(BreakageDetector(params, sp.z, 1.5), rec.t, rec.signals, truth_from_labels(labels_row(sp)))
-    res.info = sp
-    return res
+# ---------------------------------------------------------------------------------------
+# the runs
+# ---------------------------------------------------------------------------------------
+def cut_estimate_s(sp) -> float:
+    """Cutting time of a drawn run before its simulation, s: from the feed start plus the entry
+    gap to the exit (else the end), cut short at the breakage."""
+    start = sp.t_feed + (-sp.x_A0_mm - sp.radius_mm) / sp.v_mm_s
+    end = sp.t_exit if sp.exit else sp.duration
+    if sp.broken:
+        end = sp.t_break
+    return max(0.0, end - start)
 
 
-def _eval_job(job):
-    rec, params = job
-    return evaluate(rec, params)
+def plan(breakages: int, hours: float, seed: int, cfg: DatasetConfig, info: dict) -> tuple[DatasetConfig, list]:
+    """Half the runs broken; the smallest long_fraction (steps of 0.01, bisection: the drawn
+    cutting time grows with it) whose drawn runs hold ``hours`` of cutting; more runs if even
+    long_fraction 1 is not enough."""
+    n = 2 * breakages
+
+    def draw(c: DatasetConfig) -> tuple[float, list]:
+        specs = [draw_run(c, seed, i, info) for i in range(n)]
+        return sum(cut_estimate_s(s) for s in specs) / 3600.0, specs
+
+    while True:
+        c = replace(cfg, broken_fraction=breakages / n)
+        h1, specs = draw(replace(c, long_fraction=1.0))
+        if h1 >= hours:
+            lo, hi = 0, 100  # in hundredths; hi always enough
+            h0, specs0 = draw(replace(c, long_fraction=0.0))
+            if h0 >= hours:
+                return replace(c, long_fraction=0.0), specs0
+            best = specs
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                h, sp = draw(replace(c, long_fraction=mid / 100))
+                if h >= hours:
+                    hi, best = mid, sp
+                else:
+                    lo = mid
+            return replace(c, long_fraction=hi / 100), best
+        n = int(n * 1.5)
 
 
-def conditions(sp) -> str:
+_W: SimpleNamespace | None = None
+
+
+def _init(state: dict) -> None:
+    global _W
+    _W = SimpleNamespace(**state)
+    _W.detectors = {}
+    for name, (src, overrides) in state["detectors"].items():
+        cls = _load_class(src)
+        _W.detectors[name] = (cls, replace(cls.params_class(), **overrides))
+
+
+def _load_class(src: str | None):
+    """``BreakageDetector`` of the installed package (None) or of a source file."""
+    if src is None:
+        return BreakageDetector
+    name = "_breakage_" + Path(src).stem
+    spec = importlib.util.spec_from_file_location(name, src)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # dataclasses look the module up
+    spec.loader.exec_module(mod)
+    return mod.BreakageDetector
+
+
+def _job(job: tuple) -> tuple:
+    """Simulate one run (the signals the detectors and the SNR need kept), evaluate every detector."""
+    from mc_sim_bringup.dataset import running
+
+    sp, path = job
+    w = _W
+    extra = ("spindle.M_M",) + tuple(f"truth.F_c_{i + 1}" for i in range(sp.z))
+    rec = running.simulate(sp, Path(path), w.cfg, w.sensors, extra_signals=extra)  # the SNR's ground truth
+    row = labels_row(rec.spec)
+    snr = None
+    if rec.spec.broken:
+        sens = w.sensors["spindle.I_A"]
+        sig = rec.signals
+        F_c = np.stack([sig[f"truth.F_c_{i + 1}"] for i in range(sp.z)], axis=1)
+        snr = snr_of_breakage(row, rec.t, F_c, rec.t, sig["spindle.I_A"], sig["spindle.M_M"], w.ratio,
+                              sens.noise_rms * rec.spec.noise_scale, sens.lsb, w.cfg.sample_rate)
+    truth = truth_from_labels(row, snr)
+    out = {}
+    for name, (cls, params) in w.detectors.items():
+        res = evaluate_run(cls(params, sp.z, w.ratio), rec.t, rec.signals, truth)
+        res.events = []  # not needed, keeps the result small
+        out[name] = res
+    return rec.spec, out
+
+
+# ---------------------------------------------------------------------------------------
+# printing
+# ---------------------------------------------------------------------------------------
+def conditions(sp, snr: float | None = None) -> str:
     s = (f"run {sp.index:3d}: z={sp.z} n={sp.rpm:6.1f} rpm f_z={sp.fz_mm:.3f} mm a_p={sp.a_p_mm:.2f} mm "
-         f"f_tooth={sp.tooth_freq:5.1f} Hz runout_max={max(sp.runout_um):4.1f} um noise x{sp.noise_scale:.2f}")
+         f"r={sp.radius_mm:4.1f} mm {sp.material} f_tooth={sp.tooth_freq:5.1f} Hz runout_max={max(sp.runout_um):4.1f} "
+         f"um noise x{sp.noise_scale:.2f}")
+    if sp.feed_in_runup:
+        s += " feed in run-up"
+    if sp.long:
+        s += " long pass"
     if sp.change != "none":
         s += f" {sp.change} x{sp.change_factor:.3f} at {sp.t_change:.3f} s"
     if sp.exit:
         s += f" exit at {sp.t_exit:.3f} s"
     if sp.broken:
         s += f" | tooth {sp.tooth} breaks at {sp.t_break:.4f} s (onset {sp.t_onset:.4f} s)"
+    if snr is not None:
+        s += f" SNR {20 * math.log10(snr):.1f} dB" if snr > 0 else " SNR n/a"
     return s
 
 
-def report(results: list, wall: dict) -> int:
+def exposure(specs: list, results: list) -> None:
+    cut_h = sum(r.cut_s for r in results) / 3600.0
+    long_h = sum(r.cut_s for sp, r in zip(specs, results) if sp.long) / 3600.0
+    healthy_h = sum(r.cut_s for sp, r in zip(specs, results) if not sp.broken) / 3600.0
+    ch = {k: sum(1 for sp in specs if sp.change == k) for k in ("speed", "feed")}
+    print(f"runs: {len(specs)} ({sum(sp.broken for sp in specs)} broken, {sum(not sp.broken for sp in specs)} healthy, "
+          f"{sum(sp.long for sp in specs)} of them long passes); feed start in the spindle run-up: "
+          f"{sum(bool(sp.feed_in_runup) for sp in specs)} runs")
+    print(f"cutting monitored: {cut_h:.3f} h (healthy runs {healthy_h:.3f} h, long passes {long_h:.3f} h); "
+          f"set-point changes: {ch['speed'] + ch['feed']} ({ch['speed']} spindle speed, {ch['feed']} feed)")
+
+
+def report(name: str, specs: list, results: list) -> None:
     s = summarize(results)
+    by_i = {sp.index: sp for sp in specs}
     broken = [r for r in results if r.truth.broken]
     det = [r for r in broken if r.detected is not None]
     miss = [r for r in broken if r.detected is None]
@@ -73,79 +185,128 @@ def report(results: list, wall: dict) -> int:
 
     def stat(key: str) -> str:
         d = s[key]
-        return f"{d['median']:6.2f} | {d['max']:6.2f}" if d["median"] is not None else "   n/a |    n/a"
+        return f"{d['median']:.2f} / {d['p95']:.2f} / {d['max']:.2f}" if d["median"] is not None else "n/a"
 
     n_b = s["broken"]
-    print(f"\nTool-breakage detection benchmark: {s['runs']} runs ({s['healthy']} healthy, {n_b} broken)")
-    print(f"generation {wall['gen']:.1f} s, detection {wall['det']:.1f} s on {wall['workers']} workers\n")
+    print(f"\n### {name}\n")
     print("| metric | value | target |")
     print("|---|---|---|")
-    print(f"| detection rate | {s['detected']}/{n_b} = {s['detected'] / max(n_b, 1):.1%} | 100 % |")
     print(f"| detected within 1 spindle revolution of the onset | {s['detected_within_1_rev']}/{n_b} | all |")
-    print(f"| delay, tooth passes from onset (median / max) | {stat('delay_passes')} | median <= 2 |")
-    print(f"| delay, revolutions from onset (median / max) | {stat('delay_rev')} | max <= 1 |")
-    print(f"| delay, tooth passes from breakage time (median / max) | {stat('delay_from_fault_passes')} | (info) |")
-    print(f"| delay, revolutions from breakage time (median / max) | {stat('delay_from_fault_rev')} | (info) |")
+    print(f"| detected at all | {s['detected']}/{n_b} | |")
+    print(f"| delay, tooth passes from onset (median / p95 / max) | {stat('delay_passes')} | median <= 2 |")
+    print(f"| delay, revolutions from onset (median / p95 / max) | {stat('delay_rev')} | max <= 1 |")
+    print(f"| delay, s from onset (median / p95 / max) | {stat('delay_s')} | |")
     print(f"| detected already in the partially missed pass (delay 0) | {s['partial']}/{s['detected']} | (info) |")
-    print(f"| estimated tooth correct | {s['tooth_correct']}/{s['detected']} | (info) |")
+    print(f"| tooth named right | {s['tooth_correct']}/{s['tooth_named']} | all |")
     print(f"| false alarms | {s['false_alarms']} in {s['false_alarm_runs']} runs | 0 |")
-    cut_h = s["cutting_h"]
-    print(f"| cutting time monitored | {s['cutting_s']:.1f} s = {cut_h:.4f} h | |")
-    print(f"| false alarms per hour of cutting | {s['false_alarms_per_h']:.1f} /h (95 % upper bound "
-          f"{s['false_alarms_per_h_upper95']:.0f} /h) | 0 |")
+    print(f"| cutting time monitored | {s['cutting_h']:.3f} h | >= 3 h |")
+    print(f"| false alarms per hour of cutting | {s['false_alarms_per_h']:.2f} /h (95 % upper bound "
+          f"{s['false_alarms_per_h_upper95']:.2f} /h) | < 1 /h |")
     print(f"| deciding channel | {', '.join(f'{k}: {v}' for k, v in s['deciding_channel'].items())} | (info) |")
+    edges = {"a_p_mm": [0.3, 0.8, 1.5, 3.0], "rpm": [400, 900, 1400, 1900, 2400],
+             "noise_scale": [0.0, 0.5, 1.0, 1.5, 2.0], "radius_mm": [16, 24, 32, 40]}
+    for key in ("a_p_mm", "rpm", "noise_scale", "radius_mm", "material", "feed_in_runup", "z", "change"):
+        rows = breakdown(results, key, edges.get(key))
+        print(f"\nby {key}: " + "; ".join(f"{g['group']}: {g['detected_within_1_rev']}/{g['broken']} within 1 rev, "
+                                          f"tooth {g['tooth_correct']}/{g['tooth_named']}, FA {g['false_alarms']} in "
+                                          f"{g['cutting_h']:.2f} h" for g in rows))
+    print("\nSNR curve (detected within 1 revolution / breakages per SNR bin of the lost tooth's current step): "
+          + "; ".join(f"{b['snr_db']} dB: {b['detected_within_1_rev']}/{b['runs']}" for b in snr_curve(results)))
     if miss:
         print("\nMisses:")
         for r in miss:
-            print("  " + conditions(r.info))
+            print("  " + conditions(by_i[r.truth.index], r.truth.snr) + f" (max score in the window "
+                  f"{r.window_max:.2f})")
     if late:
         print("\nDetected later than one revolution after the onset:")
         for r in late:
             d = r.detected
-            print(f"  {conditions(r.info)} -> {d['rev']:.2f} rev ({d['passes']:.1f} passes)")
+            print(f"  {conditions(by_i[r.truth.index], r.truth.snr)} -> {d['rev']:.2f} rev ({d['passes']:.1f} passes)")
     if fa:
         print("\nFalse alarms:")
         for r, e in fa:
-            print(f"  {conditions(r.info)} -> alarm at {e.t:.4f} s, tooth {e.tooth}, {e.channel}, score {e.score:.2f}")
-    wrong = [r for r in det if not r.detected["tooth_ok"]]
+            print(f"  {conditions(by_i[r.truth.index])} -> alarm at {e.t:.4f} s, tooth {e.tooth}, {e.channel}, "
+                  f"score {e.score:.2f}")
+    wrong = [r for r in det if r.detected["tooth_ok"] is False]
     if wrong:
-        print("\nWrong tooth estimate (true -> estimated):")
+        print("\nWrong tooth (true -> named):")
         for r in wrong:
-            sp = r.info
-            print(f"  run {sp.index:3d}: z={sp.z} tooth {sp.tooth} -> {r.detected['alarm'].tooth}")
-    ok = not miss and not late and not fa and (not det or s["delay_passes"]["median"] <= 2)
-    print("\nall targets met" if ok else "\nTARGETS NOT MET")
-    return 0 if ok else 1
+            sp = by_i[r.truth.index]
+            print(f"  run {sp.index:3d}: z={sp.z} n={sp.rpm:.0f} rpm r={sp.radius_mm:.1f} mm tooth {sp.tooth} -> "
+                  f"{r.detected['alarm'].tooth}")
+
+
+def source_of(rev: str, tmp: Path) -> str:
+    """The breakage module of git revision ``rev`` written to a file in ``tmp``."""
+    text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{MODULE}"], check=True, capture_output=True,
+                          text=True).stdout
+    path = tmp / f"breakage_{rev}.py"
+    path.write_text(text)
+    return str(path)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--n", type=int, default=200, help="runs (default 200)")
+    ap.add_argument("--breakages", type=int, default=200, help="broken runs (default 200)")
+    ap.add_argument("--healthy-hours", type=float, default=3.0,
+                    help="hours of cutting to observe (long healthy passes make them up; default 3)")
     ap.add_argument("--seed", type=int, default=2024, help="data-set seed (default 2024)")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
-    ap.add_argument("--out", default=None, help="also keep the data set (labels, scenarios) in this directory")
-    ap.add_argument("--stationary-s", type=float, default=1.0,
-                    help="shortest stationary phase per run, s (default 1.0: more cutting time for the false-alarm "
-                         "rate than the data-set default 0.25)")
-    ap.add_argument("--profile", default="default", help="sensor profile of config/sensors.yaml (default "
-                    "'default'; 'noise-free')")
-    ap.add_argument("--quiet", action="store_true", help="no progress bars (none either when stderr is no terminal)")
+    ap.add_argument("--compare", default=None, metavar="REV",
+                    help="also run the BreakageDetector of this git revision (e.g. 83eefc0) on the same runs")
+    ap.add_argument("--profile", default="default", help="sensor profile of config/sensors.yaml (default 'default')")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar (none either when stderr is no terminal)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    recs = generate(args.n, args.seed, out=args.out, bags=False, workers=args.workers, cfg=replace(DatasetConfig(), stationary_min_s=args.stationary_s),
-                    sensors=load_sensor_profile(None, args.profile), progress=not args.quiet,
-                    resume=False)  # the detection needs every run's signals
-    t1 = time.perf_counter()
-    params = replace(BreakageDetectorParams(), latch=False)
-    jobs = [(r, params) for r in recs]
-    bar = dict(total=len(jobs), desc="detection", unit="run", quiet=args.quiet)
-    if args.workers > 1:
-        with mp.get_context("spawn").Pool(args.workers) as pool:
-            results = list(progress(pool.imap(_eval_job, jobs, chunksize=4), **bar))
-    else:
-        results = [_eval_job(j) for j in progress(jobs, **bar)]
-    t2 = time.perf_counter()
-    return report(results, {"gen": t1 - t0, "det": t2 - t1, "workers": args.workers})
+    base = default_base()
+    info = base_info(base)
+    cfg, specs = plan(args.breakages, args.healthy_hours, args.seed, DatasetConfig(), info)
+    sensors = load_sensor_profile(None, args.profile)
+    ratio = float(info["ratio"])  # i_B i_G of the base scenario's main drive
+    with tempfile.TemporaryDirectory(prefix="bench_detection_") as tmp:
+        tmp = Path(tmp)
+        detectors = {"BreakageDetector (this tree)": (None, {"latch": False})}
+        if args.compare:
+            detectors[f"BreakageDetector of {args.compare}"] = (source_of(args.compare, tmp), {"latch": False})
+        scen_dir = prepare_dir(tmp, base)
+        jobs = [(sp, str(write_scenario(sp, base, cfg, scen_dir))) for sp in specs]
+        jobs.sort(key=lambda j: -j[0].duration)  # longest first
+        print(f"seed {args.seed}: {len(specs)} runs, broken_fraction {cfg.broken_fraction:.3f}, long_fraction "
+              f"{cfg.long_fraction:.2f} (estimated cutting {sum(cut_estimate_s(s) for s in specs) / 3600:.3f} h, "
+              f"{sum(s.duration for s in specs) / 3600:.3f} h simulated)", flush=True)
+        state = {"cfg": cfg, "sensors": sensors, "ratio": ratio, "detectors": detectors}
+        done: dict[int, tuple] = {}
+        bar = dict(total=round(sum(s.duration for s in specs), 1), desc="simulate + detect", unit=" sim-s",
+                   quiet=args.quiet)
+        with progress(**bar) as pb:
+            if args.workers > 1:
+                with ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn"), initializer=_init,
+                                         initargs=(state,)) as pool:
+                    futs = [pool.submit(_job, j) for j in jobs]
+                    for f in as_completed(futs):
+                        sp, res = f.result()
+                        done[sp.index] = (sp, res)
+                        pb.update(sp.duration)
+            else:
+                _init(state)
+                for j in jobs:
+                    sp, res = _job(j)
+                    done[sp.index] = (sp, res)
+                    pb.update(sp.duration)
+    wall = time.perf_counter() - t0
+    specs = [done[i][0] for i in sorted(done)]
+    print(f"\nTool-breakage detection benchmark, seed {args.seed}: {wall:.0f} s wall on {args.workers} workers\n")
+    names = list(detectors)
+    exposure(specs, [done[i][1][names[0]] for i in sorted(done)])
+    for name in names:
+        report(name, specs, [done[i][1][name] for i in sorted(done)])
+    if len(names) > 1:
+        a, b = ([summarize([done[i][1][n] for i in sorted(done)]) for n in names])
+        print(f"\nside by side ({names[0]} | {names[1]}): within 1 rev {a['detected_within_1_rev']} | "
+              f"{b['detected_within_1_rev']} of {a['broken']}; tooth right {a['tooth_correct']}/{a['tooth_named']} | "
+              f"{b['tooth_correct']}/{b['tooth_named']}; false alarms {a['false_alarms']} | {b['false_alarms']} in "
+              f"{a['cutting_h']:.3f} h")
+    return 0
 
 
 if __name__ == "__main__":

@@ -6,33 +6,42 @@
 # or `mc-sim dataset --config config/diagnosis.yaml`.
 
 detector:
-  engage_center_deg: 270.0      # deg, tooth angle phi_i at the middle of the engagement arc (270: cutter axis centred on the workpiece, spec A.7)
-  lag_I_A_s: 0.006      # s, response lag of the spindle current to a tooth's load, time part [PROP]
-  lag_I_MF_s: 0.003      # s, response lag of the feed current to a tooth's load, time part [PROP]
-  lag_I_A_deg: 35.0       # deg, response lag of the spindle current, angle part (spindle angle) [PROP]
-  lag_I_MF_deg: 20.0       # deg, response lag of the feed current, angle part (spindle angle) [PROP]
-  drop_I_A_deg: -7.5       # deg, where a lost tooth shows in the spindle current: spindle angle past the tooth's engagement centre, angle part (names the tooth, pairs the channels) [PROP, fitted]
-  drop_I_A_s: 0.011      # s, the same, time part (times the spindle speed set point) [PROP, fitted]
-  drop_I_MF_deg: -32.5      # deg, where a lost tooth shows in the feed current, angle part [PROP, fitted]
-  drop_I_MF_s: 0.009      # s, the same, time part [PROP, fitted]
-  settle_spindle_s: 0.3        # s, suspension after a spindle speed set-point change [PROP]
-  settle_feed_s: 0.25       # s, suspension after a feed set-point change [PROP]
-  speed_tol: 0.02       # -, relative spindle speed error below which the spindle counts as settled
-  k_sigma: 4.5        # -, threshold in units of the learned residual scale [PROP]
-  rel_I_A: 0.4        # -, model-based threshold: fraction of the spindle cutting current [PROP]
-  rel_I_MF: 0.13       # -, model-based threshold: fraction of the feed cutting current [PROP]
-  k_combined: 1.2        # -, alarm also when the two channels' scores of the same tooth pass sum to at least this [PROP]
-  abs_min_I_A: 0.05       # A, smallest threshold, spindle current [PROP]
-  abs_min_I_MF: 0.01       # A, smallest threshold, feed current [PROP]
-  min_level_I_A: 0.2        # A, cutting current below which the spindle channel does not decide
-  min_level_I_MF: 0.05       # A, cutting current below which the feed channel does not decide
-  sigma_alpha: 0.02       # -, EWMA weight of a new |d| in the residual scale (per sector)
-  learn_rev: 1.0        # rev, revolutions of residuals that initialise the scale after the first arming
-  learn_sectors: 12         # -, residuals of a scale estimate: the last ones in the air, and the fewest at the first arming when no air estimate exists [PROP]
-  ref_suspect: 0.3        # -, one-revolution score of the reference sector above which the sector is also compared two revolutions back [PROP]
-  air_speed_tol: 0.003      # -, relative spindle speed error within which air sectors count for the noise estimate [PROP]
-  warn_ratio: 0.6        # -, score above which the status is WARN
-  latch: true       # -, stay in ERROR after the first detection (false: re-learn and go on; benchmarks count every alarm)
+  engage_center_deg: 270.0    # deg, tooth angle phi_i at the middle of the engagement arc (270: cutter axis centred on the workpiece, spec A.7)
+  lag_I_A_s: 0.006            # s, response lag of the spindle current to a tooth's load, time part [PROP]
+  lag_I_MF_s: 0.003           # s, response lag of the feed current to a tooth's load, time part [PROP]
+  lag_I_A_deg: 35.0           # deg, response lag of the spindle current, angle part (spindle angle) [PROP]
+  lag_I_MF_deg: 20.0          # deg, response lag of the feed current, angle part (spindle angle) [PROP]
+  drop_I_A_deg: -5.0          # deg, where a lost tooth shows in the spindle current: spindle angle past the tooth's engagement centre, angle part (names the tooth, pairs the channels) [PROP, fitted]
+  drop_I_A_s: 0.0105          # s, the same, time part (times the spindle speed set point) [PROP, fitted]
+  drop_I_MF_deg: -32.5        # deg, where a lost tooth shows in the feed current, angle part [PROP, fitted]
+  drop_I_MF_s: 0.009          # s, the same, time part [PROP, fitted]
+  settle_spindle_s: 0.3       # s, suspension after a spindle speed set-point change [PROP]
+  settle_feed_s: 0.25         # s, suspension after a feed set-point change [PROP]
+  speed_tol: 0.02             # -, relative spindle speed error below which the spindle counts as settled
+  k_sigma: 5.3                # -, threshold in units of the learned residual scale [PROP]
+  rel_I_A: 0.42               # -, model-based threshold: fraction of the spindle cutting current [PROP]
+  rel_I_MF: 0.13              # -, model-based threshold: fraction of the feed cutting current [PROP]
+  k_combined: 1.4             # -, alarm also when the two channels' scores of the same tooth pass sum to at least this [PROP]
+  abs_min_I_A: 0.05           # A, smallest threshold, spindle current [PROP]
+  abs_min_I_MF: 0.01          # A, smallest threshold, feed current [PROP]
+  min_level_I_A: 0.2          # A, cutting current below which the spindle channel does not decide
+  min_level_I_MF: 0.05        # A, cutting current below which the feed channel does not decide
+  sigma_alpha: 0.02           # -, EWMA weight of a new |d| in the residual scale (per sector; only with sigma_window = 0)
+  learn_rev: 1.0              # rev, revolutions of residuals that initialise the scale after the first arming
+  learn_sectors: 12           # -, residuals of a scale estimate: the last ones in the air, and the fewest at the first arming when no air estimate exists [PROP]
+  ref_suspect: 0.3            # -, one-revolution score of the reference sector above which the sector is also compared two revolutions back [PROP]
+  air_speed_tol: 0.003        # -, relative spindle speed error within which air sectors count for the noise estimate [PROP]
+  air_settle_s: 0.3           # s, air sectors (idle current, noise) count only when their whole history began at least this long after the spindle came within air_speed_tol of its set point: the field's flux-weakening transient goes on after the speed is on target (simulated MC5: idle current off by up to 1.2 A in the first 0.1 s, within 0.05 A after 0.3 s) [PROP, measured]
+  idle_I_A_0: 0.8414          # A, no-load model of the spindle current (idle current of the spindle at speed, no cut): I_0 = (idle_I_A_0 + idle_I_A_per_rpm n) max(1, n / idle_fw_rpm), n the spindle speed set point; the current at zero speed [PROP, fitted from simulated air runs of the MC5]
+  idle_I_A_per_rpm: 0.0005576 # A/rpm, no-load model: rise of the idle current with the spindle speed (viscous friction) [PROP, fitted]
+  idle_fw_rpm: 1053.0         # rpm, no-load model: spindle speed above which flux weakening raises the idle current in proportion to the speed [PROP, fitted]
+  idle_I_MF: 0.0              # A, feed current with the feed at rest, used when no air measurement exists (feed started during the spindle run-up) [PROP]
+  resp_f_I_A: 47.0            # Hz, corner of the spindle current's response to a tooth's load: the model-based threshold rel_I_A L is scaled by 1 / sqrt(1 + (f_tooth / resp_f_I_A)^2), f_tooth the tooth-passing frequency (anti-alias filter and drive loops attenuate the drop) [PROP, fitted]
+  resp_f_I_MF: 1000.0         # Hz, the same for the feed current (its drop relative to its level, which holds the table friction, was found flat up to 200 Hz) [PROP, fitted]
+  sigma_window: 200           # -, residuals of the running scale: median |d| of the last sigma_window sectors below the warning level (0: EWMA with sigma_alpha) [PROP]
+  name_margin: 2              # -, tooth naming: every tooth's passes from name_margin passes before the alarm's pass q0 to name_margin - 1 passes after q0 + z (about one revolution after the alarm) are compared with its pass one revolution before that span, in the spindle current averaged over one pitch centred where a lost tooth's drop shows (drop_I_A_*); the largest drop names the tooth [PROP]
+  warn_ratio: 0.6             # -, score above which the status is WARN
+  latch: true                 # -, stay in ERROR after the first detection (false: re-learn and go on; benchmarks count every alarm)
 
 # Data-set generator (mc-sim dataset); speeds with n z / 60 <= tooth_freq_max (1 kHz recording).
 dataset:

@@ -79,7 +79,8 @@ def test_report_fields_agree_with_the_labels(dataset, breakage_report, tmp_path)
     cut_h = sum(min(r["t_cut_end"], r["t_break"] or 1e9) - r["t_first_contact"] for r in labels) / 3600
     assert s["cutting_h"] == pytest.approx(cut_h, rel=1e-5)
     assert s["false_alarms_per_h_upper95"] == pytest.approx(2.995732 / cut_h, rel=1e-4)
-    assert set(rep["by"]) == {"z", "rpm", "a_p_mm", "noise_scale", "change"}
+    # the generator's format-2 conditions (radius, material, feed start in the run-up) are broken down too
+    assert set(rep["by"]) == {"z", "rpm", "a_p_mm", "noise_scale", "change", "radius_mm", "material", "feed_in_runup"}
     assert sum(g["runs"] for g in rep["by"]["rpm"]) == 4 and sum(g["broken"] for g in rep["by"]["z"]) == 2
     assert [r["snr_db"] is not None for r in rep["runs"]] == [r["broken"] for r in labels]
     assert sum(b["runs"] for b in rep["snr_curve"]) == 2

@@ -146,7 +146,8 @@ DATASET_KEYS = ("path", "seed", "n", "split", "runs_in_split", "test_fraction", 
                 "generator_format")
 
 #: label columns of ``mc-sim dataset`` kept as conditions of a run
-CONDITION_KEYS = ("z", "rpm", "rpm_after", "a_p_mm", "fz_mm", "noise_scale", "change", "t_change", "exit")
+CONDITION_KEYS = ("z", "rpm", "rpm_after", "a_p_mm", "fz_mm", "noise_scale", "change", "t_change", "exit",
+                  "radius_mm", "material", "feed_in_runup", "long")
 
 
 def truth_from_labels(row: Mapping[str, Any], snr: float | None = None) -> RunTruth:
@@ -400,10 +401,6 @@ def breakage_snr(data: Any, row: Mapping[str, Any]) -> float | None:
         return None
     from mc_sim_diag.bagio import BagError
 
-    t_b = float(row["t_break"])
-    rpm = float(row["rpm_after"]) if row.get("change") == "speed" and row.get("t_change") is not None \
-        and t_b > float(row["t_change"]) else float(row["rpm"])
-    T = 60.0 / rpm
     try:
         tt, fc = data.truth_t, data.truth_F_c
         sens = json.loads(data.metadata.get("mc_sim.sensors", "{}")).get("spindle.I_A")
@@ -415,17 +412,32 @@ def breakage_snr(data: Any, row: Mapping[str, Any]) -> float | None:
         return None
     if not sens:
         return None
+    return snr_of_breakage(row, tt, fc, t_i, i_a, m_m, ratio, float(sens["noise_rms"]), float(sens["lsb"]),
+                           float(sens.get("sample_rate", 1.0 / data.tick_period())))
+
+
+def snr_of_breakage(row: Mapping[str, Any], t_truth: np.ndarray, F_c: np.ndarray, t_i: np.ndarray, i_a: np.ndarray,
+                    m_m: np.ndarray, gear_ratio: float, noise_rms: float, lsb: float,
+                    sample_rate: float) -> float | None:
+    """SNR (linear) of the breakage of label row ``row`` from arrays: ground-truth times
+    ``t_truth`` (s, (n,)) and tooth forces ``F_c`` (N, (n, z)), the spindle current
+    ``i_a`` (A) and motor torque ``m_m`` (N m) at times ``t_i`` (s), the gear ratio i_B i_G,
+    and the current sensor's ``noise_rms`` and ``lsb`` (A) at ``sample_rate`` (Hz); None
+    when the revolution before the breakage is not covered or carries no torque."""
+    t_b = float(row["t_break"])
+    rpm = float(row["rpm_after"]) if row.get("change") == "speed" and row.get("t_change") is not None \
+        and t_b > float(row["t_change"]) else float(row["rpm"])
+    T = 60.0 / rpm
     tooth = int(row["tooth"])
     r_i = float(row["radius_mm"]) * 1e-3 + float(row["runout_um"][tooth - 1]) * 1e-6
-    m = (tt >= t_b - T) & (tt < t_b)
+    m = (t_truth >= t_b - T) & (t_truth < t_b)
     mi = (t_i >= t_b - T) & (t_i < t_b)
     if not m.any() or not mi.any() or not np.mean(m_m[mi]) > 0:
         return None
-    dM = float(np.mean(r_i * fc[m, tooth - 1]))
-    dI = dM / ratio * float(np.mean(i_a[mi])) / float(np.mean(m_m[mi]))
-    sigma = math.sqrt(float(sens["noise_rms"]) ** 2 + float(sens["lsb"]) ** 2 / 12.0)
-    n = T * float(sens.get("sample_rate", 1.0 / data.tick_period()))
-    return dI / (sigma / math.sqrt(n))
+    dM = float(np.mean(r_i * F_c[m, tooth - 1]))
+    dI = dM / gear_ratio * float(np.mean(i_a[mi])) / float(np.mean(m_m[mi]))
+    sigma = math.sqrt(noise_rms ** 2 + lsb ** 2 / 12.0)
+    return dI / (sigma / math.sqrt(T * sample_rate))
 
 
 def bag_of(root: Path, row: Mapping[str, Any]) -> Path:
@@ -504,7 +516,12 @@ def build_report(results: Sequence[RunResult], detector: str, params: Any, datas
           "a_p_mm": breakdown(results, "a_p_mm", _edges(cfg, "a_p_min_mm", "a_p_max_mm", 3, vals("a_p_mm"))),
           "noise_scale": breakdown(results, "noise_scale",
                                    _edges(cfg, "noise_scale_min", "noise_scale_max", 4, vals("noise_scale"))),
-          "change": breakdown(results, "change")}
+          "change": breakdown(results, "change"),
+          # conditions of the wider generator (format >= 2); empty groups are dropped below
+          "radius_mm": breakdown(results, "radius_mm",
+                                 _edges(cfg, "radius_min_mm", "radius_max_mm", 3, vals("radius_mm"))),
+          "material": breakdown(results, "material"),
+          "feed_in_runup": breakdown(results, "feed_in_runup")}
     runs = []
     for r in results:
         d = r.detected

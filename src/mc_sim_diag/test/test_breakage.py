@@ -93,7 +93,7 @@ def test_example2_breakage_found_within_one_revolution(noisy):
     st = det.status
     assert st.level == ERROR and "tooth 5" in st.message
     assert st.values["tooth"] == 5 and st.values["t_detect"] == pytest.approx(ev.t)
-    for k in ("score_I_A", "score_I_MF", "threshold_I_MF", "level_I_A", "idle_I_A"):
+    for k in ("score_I_A", "score_I_MF", "threshold_I_MF", "level_I_A", "idle_I_A", "idle_source_I_A"):
         assert k in st.values
 
 
@@ -110,13 +110,18 @@ def test_example1_quiet_through_entry_speed_and_feed_changes(noisy):
         for m in marks:
             if abs(t - m) < 5e-4:
                 states[m] = det.state
+                if m == 0.70:
+                    armed = det.status.values  # cutting at the first speed set point
     # idle in the air before the feed, monitoring through the entry transient (contact at
     # ~0.5 s, full engagement ~0.9 s), suspended after the spindle (1.1 s) and feed (1.4 s)
     # set-point changes, monitoring again at the end
     assert states == {0.35: "IDLE_SPINDLE", 0.45: "SUSPENDED", 0.70: "ARMED", 1.05: "ARMED", 1.20: "SUSPENDED",
                       1.45: "SUSPENDED", 1.69: "ARMED"}
     assert det.learned and det.status.level == OK and det.events == []
-    assert det.ch["spindle.I_A"].idle == pytest.approx(res.signals["spindle.I_A"][300:400].mean(), rel=0.1)
+    # the feed starts 0.23 s after the spindle is on speed, before the field has settled
+    # (air_settle_s): the idle current comes from the no-load model, near the air current
+    assert det.ch["spindle.I_A"].idle is None and armed["idle_source_I_A"] == "model"
+    assert armed["idle_I_A"] == pytest.approx(res.signals["spindle.I_A"][300:400].mean(), rel=0.1)
 
 
 @pytest.mark.parametrize("noisy", [False, True], ids=["exact", "sensor-model"])
