@@ -162,8 +162,12 @@ def main() -> None:
     try:
         for _ in range(args.repeat):
             for cfg in CONFIGS:
-                for name, server in versions.items():
-                    r = server.measure(args.n, args.seed, cfg)
+                got = {name: server.measure(args.n, args.seed, cfg) for name, server in versions.items()}
+                if len({round(r[0], 6) for r in got.values()}) > 1:  # at the first row, not after the whole run
+                    sys.exit(f"bench_dataset: --baseline {args.baseline} draws other runs than this tree (simulated "
+                             f"{got['before'][0]:.1f} s against {got['after'][0]:.1f} s for the same --n and "
+                             "--seed: another generator format), so the two cannot be compared side by side")
+                for name, r in got.items():
                     if (name, cfg) not in best or r[1] < best[name, cfg][1]:
                         best[name, cfg] = r
     finally:
@@ -181,7 +185,6 @@ def main() -> None:
         before = ""
         if args.baseline:
             b_sim, b_wall, b_cpu = best["before", cfg][:3]
-            assert abs(b_sim - sim) < 1e-6, "the versions ran different data sets"
             before = f"{b_wall:5.1f} s | {b_sim / b_wall:11.1f} | {b_cpu:5.1f} s | {b_sim / b_cpu:15.1f} | "
         print(f"{cfg[0]:>7} | {label(cfg):<24} | {sim:7.1f} s | {before}{wall:5.1f} s | {sim / wall:11.1f} | "
               f"{cpu:5.1f} s | {sim / cpu:15.1f} | {mb_h}")

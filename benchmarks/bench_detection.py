@@ -24,7 +24,6 @@ its conditions and SNR.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
 import multiprocessing as mp
 import subprocess
@@ -39,7 +38,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from mc_sim_core.progress import progress
-from mc_sim_diag.breakage import BreakageDetector
+from mc_sim_diag.detector import load_detector_class
 from mc_sim_diag.scoring import breakdown, evaluate_run, snr_curve, snr_of_breakage, summarize, truth_from_labels
 from mc_sim_bringup.dataset import DatasetConfig, base_info, default_base, draw_run, labels_row, \
     load_sensor_profile, prepare_dir, write_scenario
@@ -98,21 +97,9 @@ def _init(state: dict) -> None:
     global _W
     _W = SimpleNamespace(**state)
     _W.detectors = {}
-    for name, (src, overrides) in state["detectors"].items():
-        cls = _load_class(src)
+    for name, (spec, overrides) in state["detectors"].items():
+        cls = load_detector_class(spec, "bench_detection", "--compare")
         _W.detectors[name] = (cls, replace(cls.params_class(), **overrides))
-
-
-def _load_class(src: str | None):
-    """``BreakageDetector`` of the installed package (None) or of a source file."""
-    if src is None:
-        return BreakageDetector
-    name = "_breakage_" + Path(src).stem
-    spec = importlib.util.spec_from_file_location(name, src)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # dataclasses look the module up
-    spec.loader.exec_module(mod)
-    return mod.BreakageDetector
 
 
 def _job(job: tuple) -> tuple:
@@ -265,9 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     ratio = float(info["ratio"])  # i_B i_G of the base scenario's main drive
     with tempfile.TemporaryDirectory(prefix="bench_detection_") as tmp:
         tmp = Path(tmp)
-        detectors = {"BreakageDetector (this tree)": (None, {"latch": False})}
+        detectors = {"BreakageDetector (this tree)": ("tooth_breakage", {"latch": False})}
         if args.compare:
-            detectors[f"BreakageDetector of {args.compare}"] = (source_of(args.compare, tmp), {"latch": False})
+            detectors[f"BreakageDetector of {args.compare}"] = (f"{source_of(args.compare, tmp)}:BreakageDetector",
+                                                                {"latch": False})
         scen_dir = prepare_dir(tmp, base)
         jobs = [(sp, str(write_scenario(sp, base, cfg, scen_dir))) for sp in specs]
         jobs.sort(key=lambda j: -j[0].duration)  # longest first
