@@ -36,7 +36,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_graph import in_process, processes  # noqa: E402
 
 from mc_sim_bringup.engines.five_axis import FiveAxisEngine  # noqa: E402
-from mc_sim_bringup.machines.five_axis import evaluate, evaluation_window  # noqa: E402
+from mc_sim_bringup.machines.five_axis import evaluate  # noqa: E402
+from mc_sim_process.five_axis_path import evaluation_window  # noqa: E402
 from mc_sim_bringup.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -4,7 +4,7 @@ Run with ``.venv/bin/python benchmarks/five_axis_attribution.py [scenario ...]``
 ``make install``; default: S1, S1-matched and the five S3 attribution runs, about 20 s of
 wall time each). Every run is simulated in full with the five-axis engine (the node
 graph's scheme, which the graph equals bit for bit) and judged in its evaluation window,
-one revolution from ``t_eval`` (``mc_sim_bringup.machines.five_axis.evaluation_window``;
+one revolution from ``t_eval`` (``mc_sim_process.five_axis_path.evaluation_window``;
 the 1 s start ramp and the path's final stop are outside it, and the output says so).
 Per run: ball-bar dL and normal deviation d_n ranges, the disturbed tool marks of both
 planes grouped into clusters of path angle, and the commanded reversal angles of each
@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from mc_sim_bringup.engines.five_axis import FiveAxisEngine
-from mc_sim_bringup.machines.five_axis import angle_clusters, evaluate, evaluation_window
+from mc_sim_bringup.machines.five_axis import angle_clusters, evaluate
+from mc_sim_process.five_axis_path import evaluation_window
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_process.five_axis_path import commands, reversal_angles
 

@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from mc_sim_bringup.engines.five_axis import FiveAxisEngine
-from mc_sim_bringup.machines.five_axis import evaluation_window, reversal_steps
+from mc_sim_bringup.machines.five_axis import reversal_steps
+from mc_sim_process.five_axis_path import evaluation_window
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_process.five_axis_path import commands, reversal_angles
 

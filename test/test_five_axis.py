@@ -17,7 +17,8 @@ import yaml
 
 from graph_helpers import fresh_domain, read, run_graph
 from mc_sim_bringup.engines.five_axis import FiveAxisEngine
-from mc_sim_bringup.machines.five_axis import evaluate, evaluation_window
+from mc_sim_bringup.machines.five_axis import evaluate
+from mc_sim_process.five_axis_path import evaluation_window
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_core.errors import ConfigError
 from mc_sim_process.five_axis_path import ball_bar, commands, forward_kinematics, reversal_angles
@@ -26,11 +27,11 @@ ROOT = Path(__file__).resolve().parents[1]
 AXES = ("x", "y", "z", "b", "c")
 #: Coulomb friction and compensator offsets off, per axis model (the "ideal" machine of C.11.6)
 NO_FRICTION = {
-    "x": {"f_b": 0.0, "f_t": 0.0, "B_c": 0.0},
-    "y": {"f_b1": 0.0, "f_b2": 0.0, "f_t1": 0.0, "f_t2": 0.0, "B_c1": 0.0, "B_c2": 0.0},
-    "z": {"f_b1": 0.0, "f_b2": 0.0, "f_t1": 0.0, "f_t2": 0.0, "B_c1": 0.0, "B_c2": 0.0},
-    "b": {"f": 0.0, "B_c": 0.0},
-    "c": {"f": 0.0, "B_c": 0.0},
+    "x": {"f_b": 0.0, "f_t": 0.0, "B_c": 0.0, "tau_fc": 0.0},
+    "y": {"f_b1": 0.0, "f_b2": 0.0, "f_t1": 0.0, "f_t2": 0.0, "B_c1": 0.0, "B_c2": 0.0, "tau_fc1": 0.0, "tau_fc2": 0.0},
+    "z": {"f_b1": 0.0, "f_b2": 0.0, "f_t1": 0.0, "f_t2": 0.0, "B_c1": 0.0, "B_c2": 0.0, "tau_fc1": 0.0, "tau_fc2": 0.0},
+    "b": {"f": 0.0, "B_c": 0.0, "tau_fc": 0.0},
+    "c": {"f": 0.0, "B_c": 0.0, "tau_fc": 0.0},
 }
 
 

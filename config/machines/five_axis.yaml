@@ -21,7 +21,14 @@
 #   T_i = 0.02 s, tau_max = 0 (no torque limit: the ideal current loop of C.6).
 # Compensator: B_c = 10 um (X, Y, Z; per motor on Y, Z), 0.003 deg = 5.235987755982989e-05 rad
 #   (B, C); T_bc = 2 ms; mechanical backlash b_m = 0 (Table 2 has none).
-# Friction windows and stick ratio: spec §0 (stick_ratio 1.3, 1e-3 rad/s, 1e-6 m/s).
+# Friction compensation (spec C.6, revised): tau_fc, the NC's estimate of the Coulomb friction
+#   torque each motor sees, fed forward with the sign of the commanded direction and filtered
+#   by T_bc; the original setting matches it: f_b + k f_t = 0.5 + 0.012/(2 pi) * 250 = 0.97747
+#   N·m (X), f_bj + k f_tj = 0.5 + 0.012/(2 pi) * 150 = 0.78648 N·m per twin motor (Y, Z),
+#   f on B (15) and C (8). 0 switches it off.
+# Friction windows and stick ratio: spec §0 (stick_ratio 1.3; 1e-3 rad/s on the motors,
+#   1e-6 m/s on tables and guides; 1e-5 rad/s on the direct drives B and C, about 1 um/s at
+#   the TCP radius like the linear axes).
 
 machine: five_axis_trt
 description: table-tilting B/C five-axis machining center of paper C (Sato et al. 2014), twin-driven Y and Z
@@ -40,6 +47,7 @@ axes:
     c_i: 2.0e+4          # N·s/m, internal damping (axial zeta about 0.03) [PROP]
     b_m: 0.0             # m, mechanical backlash (dead zone) [PROP]
     B_c: 10.0e-6         # m, backlash compensation at the table [PROP]
+    tau_fc: 0.977464829275686  # N·m, friction compensation f_b + k f_t (matched) [PROP]
     v_eps: 1.0e-6        # m/s, Karnopp stick window, table (spec §0) [PROP]
     K_pp: 30.0           # 1/s, position loop gain [PROP]
     f_vc: 40.0           # Hz, velocity loop crossover (K_vp computed, see above) [PROP]
@@ -76,6 +84,8 @@ axes:
     b_m2: 0.0            # m, mechanical backlash, side 2 [PROP]
     B_c1: 10.0e-6        # m, backlash compensation, motor 1 [PROP]
     B_c2: 10.0e-6        # m, backlash compensation, motor 2 [PROP]
+    tau_fc1: 0.7864788975654116  # N·m, friction compensation f_b1 + k f_t1, motor 1 (matched) [PROP]
+    tau_fc2: 0.7864788975654116  # N·m, friction compensation f_b2 + k f_t2, motor 2 (matched) [PROP]
     K_pp: 30.0           # 1/s [PROP]
     f_vc: 40.0           # Hz [PROP]
     T_i: 0.02            # s [PROP]
@@ -111,6 +121,8 @@ axes:
     b_m2: 0.0            # m [PROP]
     B_c1: 10.0e-6        # m [PROP]
     B_c2: 10.0e-6        # m [PROP]
+    tau_fc1: 0.7864788975654116  # N·m, f_b1 + k f_t1 (matched) [PROP]
+    tau_fc2: 0.7864788975654116  # N·m, f_b2 + k f_t2 (matched) [PROP]
     K_pp: 30.0           # 1/s [PROP]
     f_vc: 40.0           # Hz [PROP]
     T_i: 0.02            # s [PROP]
@@ -126,13 +138,14 @@ axes:
     f: 15.0              # N·m, Coulomb friction torque [PROP]
     M_g: 196.0           # N·m, max gravity torque 200 kg * 9.81 * 0.10 m; > 0 restoring, < 0 overturning [PROP]
     B_c: 5.235987755982989e-05  # rad (= 0.003 deg), backlash compensation [PROP]
+    tau_fc: 15.0         # N·m, friction compensation = f (matched) [PROP]
     K_pp: 30.0           # 1/s [PROP]
     f_vc: 40.0           # Hz [PROP]
     T_i: 0.02            # s [PROP]
     tau_max: 0.0         # N·m [PROP]
     T_bc: 2.0e-3         # s [PROP]
     stick_ratio: 1.3     # - [PROP]
-    omega_eps: 1.0e-3    # rad/s [PROP]
+    omega_eps: 1.0e-5    # rad/s, direct drive: table stick window (spec §0, revised) [PROP]
 
   c:
     model: direct_drive_1dof
@@ -141,10 +154,11 @@ axes:
     f: 8.0               # N·m [PROP]
     M_g: 0.0             # N·m, no gravity torque about C [PROP]
     B_c: 5.235987755982989e-05  # rad (= 0.003 deg) [PROP]
+    tau_fc: 8.0          # N·m, friction compensation = f (matched) [PROP]
     K_pp: 30.0           # 1/s [PROP]
     f_vc: 40.0           # Hz [PROP]
     T_i: 0.02            # s [PROP]
     tau_max: 0.0         # N·m [PROP]
     T_bc: 2.0e-3         # s [PROP]
     stick_ratio: 1.3     # - [PROP]
-    omega_eps: 1.0e-3    # rad/s [PROP]
+    omega_eps: 1.0e-5    # rad/s, direct drive: table stick window (spec §0, revised) [PROP]

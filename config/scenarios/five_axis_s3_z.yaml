@@ -15,7 +15,7 @@ output:
   period: 1.0e-3
   storage: mcap
 axes:
-  x: {f_b: 0.0, f_t: 0.0, B_c: 0.0}
-  y: {f_b1: 0.0, f_b2: 0.0, f_t1: 0.0, f_t2: 0.0, B_c1: 0.0, B_c2: 0.0}
-  b: {f: 0.0, B_c: 0.0}
-  c: {f: 0.0, B_c: 0.0}
+  x: {f_b: 0.0, f_t: 0.0, B_c: 0.0, tau_fc: 0.0}
+  y: {f_b1: 0.0, f_b2: 0.0, f_t1: 0.0, f_t2: 0.0, B_c1: 0.0, B_c2: 0.0, tau_fc1: 0.0, tau_fc2: 0.0}
+  b: {f: 0.0, B_c: 0.0, tau_fc: 0.0}
+  c: {f: 0.0, B_c: 0.0, tau_fc: 0.0}

@@ -305,7 +305,9 @@ def five_axis_nc_topic(joints: tuple[str, ...] = FIVE_AXIS_JOINTS) -> Topic:
     fields = []
     for i, a in enumerate(joints):
         u, r = _unit(a)
-        fields.append(Field(f"position[{i}]", f"nc.{a}_set", u, f"{a} position set point at the tick (IK of the path)"))
+        what = " (physical right-hand table rotation b; a part program's B word is -b, ISO 841)" if a == "b" else ""
+        fields.append(Field(f"position[{i}]", f"nc.{a}_set", u, f"{a} position set point at the tick (IK of the "
+                            f"path){what}"))
     for i, a in enumerate(joints):
         u, r = _unit(a)
         fields.append(Field(f"velocity[{i}]", f"nc.{a}_rate", r, f"{a} set-point rate over the tick (secant to the "
@@ -318,9 +320,10 @@ def servo_topic(axis: str) -> Topic:
     u, _ = _unit(axis)
     p = f"feed_{axis}"
     return Topic(f"feed/{axis}/servo", "geometry_msgs/msg/Vector3Stamped", "", (), (
-        Field("vector.x", f"{p}.following_error", u, "following error: position command - actual position"),
+        Field("vector.x", f"{p}.following_error", u, "following error: vector.z - actual position at the stamp"),
         Field("vector.y", f"{p}.comp_offset", u, "backlash compensator offset at the table (motor 1 of a twin drive)"),
-        Field("vector.z", f"{p}.command", u, "position command q_ref at the stamp"),
+        Field("vector.z", f"{p}.command", u, "position command q_ref of the last servo step: the linear hold "
+              "sampled one servo step dt before the stamp (the set point of the stamp minus dt times the rate)"),
     ))
 
 

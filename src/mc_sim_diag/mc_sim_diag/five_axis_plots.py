@@ -21,9 +21,11 @@ metadata carries (``mc_sim.material``):
 * ``h_surface_map``: the unrolled surface (angle about the cone axis by z_W), every tool
   mark a line from the bottom to the upper plane, disturbed marks in red.
 
-Window: from the path's ``t_eval`` on (the start ramp left out, as the paper evaluates;
-a run that ends before it is shown whole), or the ``--window`` given; the figure titles
-say which window they show.
+Window: the run summary's, one revolution from the path's ``t_eval`` (the start ramp and
+the path's final stop left out, as the paper evaluates; a run that ends before ``t_eval``
+is shown whole), or the ``--window`` given; the figure titles say which window they
+show. Positions are the recorded ones minus each axis's static deflection at the start
+(the bag's ``reference``; the machine is referenced at rest, spec C.7).
 """
 
 from __future__ import annotations
@@ -55,8 +57,20 @@ def path_params(data: BagData) -> Any:
         raise BagError(data.path, f"no five-axis path parameters in the metadata (mc_sim.material): {exc}") from None
 
 
+def reference(data: BagData) -> np.ndarray:
+    """Each axis's static deflection at the start (5,), m or rad, from the bag metadata
+    (``mc_sim.material`` ``reference``): what the machine, referenced at rest, has in its
+    zero (spec C.7); zeros for a bag written before it was recorded."""
+    try:
+        ref = json.loads(data.metadata.get("mc_sim.material", "")).get("reference", {})
+    except (ValueError, AttributeError):
+        ref = {}
+    return np.array([float(ref.get(a, 0.0)) for a in JOINTS])
+
+
 def _axes(data: BagData, win: Window) -> tuple[np.ndarray, np.ndarray]:
-    """Sample times (s) and actual axis positions (n, 5) inside ``win``, on common ticks."""
+    """Sample times (s) and actual axis positions (n, 5) inside ``win``, on common ticks,
+    each minus its static deflection at the start (:func:`reference`)."""
     t = data.t("feed_x.position")
     q = [data["feed_x.position"]]
     for a in JOINTS[1:]:
@@ -65,7 +79,7 @@ def _axes(data: BagData, win: Window) -> tuple[np.ndarray, np.ndarray]:
             raise BagError(data.path, f"feed/{a}/joint_states and feed/x/joint_states are not on the same ticks")
         q.append(data[f"feed_{a}.position"])
     m = (t >= win[0]) & (t <= win[1])
-    return t[m], np.column_stack(q)[m]
+    return t[m], np.column_stack(q)[m] - reference(data)
 
 
 def _figure(nrows: int, height: float, polar: bool = False) -> tuple[Any, list[Any]]:
@@ -296,18 +310,20 @@ def fig_surface_map(data: BagData, p: Any, marks: Any, win: Window) -> Any:
 
 def build_five_axis_figures(data: BagData, *, window: Window | None = None, zoom: Window | None = None) -> dict:
     """The five-axis figures of ``data`` (see the module doc); ``zoom`` is not used."""
+    from mc_sim_process.five_axis_path import evaluation_window
+    from mc_sim_process.tool_marks import tool_marks_from_axes
+
     p = path_params(data)
     t_all = data.t("feed_x.position")
     if t_all.size < 2:
         raise BagError(data.path, "fewer than two samples of feed/x/joint_states")
     t_end = float(t_all[-1])
-    # from t_eval (the start ramp left out); a run that ends before it is shown whole
-    win = window or ((p.t_eval, t_end) if t_end > p.t_eval + 0.1 else (float(t_all[0]), t_end))
+    # the summary's window (one revolution from t_eval: the start ramp and the path's stop
+    # left out); a run that ends before t_eval is shown whole
+    win = window or (evaluation_window(p, t_end) if t_end > p.t_eval + 0.1 else (float(t_all[0]), t_end))
     t, q = _axes(data, win)
     if t.size < 2:
         raise BagError(data.path, f"window {win[0]:g}..{win[1]:g} s holds fewer than two samples")
-    from mc_sim_process.tool_marks import tool_marks_from_axes
-
     figs = {"a_ball_bar": fig_ball_bar(data, p, t, q, win), "b_tcp_deviation": fig_tcp_deviation(data, p, t, q, win),
             "c_following": fig_following(data, t_all, win)}
     marks = None

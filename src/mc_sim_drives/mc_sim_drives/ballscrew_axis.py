@@ -12,7 +12,9 @@ Friction is Karnopp (spec §0, :mod:`mc_sim_drives.friction`): Coulomb ``f_b`` +
 
 Servo (:mod:`mc_sim_drives.servo`): semi-closed loop, ``theta_fb = theta_m``;
 ``theta_ref = q_ref/k``; the compensator's ``B_c`` (m, at the table) becomes ``B_c/k`` rad;
-``K_vp = (J_m + M_t k^2) 2 pi f_vc``. ``F_load`` is a process force on the table, N, signed
+``K_vp = (J_m + M_t k^2) 2 pi f_vc``; the friction feed-forward ``tau_fc`` (N·m, the NC's
+estimate ``f_b + k f_t`` of the Coulomb friction the motor sees) is added to the torque
+command with the sign of the commanded direction. ``F_load`` is a process force on the table, N, signed
 along +x (a positive value opposes motion in +x).
 
 Decisions the spec leaves open: the optional mechanical backlash ``b_m`` (m) is a dead
@@ -21,10 +23,12 @@ contact (``b_m = 0`` in C.9: the dead zone is off). Integration is semi-implicit
 (symplectic) Euler at dt = 0.1 ms: controller and efforts from the old state, then the
 velocities, then the positions with the new velocities.
 
-Initial state (:func:`initial_state`): static equilibrium holding the command ``q0``:
-``theta_m = q0/k``, ``x_t = q0``, at rest, springs relaxed (with ``b_m > 0`` the nut sits
-in the middle of the gap), PI integrator 0, compensator offset 0 and no motion direction
-yet.
+Initial state (:func:`initial_state`): static equilibrium holding the offset command
+``q0 + s0 B_c/2`` of the first commanded direction ``s0`` (spec C.6, revised):
+``theta_m = (q0 + s0 B_c/2)/k``, ``x_t = k theta_m``, at rest, springs relaxed (with
+``b_m > 0`` the nut sits in the middle of the gap), ``s_dir = s0``, the compensator offset
+and the friction feed-forward at their levels, the PI integrator holding ``-tau_ff`` (the
+motor torque is 0). No static deflection (:func:`static_deflection` = 0).
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
-from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, comp_offset, dead_zone, direction_update, \
+from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, dead_zone, direction_update, first_order, \
     in_contact, omega_vc, signal_value, speed_pi
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
@@ -61,6 +65,8 @@ class BallscrewAxisParams(ServoParams):
     c_i: float = param("N·s/m", "internal (axial) damping of the screw-nut spring", ge=0)
     b_m: float = param("m", "mechanical backlash: dead-zone width of the screw-nut spring", ge=0)
     B_c: float = param("m", "backlash compensation value at the table", ge=0)
+    tau_fc: float = param("N·m", "friction compensation: the NC's estimate of the Coulomb friction torque at the "
+                          "motor, f_b + k f_t (0: off)", ge=0)
     v_eps: float = param("m/s", "Karnopp stick window of the table (spec §0)", gt=0)
 
 
@@ -73,8 +79,9 @@ STATE_NAMES: tuple[str, ...] = (
     "omega_ref",  # motor speed command from the position loop, rad/s
     "int_e",  # speed PI integrator (integral of the speed error), rad
     "delta_bc",  # backlash compensator offset, motor angle, rad
+    "tau_ff",  # friction compensation feed-forward, N·m
+    "s_ff",  # direction of the last non-zero speed command omega_ref (-1, +1; 0 before any motion)
     "s_dir",  # direction of the last non-zero commanded velocity (-1, +1; 0 before any motion)
-    "s_first",  # direction of the first commanded motion (0 before it)
     "F_a",  # screw-nut force on the table, N
     "tau_f_m",  # friction torque on the motor, N·m
     "F_f_t",  # friction force on the table, N
@@ -92,8 +99,9 @@ STATE_NAMES: tuple[str, ...] = (
     OMEGA_REF,
     INT_E,
     DELTA_BC,
+    TAU_FF,
+    S_FF,
     S_DIR,
-    S_FIRST,
     F_A,
     TAU_F_M,
     F_F_T,
@@ -117,13 +125,16 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     vt = s[V_T]
 
     # servo: direction memory, compensator, P position loop, PI speed loop
-    direction_update(s, S_DIR, S_FIRST, v)
-    d = comp_offset(s[DELTA_BC], s[S_DIR], s[S_FIRST], p.B_c * (TWO_PI / p.lead), p.T_bc, dt)
+    direction_update(s, S_DIR, v)
+    d = first_order(s[DELTA_BC], s[S_DIR] * (0.5 * p.B_c * (TWO_PI / p.lead)), p.T_bc, dt)
     s[DELTA_BC] = d
     w_ref = p.K_pp * (q_ref * (TWO_PI / p.lead) + d - theta)
     s[OMEGA_REF] = w_ref
+    direction_update(s, S_FF, w_ref)
+    ff = first_order(s[TAU_FF], s[S_FF] * p.tau_fc, p.T_bc, dt)
+    s[TAU_FF] = ff
     K_vp = (p.J_m + p.M_t * k * k) * (TWO_PI * p.f_vc)
-    tau = speed_pi(s, INT_E, w_ref, omega, K_vp, p.T_i, p.tau_max, dt)
+    tau = speed_pi(s, INT_E, w_ref, omega, K_vp, p.T_i, ff, p.tau_max, dt)
     s[TAU] = tau
 
     # mechanics, symplectic Euler
@@ -197,16 +208,25 @@ def velocity_gain(params: BallscrewAxisParams) -> float:
     return (params.J_m + params.M_t * k * k) * omega_vc(params)
 
 
-def initial_state(params: BallscrewAxisParams, q0: float, dt: float) -> np.ndarray:
-    """Static equilibrium holding the command ``q0`` (m): see the module docstring.
-
-    ``dt`` is not needed at rest (kept for the signature shared by the axis models).
-    """
+def initial_state(params: BallscrewAxisParams, q0: float, s0: float) -> np.ndarray:
+    """Static equilibrium holding the offset command of the first direction ``s0`` (-1, 0,
+    +1) at the command ``q0`` (m): see the module docstring."""
+    p = params
+    k = lead_ratio(p)
     s = np.zeros(N_STATES)
-    s[THETA_M] = q0 / lead_ratio(params)
-    s[X_T] = q0
+    s[S_DIR] = s[S_FF] = s0
+    s[DELTA_BC] = s0 * 0.5 * p.B_c / k
+    s[TAU_FF] = s0 * p.tau_fc
+    s[THETA_M] = q0 / k + s[DELTA_BC]
+    s[X_T] = k * s[THETA_M]
+    s[INT_E] = -s[TAU_FF] * p.T_i / velocity_gain(p)
     s[Q_REF] = q0
     return s
+
+
+def static_deflection(params: BallscrewAxisParams) -> float:
+    """Table position at the start equilibrium minus the offset command (m): 0, no gravity."""
+    return 0.0
 
 
 def mechanics_matrices(params: BallscrewAxisParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -265,7 +285,7 @@ def axis_signals(prefix: str, state: np.ndarray, params: BallscrewAxisParams) ->
     ``command`` (m), ``command_velocity`` (m/s), ``position`` = x_t (m), ``velocity`` (m/s),
     ``following_error`` = command - position (m), ``comp_offset`` (compensator offset at
     the table, m), ``theta_m`` (rad), ``omega_m`` (rad/s), ``omega_ref`` (rad/s), ``tau``
-    (N·m), ``servo_error`` = theta_ref + Delta_bc - theta_m (rad), ``F_a`` (N),
+    (N·m), ``tau_ff`` (friction feed-forward, N·m), ``servo_error`` = theta_ref + Delta_bc - theta_m (rad), ``F_a`` (N),
     ``F_f_t`` (N).
     """
     s = np.asarray(state).T  # (N,) or, for a recorded (n, N) matrix, (N, n): s[i] is one state
@@ -281,6 +301,7 @@ def axis_signals(prefix: str, state: np.ndarray, params: BallscrewAxisParams) ->
         f"{prefix}.omega_m": signal_value(s[OMEGA_M]),
         f"{prefix}.omega_ref": signal_value(s[OMEGA_REF]),
         f"{prefix}.tau": signal_value(s[TAU]),
+        f"{prefix}.tau_ff": signal_value(s[TAU_FF]),
         f"{prefix}.servo_error": signal_value(s[Q_REF] / k + s[DELTA_BC] - s[THETA_M]),
         f"{prefix}.F_a": signal_value(s[F_A]),
         f"{prefix}.F_f_t": signal_value(s[F_F_T]),
@@ -295,5 +316,6 @@ class BallscrewAxis(AxisModel):
     VELOCITY = V_T
     check_step = staticmethod(check_step)
     _initial_state = staticmethod(initial_state)
+    _static_deflection = staticmethod(static_deflection)
     _advance_ramp = staticmethod(advance_ramp)
     _signals = staticmethod(axis_signals)

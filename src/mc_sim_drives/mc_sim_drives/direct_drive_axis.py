@@ -12,11 +12,15 @@ along +axis (a positive value opposes motion in +axis).
 
 Servo (:mod:`mc_sim_drives.servo`) on the table encoder: ``theta_fb = theta`` and the
 speed feedback is the table speed; ``theta_ref = q_ref`` (rad); ``B_c`` in rad;
-``K_vp = J 2 pi f_vc``. Semi-implicit (symplectic) Euler at dt = 0.1 ms.
+``K_vp = J 2 pi f_vc``; the friction feed-forward ``tau_fc`` (N·m, the NC's estimate of
+``f``) is added to the torque command with the sign of the commanded direction. Semi-implicit (symplectic) Euler at dt = 0.1 ms.
 
-Initial state (:func:`initial_state`): static equilibrium holding the command ``q0``
-(rad): ``theta = q0`` at rest, the PI integrator pre-charged with the holding torque
-``tau = M_g sin(q0)`` (so that friction carries nothing at the start).
+Initial state (:func:`initial_state`): static equilibrium holding the offset command
+``q0 + s0 B_c/2`` of the first commanded direction ``s0`` (spec C.6, revised): ``theta``
+on it at rest, ``s_dir = s0``, the feed-forward at ``s0 tau_fc``, the PI integrator
+pre-charged with the holding torque ``tau = M_g sin(theta)`` minus the feed-forward (so
+that friction carries nothing at the start). The table encoder closes the loop and the
+integrator holds the gravity torque: no static deflection (:func:`static_deflection` = 0).
 """
 
 from __future__ import annotations
@@ -30,7 +34,8 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
-from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, comp_offset, direction_update, omega_vc, signal_value, speed_pi
+from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, direction_update, first_order, omega_vc, \
+    signal_value, speed_pi
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
 MODEL_NAME = "direct_drive_1dof"
@@ -45,6 +50,8 @@ class DirectDriveAxisParams(ServoParams):
     f: float = param("N·m", "Coulomb friction torque", ge=0)
     M_g: float = param("N·m", "maximum gravity torque M g l (> 0 restoring, < 0 overturning, 0 for C)")
     B_c: float = param("rad", "backlash compensation value", ge=0)
+    tau_fc: float = param("N·m", "friction compensation: the NC's estimate of the Coulomb friction torque f (0: off)",
+                          ge=0)
 
 
 STATE_NAMES: tuple[str, ...] = (
@@ -54,8 +61,9 @@ STATE_NAMES: tuple[str, ...] = (
     "omega_ref",  # speed command from the position loop, rad/s
     "int_e",  # speed PI integrator (integral of the speed error), rad
     "delta_bc",  # backlash compensator offset, rad
+    "tau_ff",  # friction compensation feed-forward, N·m
+    "s_ff",  # direction of the last non-zero speed command omega_ref (0 before any motion)
     "s_dir",  # direction of the last non-zero commanded velocity (0 before any motion)
-    "s_first",  # direction of the first commanded motion (0 before it)
     "tau_g",  # gravity torque M_g sin(theta), N·m
     "tau_f",  # friction torque, N·m
     "q_ref",  # last axis command, rad
@@ -70,8 +78,9 @@ STATE_NAMES: tuple[str, ...] = (
     OMEGA_REF,
     INT_E,
     DELTA_BC,
+    TAU_FF,
+    S_FF,
     S_DIR,
-    S_FIRST,
     TAU_G,
     TAU_F,
     Q_REF,
@@ -90,12 +99,15 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     theta = s[THETA]
     omega = s[OMEGA]
 
-    direction_update(s, S_DIR, S_FIRST, v)
-    d = comp_offset(s[DELTA_BC], s[S_DIR], s[S_FIRST], p.B_c, p.T_bc, dt)
+    direction_update(s, S_DIR, v)
+    d = first_order(s[DELTA_BC], s[S_DIR] * (0.5 * p.B_c), p.T_bc, dt)
     s[DELTA_BC] = d
     w_ref = p.K_pp * (q_ref + d - theta)
     s[OMEGA_REF] = w_ref
-    tau = speed_pi(s, INT_E, w_ref, omega, p.J * (TWO_PI * p.f_vc), p.T_i, p.tau_max, dt)
+    direction_update(s, S_FF, w_ref)
+    ff = first_order(s[TAU_FF], s[S_FF] * p.tau_fc, p.T_bc, dt)
+    s[TAU_FF] = ff
+    tau = speed_pi(s, INT_E, w_ref, omega, p.J * (TWO_PI * p.f_vc), p.T_i, ff, p.tau_max, dt)
     s[TAU] = tau
 
     tg = p.M_g * math.sin(theta)
@@ -153,18 +165,27 @@ def velocity_gain(params: DirectDriveAxisParams) -> float:
     return params.J * omega_vc(params)
 
 
-def initial_state(params: DirectDriveAxisParams, q0: float, dt: float) -> np.ndarray:
-    """Static equilibrium holding the command ``q0`` (rad), gravity torque pre-charged in the
-    PI integrator. ``dt`` is not needed at rest (kept for the shared signature)."""
+def initial_state(params: DirectDriveAxisParams, q0: float, s0: float) -> np.ndarray:
+    """Static equilibrium holding the offset command of the first direction ``s0`` (-1, 0,
+    +1) at the command ``q0`` (rad), the gravity torque pre-charged in the PI integrator."""
     p = params
     s = np.zeros(N_STATES)
-    s[THETA] = q0
-    tg = p.M_g * math.sin(q0)
+    s[S_DIR] = s[S_FF] = s0
+    s[DELTA_BC] = s0 * 0.5 * p.B_c
+    s[TAU_FF] = s0 * p.tau_fc
+    s[THETA] = q0 + s[DELTA_BC]
+    tg = p.M_g * math.sin(s[THETA])
     s[TAU_G] = tg
     s[TAU] = tg
-    s[INT_E] = tg * p.T_i / velocity_gain(p)
+    s[INT_E] = (tg - s[TAU_FF]) * p.T_i / velocity_gain(p)
     s[Q_REF] = q0
     return s
+
+
+def static_deflection(params: DirectDriveAxisParams) -> float:
+    """Table angle at the start equilibrium minus the offset command (rad): 0 (table encoder,
+    the integrator holds the gravity torque)."""
+    return 0.0
 
 
 def mechanics_matrices(params: DirectDriveAxisParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -216,7 +237,7 @@ def axis_signals(prefix: str, state: np.ndarray, params: DirectDriveAxisParams) 
     ``command`` (rad), ``command_velocity`` (rad/s), ``position`` = table angle (rad),
     ``velocity`` (rad/s), ``following_error`` = command - position (rad), ``comp_offset``
     (rad), ``theta_m`` (rad, = the table angle: direct drive), ``omega_m`` (rad/s),
-    ``omega_ref`` (rad/s), ``tau`` (N·m), ``servo_error`` = command + Delta_bc - theta
+    ``omega_ref`` (rad/s), ``tau`` (N·m), ``tau_ff`` (friction feed-forward, N·m), ``servo_error`` = command + Delta_bc - theta
     (rad), ``tau_g`` (N·m), ``tau_f`` (N·m).
     """
     s = np.asarray(state).T  # (N,) or, for a recorded (n, N) matrix, (N, n): s[i] is one state
@@ -231,6 +252,7 @@ def axis_signals(prefix: str, state: np.ndarray, params: DirectDriveAxisParams) 
         f"{prefix}.omega_m": signal_value(s[OMEGA]),
         f"{prefix}.omega_ref": signal_value(s[OMEGA_REF]),
         f"{prefix}.tau": signal_value(s[TAU]),
+        f"{prefix}.tau_ff": signal_value(s[TAU_FF]),
         f"{prefix}.servo_error": signal_value(s[Q_REF] + s[DELTA_BC] - s[THETA]),
         f"{prefix}.tau_g": signal_value(s[TAU_G]),
         f"{prefix}.tau_f": signal_value(s[TAU_F]),
@@ -245,5 +267,6 @@ class DirectDriveAxis(AxisModel):
     VELOCITY = OMEGA
     check_step = staticmethod(check_step)
     _initial_state = staticmethod(initial_state)
+    _static_deflection = staticmethod(static_deflection)
     _advance_ramp = staticmethod(advance_ramp)
     _signals = staticmethod(axis_signals)

@@ -11,7 +11,8 @@ watched by sim_clock). ``process/load`` is subscribed only when ``load_axes`` na
 its force components x, y, z load the axes of those names (the MC5: ``[x]``); a machine
 without a cutting process leaves it empty. ``kinematics`` (:data:`KINEMATICS_TABLE`, e.g.
 ``cone_frustum`` with its ``path.*`` parameters) adds the machine's ground truth from the
-forward kinematics of the actual axis positions at the tick (``truth/tcp``,
+forward kinematics of the actual axis positions at the tick, each minus its static
+deflection at the start (the machine referenced at rest: Z's sag) (``truth/tcp``,
 ``truth/tool_axis``, ``truth/ball_bar``), published before the axes' topics.
 
 Axis faults (:mod:`mc_sim_process.axis_faults`: backlash growth, friction and compensator
@@ -67,7 +68,7 @@ class AxisModel:
     signals: Callable[[str, Any, Any], dict[str, float]]  # (axis, state, params) -> named signals
     current: str | None  # the measured current signal ``feed_<a>.<current>``, or None
     v_max: Callable[[Any], float]  # largest set-point rate (m/s or rad/s)
-    start: bool = False  # starts in static equilibrium at ``feed_<a>.start`` (wrapper keyword q0)
+    start: bool = False  # starts at rest at ``feed_<a>.start``, direction ``feed_<a>.start_direction`` (q0, s0)
 
 
 def _servo_axis(name: str, topics: Callable[[str], tuple[Topic, ...]]) -> AxisModel:
@@ -149,8 +150,13 @@ class FeedAxesNode(LockstepParticipant):
             if entry.start:
                 declare(self, f"feed_{a}.start", 0.0, f"start position of axis {a} (m, or rad for a rotary axis): it "
                         "starts at rest in static equilibrium holding it (the NC's first set point)")
+                declare(self, f"feed_{a}.start_direction", 0, f"first commanded direction of axis {a} (-1, 0 or "
+                        "1, from the path): its backlash and friction compensators start at that direction's level")
                 q0 = number(self, f"feed_{a}.start", unit="m or rad")
-                drive = entry.wrapper(params, self.dt, src, "dt", q0=q0)
+                s0 = self.get_parameter(f"feed_{a}.start_direction").value
+                if isinstance(s0, bool) or s0 not in (-1, 0, 1):
+                    raise ConfigError(src, f"feed_{a}.start_direction", f"expected -1, 0 or 1, got {s0!r}")
+                drive = entry.wrapper(params, self.dt, src, "dt", q0=q0, s0=s0)
             else:
                 drive = entry.wrapper(params, self.dt, src, "dt")
             drive.advance_ramp(0, 0.0, 0.0, 0.0)  # load the compiled kernel now, not in the first tick (0 steps)
@@ -186,7 +192,8 @@ class FeedAxesNode(LockstepParticipant):
         mapping = {f.name: self.get_parameter(f"path.{f.name}").value for f in fields(cls)}
         params = cls.from_config({k: v for k, v in mapping.items() if v is not None}, src, "path")
         order = [hosted.index(a) for a in joints]
-        self.truth = (params, named(fn_spec), order, [TopicPublisher(self, tp) for tp in named(topics_spec)])
+        ref = [ax.drive.static_deflection for ax in self.axes]  # the machine is referenced at rest (C.7)
+        self.truth = (params, named(fn_spec), order, [TopicPublisher(self, tp) for tp in named(topics_spec)], ref)
 
     def _init_faults(self, src: str) -> None:
         """The scenario's axis faults (``timeline``), ``inject_fault`` and the events publisher."""
@@ -275,8 +282,8 @@ class FeedAxesNode(LockstepParticipant):
             if statuses:
                 self.pub_events.publish(pack_diagnostic_array(t_ns, statuses))
         if self.truth is not None:
-            params, fn, order, pubs = self.truth
-            q = [np.array([out[i][f"feed_{self.axes[i].name}.position"]]) for i in order]
+            params, fn, order, pubs, ref = self.truth
+            q = [np.array([out[i][f"feed_{self.axes[i].name}.position"] - ref[i]]) for i in order]
             truth = {k: float(v[0]) for k, v in fn(params, *q).items()}
             for pub in pubs:
                 pub.publish(t_ns, truth)

@@ -55,6 +55,13 @@ def axis_model(params: Any) -> type:
     return entry_of(params).model
 
 
+def static_deflections(axes: dict[str, Any]) -> dict[str, float]:
+    """Each axis's static deflection at the start equilibrium (m or rad; Z's gravity sag,
+    0 elsewhere with the C.9 values), which a machine referenced at rest has in its zero:
+    the evaluation subtracts it from the actual positions (spec C.7, revised)."""
+    return {a: float(entry_of(p).module.static_deflection(p)) for a, p in axes.items()}
+
+
 def parse_five_axis_axes(data: Any, source: str, prefix: str = "axes") -> dict[str, Any]:
     """Validated parameters per axis from an already parsed ``axes`` mapping (see
     :func:`load_five_axis_axes`); messages name ``<prefix>.<axis>.<key>``."""

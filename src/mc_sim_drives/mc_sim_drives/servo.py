@@ -3,25 +3,30 @@
 Per motor, in motor-angle units (rad), evaluated in this order every step ``dt``:
 
 1. **Direction memory** (:func:`direction_update`). ``s_dir`` is the direction (-1 or +1)
-   of the last non-zero commanded axis velocity ``v``; a zero ``v`` keeps it. Before the
-   first motion ``s_dir = 0``. ``s_first`` is the direction of the first motion (set once).
-2. **Backlash compensator** (:func:`comp_offset`). The offset ``Delta_bc`` follows the
-   target ``(s_dir - s_first) * B_c/2`` through ``T_bc Delta' + Delta = target`` (implicit
-   Euler, ``Delta += dt/(T_bc + dt) (target - Delta)``); ``T_bc = 0`` is a pure step.
-
-   *Decision (documented here, spec C.6 leaves it open):* spec C.6 writes the target as
-   ``s_dir B_c/2`` with ``s_dir`` initialised to the first motion direction "so that there
-   is no step at the start". The axes start in static equilibrium at the commanded
-   position ``q0`` (offset 0), and the first motion direction is not known then. So the
-   target is shifted by the constant ``s_first B_c/2``: it is 0 until the first commanded
-   reversal, and every commanded reversal steps it by ``±B_c`` exactly as C.6 says. The
-   shift only moves the axis reference by the constant ``B_c/2``.
+   of the last non-zero commanded axis velocity ``v``; a zero ``v`` keeps it. It starts at
+   the axis's first commanded direction ``s0``, known from the path (spec C.6, revised
+   start state); ``s0 = 0`` (an axis that never moves) leaves it 0 until the first motion.
+2. **Backlash compensator** and **friction compensation** (:func:`first_order`). The
+   offset ``Delta_bc`` follows the target ``s_dir B_c/2`` and the friction feed-forward
+   ``tau_ff`` the target ``s_dir tau_fc`` through ``T_bc x' + x = target`` (implicit Euler,
+   ``x += dt/(T_bc + dt) (target - x)``; ``T_bc = 0`` is a pure step). Every commanded
+   reversal steps the position command by ``+-B_c`` and the feed-forward by ``+-2 tau_fc``.
    ``B_c`` is configured at the table (m for linear axes, rad for rotary axes); a linear
-   axis converts it to motor angle with ``theta = x/k``, ``k = lead/(2 pi)``.
+   axis converts it to motor angle with ``theta = x/k``, ``k = lead/(2 pi)``. ``tau_fc``
+   is the NC's estimate of the Coulomb friction torque the motor sees (``f_b + k f_t`` on a
+   ball screw, per motor of a twin drive, ``f`` on a direct drive); 0 switches it off.
+
+   *Start state (spec C.6, revised):* both start at their level for ``s0``
+   (``Delta_bc = s0 B_c/2``, ``tau_ff = s0 tau_fc``), the axis at rest in static
+   equilibrium at the offset command with the PI integrator holding the load minus the
+   feed-forward (so the motor torque is the holding torque): no step at the start, and the
+   symmetric levels ``+-B_c/2`` from the first tick. (A real NC's one-sided offset, 0 or
+   ``B_c`` relative to its homing direction, is this with the machine zero shifted by
+   ``B_c/2``; it is not offered.)
 3. **Position P loop**: ``omega_ref = K_pp (theta_ref + Delta_bc - theta_fb)``, with
    ``theta_ref = q_ref/k`` for linear axes and the table angle for rotary axes.
-4. **Speed PI loop** (:func:`speed_pi`):
-   ``tau = K_vp [(omega_ref - omega) + (1/T_i) int (omega_ref - omega) dt]``. The current
+4. **Speed PI loop** (:func:`speed_pi`) plus the friction feed-forward:
+   ``tau = K_vp [(omega_ref - omega) + (1/T_i) int (omega_ref - omega) dt] + tau_ff``. The current
    loop is ideal (torque = command). ``tau_max > 0`` limits the torque symmetrically to
    ``±tau_max`` with clamping anti-windup (the integrator is frozen while the output is
    limited and the error drives further into the limit); ``tau_max = 0`` means no limit.
@@ -87,43 +92,39 @@ def omega_vc(params: Any) -> float:
 # --------------------------------------------------------------------------------------
 
 
-def _direction_impl(s, i_dir, i_first, v):  # type: ignore[no-untyped-def]
-    """Direction memory: ``s[i_dir]`` = sign of the last non-zero ``v``; ``s[i_first]`` the first."""
-    d = s[i_dir]
+def _direction_impl(s, i_dir, v):  # type: ignore[no-untyped-def]
+    """Direction memory: ``s[i_dir]`` = sign of the last non-zero ``v`` (kept through zero)."""
     if v > 0.0:
-        d = 1.0
+        s[i_dir] = 1.0
     elif v < 0.0:
-        d = -1.0
-    s[i_dir] = d
-    if s[i_first] == 0.0:
-        s[i_first] = d
+        s[i_dir] = -1.0
 
 
 #: Direction memory update, for inlining.
 direction_update = inline_kernel(_direction_impl)
 
 
-def _offset_impl(delta, s_dir, s_first, B_c, T_bc, dt):  # type: ignore[no-untyped-def]
-    """New compensator offset (same unit as ``B_c``): target ``(s_dir - s_first) B_c/2``
-    through the first-order filter ``T_bc`` (implicit Euler; ``T_bc = 0``: the target)."""
-    target = 0.5 * B_c * (s_dir - s_first)
-    if T_bc > 0.0:
-        return delta + (dt / (T_bc + dt)) * (target - delta)
+def _first_order_impl(x, target, T, dt):  # type: ignore[no-untyped-def]
+    """New value of ``x`` following ``target`` through ``T x' + x = target`` (implicit Euler;
+    ``T = 0``: the target). The compensator offset and the friction feed-forward."""
+    if T > 0.0:
+        return x + (dt / (T + dt)) * (target - x)
     return target
 
 
-#: Backlash compensator offset update, for inlining.
-comp_offset = inline_kernel(_offset_impl)
+#: First-order follower of the compensator offset and the friction feed-forward, for inlining.
+first_order = inline_kernel(_first_order_impl)
 
 
-def _speed_pi_impl(s, i_int, w_ref, omega, K_vp, T_i, tau_max, dt):  # type: ignore[no-untyped-def]
-    """Speed PI with optional symmetric torque limit and clamping anti-windup.
+def _speed_pi_impl(s, i_int, w_ref, omega, K_vp, T_i, ff, tau_max, dt):  # type: ignore[no-untyped-def]
+    """Speed PI plus the torque feed-forward ``ff`` (N·m), with optional symmetric torque
+    limit on the sum and clamping anti-windup.
 
     Uses the integrator ``s[i_int]`` (integral of the speed error, rad) from the start of
     the step, then integrates it. Returns the motor torque, N·m.
     """
     e = w_ref - omega
-    u = K_vp * (e + s[i_int] * (1.0 / T_i))
+    u = K_vp * (e + s[i_int] * (1.0 / T_i)) + ff
     if tau_max > 0.0:
         if u > tau_max:
             if e < 0.0:
@@ -172,7 +173,8 @@ class AxisModel(DriveModel):
     """Interface shared by the five-axis axis models (ball screw, twin drive, direct drive).
 
     Subclasses set ``STATE_NAMES``, ``check_step`` (static), ``POSITION`` / ``VELOCITY``
-    (state indices of the axis position and velocity), ``_initial_state(params, q0, dt)``,
+    (state indices of the axis position and velocity), ``_initial_state(params, q0, s0)``,
+    ``_static_deflection(params)``,
     ``_advance_ramp(s, p, n, q0, v, load, dt)`` (kernel) and ``_signals(prefix, state,
     params)`` (static).
 
@@ -182,22 +184,37 @@ class AxisModel(DriveModel):
         source, key: origin of ``dt`` for error messages.
         q0: commanded start position (m, or rad for rotary axes): the model starts in static
             equilibrium holding it.
+        s0: the axis's first commanded direction (-1, 0 or +1, from the path): the
+            compensator and the friction feed-forward start at its level.
     """
 
     POSITION: int = -1
     VELOCITY: int = -1
     _initial_state: Callable[..., np.ndarray]
+    _static_deflection: Callable[..., float]
     _advance_ramp: Callable[..., None]
     _signals: Callable[..., dict]
 
-    def __init__(self, params: Any, dt: float, source: str = "<arguments>", key: str = "dt", q0: float = 0.0) -> None:
+    def __init__(self, params: Any, dt: float, source: str = "<arguments>", key: str = "dt", q0: float = 0.0,
+                 s0: float = 0.0) -> None:
         if isinstance(q0, bool) or not isinstance(q0, (int, float)) or not math.isfinite(q0):
             raise ConfigError(source, "q0", f"start position must be a finite number, got {q0!r}")
+        if s0 not in (-1, 0, 1) or isinstance(s0, bool):
+            raise ConfigError(source, "s0", f"start direction must be -1, 0 or 1, got {s0!r}")
         self.q0 = float(q0)
+        self.s0 = float(s0)
         super().__init__(params, dt, source, key)
 
     def _initial(self) -> None:
-        self.state = type(self)._initial_state(self.params, self.q0, self.dt)
+        self.state = type(self)._initial_state(self.params, self.q0, float(self.s0))
+
+    @property
+    def static_deflection(self) -> float:
+        """The axis position at the start equilibrium minus the offset command it holds (m or
+        rad): the static deflection under gravity a machine referenced at rest has in its
+        zero (Z's sag; 0 on X, Y and the table-encoder axes B, C), removed by the
+        evaluation (spec C.7, revised reference state)."""
+        return type(self)._static_deflection(self.params)
 
     def advance_ramp(self, n: int, q0: float, v: float, load: float = 0.0) -> None:
         """``n`` steps following the linear-hold command ``q_ref = q0 + v*k*dt`` (k = 1..n).

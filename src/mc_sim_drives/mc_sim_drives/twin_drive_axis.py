@@ -14,7 +14,9 @@ Nuts ``y_n1,2 = q_t -/+ d_t2 psi``, guide carriages ``y_g1,2 = q_t -/+ d_t1 psi`
 Each motor has its own servo loop and its own backlash compensator
 (:mod:`mc_sim_drives.servo`, semi-closed: ``theta_fb = theta_mj``), both fed the same axis
 command; ``K_vpj = (J_mj + (M_t/2) k^2) 2 pi f_vc``; ``B_cj`` (m at the table) becomes
-``B_cj/k`` rad. Motor j's position loop gain is ``K_ppj`` if set (> 0: a servo mismatch,
+``B_cj/k`` rad; motor j's friction feed-forward ``tau_fcj`` (N·m, the NC's estimate
+``f_bj + k f_tj`` of the Coulomb friction it sees) is added to its torque command with the
+sign of the commanded direction. Motor j's position loop gain is ``K_ppj`` if set (> 0: a servo mismatch,
 an axis fault), else the axis's ``K_pp``. The axis position passed to the forward
 kinematics is ``q_t``; the yaw's effect on the TCP is left out (optional in C.5).
 ``F_load`` is a process force on the driven part, N, signed along +axis (a positive value
@@ -38,13 +40,17 @@ Decisions the spec leaves open (all values in the YAML):
   spring j (default 0).
 * Semi-implicit (symplectic) Euler at dt = 0.1 ms.
 
-Initial state (:func:`initial_state`): static equilibrium holding the command ``q0``:
-both motors at ``q0/k`` (semi-closed loop: the feedback sits on the command), at rest.
+Initial state (:func:`initial_state`): static equilibrium holding the offset command of
+the first commanded direction ``s0`` (spec C.6, revised): motor j at ``q0/k + Delta_bcj``,
+``Delta_bcj = s0 B_cj/(2k)`` (semi-closed loop: the feedback sits on the command), at rest,
+``s_dir = s0``, the friction feed-forwards at ``s0 tau_fcj``.
 Each screw carries half of the gravity load ``F_aj = -M_t g_axis/2`` (the yaw balance
 needs equal forces), so screw j is pre-deflected by ``F_aj/K_aj`` (plus ``b_mj/2`` when it
 has backlash); the driven part hangs at ``q_t = q0 - (delta_1 + delta_2)/2`` with yaw
 ``psi = (delta_1 - delta_2)/(2 d_t2)``; the PI integrators are pre-charged with the
-holding torques ``tau_j = k F_aj``. Without gravity everything is relaxed at ``q_t = q0``
+holding torques ``tau_j = k F_aj`` minus the feed-forwards. The static deflection of the
+driven part's centre, ``-(delta_1 + delta_2)/2`` (Z: the sag ``M_t g / (K_a1 + K_a2)``
+below the motors' command), is :func:`static_deflection`. Without gravity everything is relaxed at ``q_t = q0``
 (with ``b_mj > 0`` the nuts sit in the middle of their gaps).
 """
 
@@ -60,7 +66,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
-from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, comp_offset, dead_zone, direction_update, \
+from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, dead_zone, direction_update, first_order, \
     in_contact, omega_vc, signal_value, speed_pi
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
@@ -96,6 +102,10 @@ class TwinDriveAxisParams(ServoParams):
     b_m2: float = param("m", "mechanical backlash of screw-nut pair 2 (dead-zone width)", ge=0)
     B_c1: float = param("m", "backlash compensation value of motor 1, at the table", ge=0)
     B_c2: float = param("m", "backlash compensation value of motor 2, at the table", ge=0)
+    tau_fc1: float = param("N·m", "friction compensation of motor 1: the NC's estimate of its Coulomb friction "
+                           "torque, f_b1 + k f_t1 (0: off)", ge=0)
+    tau_fc2: float = param("N·m", "friction compensation of motor 2: the NC's estimate of its Coulomb friction "
+                           "torque, f_b2 + k f_t2 (0: off)", ge=0)
     K_pp1: float = param("1/s", "position loop gain of motor 1 (a servo mismatch); 0: the axis's K_pp", ge=0,
                          default=0.0)
     K_pp2: float = param("1/s", "position loop gain of motor 2 (a servo mismatch); 0: the axis's K_pp", ge=0,
@@ -119,8 +129,11 @@ STATE_NAMES: tuple[str, ...] = (
     "int_e2",  # speed PI integrator, motor 2, rad
     "delta_bc1",  # compensator offset, motor 1 angle, rad
     "delta_bc2",  # compensator offset, motor 2 angle, rad
+    "tau_ff1",  # friction compensation feed-forward, motor 1, N·m
+    "tau_ff2",  # friction compensation feed-forward, motor 2, N·m
+    "s_ff1",  # direction of the last non-zero speed command omega_ref_1 (0 before any motion)
+    "s_ff2",  # direction of the last non-zero speed command omega_ref_2 (0 before any motion)
     "s_dir",  # direction of the last non-zero commanded velocity (0 before any motion)
-    "s_first",  # direction of the first commanded motion (0 before it)
     "F_a1",  # screw-nut force 1 on the driven part, N
     "F_a2",  # screw-nut force 2 on the driven part, N
     "tau_f_m1",  # friction torque on motor 1, N·m
@@ -148,8 +161,11 @@ STATE_NAMES: tuple[str, ...] = (
     INT_E2,
     DELTA_BC1,
     DELTA_BC2,
+    TAU_FF1,
+    TAU_FF2,
+    S_FF1,
+    S_FF2,
     S_DIR,
-    S_FIRST,
     F_A1,
     F_A2,
     TAU_F_M1,
@@ -179,11 +195,13 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     wpsi = s[OMEGA_PSI]
 
     # servo: direction memory, one compensator + P + PI per motor, same axis command
-    direction_update(s, S_DIR, S_FIRST, v)
-    d1 = comp_offset(s[DELTA_BC1], s[S_DIR], s[S_FIRST], p.B_c1 * (TWO_PI / p.lead), p.T_bc, dt)
-    d2 = comp_offset(s[DELTA_BC2], s[S_DIR], s[S_FIRST], p.B_c2 * (TWO_PI / p.lead), p.T_bc, dt)
+    direction_update(s, S_DIR, v)
+    sd = s[S_DIR]
+    d1 = first_order(s[DELTA_BC1], sd * (0.5 * p.B_c1 * (TWO_PI / p.lead)), p.T_bc, dt)
+    d2 = first_order(s[DELTA_BC2], sd * (0.5 * p.B_c2 * (TWO_PI / p.lead)), p.T_bc, dt)
     s[DELTA_BC1] = d1
     s[DELTA_BC2] = d2
+
     th_ref = q_ref * (TWO_PI / p.lead)
     kp1 = p.K_pp1 if p.K_pp1 > 0.0 else p.K_pp
     kp2 = p.K_pp2 if p.K_pp2 > 0.0 else p.K_pp
@@ -191,10 +209,16 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     wr2 = kp2 * (th_ref + d2 - th2)
     s[OMEGA_REF_1] = wr1
     s[OMEGA_REF_2] = wr2
+    direction_update(s, S_FF1, wr1)
+    direction_update(s, S_FF2, wr2)
+    ff1 = first_order(s[TAU_FF1], s[S_FF1] * p.tau_fc1, p.T_bc, dt)
+    ff2 = first_order(s[TAU_FF2], s[S_FF2] * p.tau_fc2, p.T_bc, dt)
+    s[TAU_FF1] = ff1
+    s[TAU_FF2] = ff2
     Mk2 = 0.5 * p.M_t * k * k
     wvc = TWO_PI * p.f_vc
-    tau1 = speed_pi(s, INT_E1, wr1, w1, (p.J_m1 + Mk2) * wvc, p.T_i, p.tau_max, dt)
-    tau2 = speed_pi(s, INT_E2, wr2, w2, (p.J_m2 + Mk2) * wvc, p.T_i, p.tau_max, dt)
+    tau1 = speed_pi(s, INT_E1, wr1, w1, (p.J_m1 + Mk2) * wvc, p.T_i, ff1, p.tau_max, dt)
+    tau2 = speed_pi(s, INT_E2, wr2, w2, (p.J_m2 + Mk2) * wvc, p.T_i, ff2, p.tau_max, dt)
     s[TAU_1] = tau1
     s[TAU_2] = tau2
 
@@ -291,26 +315,46 @@ def velocity_gains(params: TwinDriveAxisParams) -> tuple[float, float]:
     return (p.J_m1 + Mk2) * w, (p.J_m2 + Mk2) * w
 
 
-def initial_state(params: TwinDriveAxisParams, q0: float, dt: float) -> np.ndarray:
-    """Static equilibrium holding the command ``q0`` (m), gravity included: see the module
-    docstring. ``dt`` is not needed at rest (kept for the shared signature)."""
+def _screw_deflections(p: TwinDriveAxisParams) -> tuple[float, float, float]:
+    """Each screw's gravity share ``F`` (N, yaw balance) and the deflections ``k theta_mj -
+    y_nj`` (m) it causes at rest (plus half the backlash gap in its direction)."""
+    F = -0.5 * p.M_t * p.g_axis
+    sgn = 1.0 if F > 0.0 else (-1.0 if F < 0.0 else 0.0)
+    return F, F / p.K_a1 + sgn * 0.5 * p.b_m1, F / p.K_a2 + sgn * 0.5 * p.b_m2
+
+
+def initial_state(params: TwinDriveAxisParams, q0: float, s0: float) -> np.ndarray:
+    """Static equilibrium holding the offset command of the first direction ``s0`` (-1, 0,
+    +1) at the command ``q0`` (m), gravity included: see the module docstring."""
     p = params
     k = lead_ratio(p)
-    F = -0.5 * p.M_t * p.g_axis  # each screw's share of the gravity load (yaw balance)
-    sgn = 1.0 if F > 0.0 else (-1.0 if F < 0.0 else 0.0)
-    delta1 = F / p.K_a1 + sgn * 0.5 * p.b_m1  # k theta_m1 - y_n1
-    delta2 = F / p.K_a2 + sgn * 0.5 * p.b_m2
+    F, delta1, delta2 = _screw_deflections(p)
     s = np.zeros(N_STATES)
-    s[THETA_M1] = s[THETA_M2] = q0 / k
-    s[Q_T] = q0 - 0.5 * (delta1 + delta2)
-    s[PSI] = (delta1 - delta2) / (2.0 * p.d_t2)
+    s[S_DIR] = s[S_FF1] = s[S_FF2] = s0
+    s[DELTA_BC1] = s0 * 0.5 * p.B_c1 / k
+    s[DELTA_BC2] = s0 * 0.5 * p.B_c2 / k
+    s[TAU_FF1] = s0 * p.tau_fc1
+    s[TAU_FF2] = s0 * p.tau_fc2
+    s[THETA_M1] = q0 / k + s[DELTA_BC1]
+    s[THETA_M2] = q0 / k + s[DELTA_BC2]
+    n1, n2 = k * s[THETA_M1] - delta1, k * s[THETA_M2] - delta2  # the nuts
+    s[Q_T] = 0.5 * (n1 + n2)
+    s[PSI] = (n2 - n1) / (2.0 * p.d_t2)
     s[F_A1] = s[F_A2] = F
     K1, K2 = velocity_gains(p)
     s[TAU_1] = s[TAU_2] = k * F
-    s[INT_E1] = k * F * p.T_i / K1
-    s[INT_E2] = k * F * p.T_i / K2
+    s[INT_E1] = (k * F - s[TAU_FF1]) * p.T_i / K1
+    s[INT_E2] = (k * F - s[TAU_FF2]) * p.T_i / K2
     s[Q_REF] = q0
     return s
+
+
+def static_deflection(params: TwinDriveAxisParams) -> float:
+    """Position of the driven part's centre at the start equilibrium minus the offset
+    command (m): ``-(delta_1 + delta_2)/2``, Z's sag under gravity (0 without gravity).
+    With unequal compensator values the offset command is the mean of both motors'."""
+    _, delta1, delta2 = _screw_deflections(params)
+    return -0.5 * (delta1 + delta2)
 
 
 def mechanics_matrices(params: TwinDriveAxisParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -380,7 +424,7 @@ def axis_signals(prefix: str, state: np.ndarray, params: TwinDriveAxisParams) ->
     (m/s), ``following_error`` = command - position (m), ``comp_offset`` (motor 1's
     compensator offset at the table, m), ``yaw`` (rad), ``yaw_rate`` (rad/s), and per
     motor j = 1, 2: ``theta_mj`` (rad), ``omega_mj`` (rad/s), ``omega_ref_j`` (rad/s),
-    ``tau_j`` (N·m), ``servo_error_j`` = theta_ref + Delta_bcj - theta_mj (rad),
+    ``tau_j`` (N·m), ``tau_ff_j`` (friction feed-forward, N·m), ``servo_error_j`` = theta_ref + Delta_bcj - theta_mj (rad),
     ``comp_offset_j`` (m), ``F_aj`` (N); ``F_f_t`` (N, guides' Coulomb/stick force).
     """
     s = np.asarray(state).T  # (N,) or, for a recorded (n, N) matrix, (N, n): s[i] is one state
@@ -397,13 +441,14 @@ def axis_signals(prefix: str, state: np.ndarray, params: TwinDriveAxisParams) ->
         f"{prefix}.yaw_rate": signal_value(s[OMEGA_PSI]),
         f"{prefix}.F_f_t": signal_value(s[F_F_T]),
     }
-    for j, (th, w, wr, tau, dlt, fa) in enumerate(
-        ((THETA_M1, OMEGA_M1, OMEGA_REF_1, TAU_1, DELTA_BC1, F_A1),
-         (THETA_M2, OMEGA_M2, OMEGA_REF_2, TAU_2, DELTA_BC2, F_A2)), start=1):
+    for j, (th, w, wr, tau, dlt, fa, ff) in enumerate(
+        ((THETA_M1, OMEGA_M1, OMEGA_REF_1, TAU_1, DELTA_BC1, F_A1, TAU_FF1),
+         (THETA_M2, OMEGA_M2, OMEGA_REF_2, TAU_2, DELTA_BC2, F_A2, TAU_FF2)), start=1):
         out[f"{prefix}.theta_m{j}"] = signal_value(s[th])
         out[f"{prefix}.omega_m{j}"] = signal_value(s[w])
         out[f"{prefix}.omega_ref_{j}"] = signal_value(s[wr])
         out[f"{prefix}.tau_{j}"] = signal_value(s[tau])
+        out[f"{prefix}.tau_ff_{j}"] = signal_value(s[ff])
         out[f"{prefix}.servo_error_{j}"] = signal_value(th_ref + s[dlt] - s[th])
         out[f"{prefix}.comp_offset_{j}"] = signal_value(s[dlt] * k)
         out[f"{prefix}.F_a{j}"] = signal_value(s[fa])
@@ -418,5 +463,6 @@ class TwinDriveAxis(AxisModel):
     VELOCITY = V_T
     check_step = staticmethod(check_step)
     _initial_state = staticmethod(initial_state)
+    _static_deflection = staticmethod(static_deflection)
     _advance_ramp = staticmethod(advance_ramp)
     _signals = staticmethod(axis_signals)

@@ -27,7 +27,7 @@ DT = 1e-4  # the proposed servo step of spec C.9
 TICK = 10  # steps per 1 ms command interval (spec C.4)
 
 #: Coulomb friction and compensator fields, zeroed for the linear servo response.
-NONLINEAR = ("f_b", "f_t", "f", "f_b1", "f_b2", "f_t1", "f_t2", "B_c", "B_c1", "B_c2")
+NONLINEAR = ("f_b", "f_t", "f", "f_b1", "f_b2", "f_t1", "f_t2", "B_c", "B_c1", "B_c2", "tau_fc", "tau_fc1", "tau_fc2")
 
 #: A typical axis speed per axis (C.3 table: X 36 mm/s, Y 30 mm/s, Z 3.2 mm/s, B 2 deg/s, C 34 deg/s).
 SPEED = {"x": 0.01, "y": 0.01, "z": 0.002, "b": math.radians(2.0), "c": math.radians(34.0)}
@@ -52,8 +52,9 @@ def linear(p: Any, **changes: float) -> Any:
 
 def triangle(p: Any, v: float, T: float, dt: float = DT, q0: float = 0.0) -> tuple[Any, np.ndarray]:
     """Command ``q0 + v t`` for ``T`` s, then back at ``-v`` for ``T`` s (one commanded
-    reversal), fed as 1 ms linear holds. Returns the model and the axis position after each tick."""
-    m = axis_model(p)(p, dt, q0=q0)
+    reversal), fed as 1 ms linear holds; the axis starts in the first direction (its
+    compensators at +-B_c/2, spec C.6). Returns the model and the axis position after each tick."""
+    m = axis_model(p)(p, dt, q0=q0, s0=int(np.sign(v)))
     c = int(round(1e-3 / dt))
     n = int(round(T / 1e-3))
     out = []
@@ -130,11 +131,17 @@ def test_stiffest_modes_from_the_linearised_matrices(axes: dict[str, Any]) -> No
 @pytest.mark.parametrize("axis,q0", [("x", 0.05), ("y", -0.068), ("z", 0.0599), ("b", math.radians(25.0)),
                                      ("c", 1.87)])
 @pytest.mark.parametrize("friction", [True, False])
-def test_static_equilibrium_start(axes: dict[str, Any], axis: str, q0: float, friction: bool) -> None:
-    """Held command at rest over 1 s: no start transient above 0.1 um / 0.1 urad, without
-    friction too (nothing is held by stiction then)."""
+@pytest.mark.parametrize("s0", [0, 1, -1])
+def test_static_equilibrium_start(axes: dict[str, Any], axis: str, q0: float, friction: bool, s0: int) -> None:
+    """Held command at rest over 1 s, in either start direction (the compensators at their
+    levels): no start transient above 0.1 um / 0.1 urad, without friction too (nothing is
+    held by stiction then); the static deflection is Z's sag only."""
     p = axes[axis] if friction else linear(axes[axis])
-    m = axis_model(p)(p, DT, q0=q0)
+    m = axis_model(p)(p, DT, q0=q0, s0=s0)
+    B_c = p.B_c if hasattr(p, "B_c") else p.B_c1
+    expect = -0.5 * p.M_t * abs(p.g_axis) * (1 / p.K_a1 + 1 / p.K_a2) / 2 if axis == "z" else 0.0
+    assert m.static_deflection == pytest.approx(expect, rel=1e-12, abs=0.0)
+    assert m.position == pytest.approx(q0 + s0 * B_c / 2 + m.static_deflection, rel=1e-12)
     x0 = m.position
     drift = 0.0
     for _ in range(1000):
@@ -253,7 +260,13 @@ def test_reversal_step_is_Bc_minus_friction_lost_motion(axes: dict[str, Any]) ->
     # "original setting, no large error": B_c = b_m + 2 f_t/K_a leaves no step
     step, tr = reversal_step(dataclasses.replace(p, B_c=lost), SPEED["x"])
     assert abs(step) < 0.01e-6
-    assert np.max(np.abs(tr)) > 5e-6  # a transient quadrant glitch (Coulomb torque swing) remains
+    # at this abrupt reversal (10 mm/s to -10 mm/s in one tick) the matched friction
+    # feed-forward of the C.9 machine file halves the transient of the Coulomb torque swing
+    # against the speed loop (the path's smooth reversals: test/test_five_axis.py)
+    _, tr_off = reversal_step(dataclasses.replace(p, B_c=lost, tau_fc=0.0), SPEED["x"])
+    print(f"abrupt X reversal, matched B_c: transient {np.max(np.abs(tr)) * 1e6:.2f} um with the feed-forward, "
+          f"{np.max(np.abs(tr_off)) * 1e6:.2f} um without")
+    assert np.max(np.abs(tr)) < 0.5 * np.max(np.abs(tr_off))
     # mechanical backlash: a dead zone of b_m in the screw-nut spring
     pb = dataclasses.replace(p, b_m=4e-6)
     step, _ = reversal_step(pb, SPEED["x"])
@@ -285,29 +298,72 @@ def test_rotary_reversal_step_is_Bc(axes: dict[str, Any], axis: str) -> None:
 
 @pytest.mark.parametrize("first", [1.0, -1.0])
 def test_compensator_pure_step_and_direction_memory(axes: dict[str, Any], first: float) -> None:
-    """T_bc = 0: the offset steps by exactly B_c at each commanded reversal; the direction
-    memory starts at the first motion (no step at the start, also after a held command)."""
+    """Spec C.6 (revised start state), T_bc = 0: an axis started in its first direction has
+    the offset +-B_c/2 in place at rest and sits on the offset command (no step at the
+    first motion); a stop keeps the direction; each commanded reversal is a pure step of
+    B_c, in one step. An axis whose first direction is not known (s0 = 0) has no offset
+    until it first moves, then half a step."""
     p = linear(axes["x"], B_c=10e-6, T_bc=0.0)
-    m = bx.BallscrewAxis(p, DT)
-    m.advance(500, 0.0)  # held command first: no direction yet
-    assert m.value("s_dir") == 0.0 and m.value("delta_bc") == 0.0
+    m = bx.BallscrewAxis(p, DT, q0=0.0, s0=first)
+    assert m.value("s_dir") == first
+    assert m.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2, rel=1e-12)
+    assert m.position == pytest.approx(first * p.B_c / 2, rel=1e-12)  # equilibrium at the offset command
+    m.advance(500, 0.0)
+    assert m.position == pytest.approx(first * p.B_c / 2, rel=1e-9) and abs(m.velocity) < 1e-12
     v = first * SPEED["x"]
-    m.advance_ramp(1, 0.0, v)
-    assert m.value("s_dir") == m.value("s_first") == first
-    assert m.signals("x")["x.comp_offset"] == 0.0  # no step at the start
-    m.advance_ramp(2999, v * DT, v)
-    assert m.signals("x")["x.comp_offset"] == 0.0
+    m.advance_ramp(3000, 0.0, v)
+    assert m.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2, rel=1e-12)
     m.advance(100, v * 0.3)  # a stop (zero velocity) keeps the direction
-    assert m.value("s_dir") == first and m.signals("x")["x.comp_offset"] == 0.0
+    assert m.value("s_dir") == first and m.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2)
     m.advance_ramp(1, v * 0.3, -v)  # commanded reversal: a pure step of B_c, in one step
-    assert m.signals("x")["x.comp_offset"] == pytest.approx(-first * p.B_c, rel=1e-12)
+    assert m.signals("x")["x.comp_offset"] == pytest.approx(-first * p.B_c / 2, rel=1e-12)
     m.advance_ramp(4999, v * 0.3 - v * DT, -v)
-    # the table follows the stepped command: settled (time constant 1/K_pp) it is B_c further
-    # along the new direction than the ramp alone (following error -v/K_pp + v dt) puts it
+    # the table follows the stepped command: settled (time constant 1/K_pp) it is B_c/2 further
+    # along the new direction than the ramp alone (following error -v/K_pp + v dt, and the
+    # screw's deflection under the guides' viscous force c_t v / K_a) puts it
     q_ref = v * 0.3 - v * 0.5
-    assert m.position - (q_ref + v / p.K_pp - v * DT) == pytest.approx(-first * p.B_c, rel=0.01)
-    m.advance_ramp(1, v * 0.3 - v * 0.5, v)  # second reversal: back to 0
-    assert m.signals("x")["x.comp_offset"] == 0.0
+    ramp_alone = q_ref + v / p.K_pp - v * DT + p.c_t * v / p.K_a
+    assert m.position - ramp_alone == pytest.approx(-first * p.B_c / 2, rel=1e-3)
+    m.advance_ramp(1, v * 0.3 - v * 0.5, v)  # second reversal: back
+    assert m.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2, rel=1e-12)
+    unknown = bx.BallscrewAxis(p, DT)
+    unknown.advance(500, 0.0)
+    assert unknown.value("s_dir") == 0.0 and unknown.signals("x")["x.comp_offset"] == 0.0
+    unknown.advance_ramp(1, 0.0, v)
+    assert unknown.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2, rel=1e-12)
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "b"])
+def test_friction_feed_forward_carries_the_coulomb_friction(axes: dict[str, Any], axis: str) -> None:
+    """Spec C.6 (revised): in steady motion the matched feed-forward tau_fc = f_b + k f_t
+    (per twin motor; f on B) carries the Coulomb friction, so the speed PI's integrator holds
+    only the viscous part; it switches with the speed command's sign at the reversal,
+    filtered by T_bc, and starts at the first direction's level with the integrator holding
+    its opposite (the motor torque at rest is the holding torque)."""
+    p = dataclasses.replace(axes[axis], **({"M_g": 0.0} if axis == "b" else {}))
+    fc = p.tau_fc if hasattr(p, "tau_fc") else p.tau_fc1
+    name = "tau_ff" if hasattr(p, "tau_fc") else "tau_ff1"
+    integ = "int_e" if hasattr(p, "tau_fc") else "int_e1"
+    m = axis_model(p)(p, DT, q0=0.0, s0=1)
+    assert m.value(name) == fc
+    tau0 = m.value("tau") if hasattr(p, "tau_fc") else m.value("tau_1")
+    assert tau0 == 0.0
+    v = SPEED[axis]
+    m.advance_ramp(20000, 0.0, v)
+    K_vp = entry_of(p).module.velocity_gain(p) if hasattr(p, "tau_fc") else tw.velocity_gains(p)[0]
+    pi_part = m.value(integ) * K_vp / p.T_i
+    if axis == "x":
+        viscous = p.c_b * v / bx.lead_ratio(p) + bx.lead_ratio(p) * p.c_t * v
+    elif axis == "y":
+        viscous = p.c_b1 * v / tw.lead_ratio(p) + tw.lead_ratio(p) * p.c_t1 * v
+    else:
+        viscous = p.c * v
+    assert m.value(name) == pytest.approx(fc, rel=1e-12)
+    assert pi_part == pytest.approx(viscous, rel=0.02)  # Coulomb carried by the feed-forward
+    m.advance_ramp(1, v * 2.0, -v)
+    assert m.value(name) == fc  # the speed command still points the old way
+    m.advance_ramp(3000, v * 2.0 - v * DT, -v)
+    assert m.value(name) == pytest.approx(-fc, rel=1e-9)
 
 
 @pytest.mark.parametrize("axis", AXIS_NAMES)
@@ -333,14 +389,15 @@ def test_compensator_step_settles_with_1_over_Kpp(axes: dict[str, Any], axis: st
 def test_compensator_filter(axes: dict[str, Any]) -> None:
     """T_bc = 2 ms: first-order approach of the B_c step (implicit Euler)."""
     p = linear(axes["x"], B_c=10e-6)
-    m = bx.BallscrewAxis(p, DT)
+    m = bx.BallscrewAxis(p, DT, s0=1)
     m.advance_ramp(1000, 0.0, 0.01)
+    assert m.signals("x")["x.comp_offset"] == pytest.approx(p.B_c / 2, rel=1e-12)
     m.advance_ramp(1, 0.01 * 0.1, -0.01)
     a = DT / (p.T_bc + DT)
-    assert m.signals("x")["x.comp_offset"] == pytest.approx(-p.B_c * a, rel=1e-9)
+    assert m.signals("x")["x.comp_offset"] == pytest.approx(p.B_c / 2 - p.B_c * a, rel=1e-9)
     m.advance_ramp(19, 0.01 * 0.1 - 0.01 * DT, -0.01)  # t = T_bc after the reversal
-    assert m.signals("x")["x.comp_offset"] == pytest.approx(-p.B_c * (1 - (1 - a) ** 20), rel=1e-9)
-    assert -m.signals("x")["x.comp_offset"] / p.B_c == pytest.approx(1 - math.exp(-1), abs=0.01)
+    assert m.signals("x")["x.comp_offset"] == pytest.approx(p.B_c / 2 - p.B_c * (1 - (1 - a) ** 20), rel=1e-9)
+    assert (p.B_c / 2 - m.signals("x")["x.comp_offset"]) / p.B_c == pytest.approx(1 - math.exp(-1), abs=0.01)
 
 
 # --------------------------------------------------------------------------------------
@@ -361,12 +418,13 @@ def test_twin_drive_symmetric_stays_without_yaw(axes: dict[str, Any], axis: str)
 
 
 def test_twin_drive_unequal_compensators_yaw_the_part(axes: dict[str, Any]) -> None:
-    """Only motor 2 compensates: after the reversal nut 2 is B_c2 further along the new
-    direction than nut 1, so the driven part yaws by about B_c2 / (2 d_t2)."""
+    """Only motor 2 compensates: after the reversal nut 2 is B_c2/2 further along the new
+    direction than nut 1 (before it, B_c2/2 along the old one), so the driven part yaws
+    by about -B_c2 / (4 d_t2)."""
     p = linear(axes["y"], B_c2=10e-6)
     m, _ = triangle(p, SPEED["y"], 0.6)
-    assert m.value("psi") == pytest.approx(-p.B_c2 / (2 * p.d_t2), rel=0.01)
-    assert m.signals("y")["y.comp_offset_2"] == pytest.approx(-p.B_c2, rel=1e-9)
+    assert m.value("psi") == pytest.approx(-p.B_c2 / (4 * p.d_t2), rel=0.01)
+    assert m.signals("y")["y.comp_offset_2"] == pytest.approx(-p.B_c2 / 2, rel=1e-9)
 
 
 # --------------------------------------------------------------------------------------
@@ -453,9 +511,9 @@ def test_axis_signals_names_and_units(axes: dict[str, Any]) -> None:
         assert common <= names and all(k.startswith(f"{a}.") for k in sig)
         assert sig[f"{a}.position"] == m.position and sig[f"{a}.velocity"] == m.velocity
         assert sig[f"{a}.command_velocity"] == -SPEED[a]
-        # the compensator offset at the table after the reversal: -B_c filtered (T_bc << 50 ms)
+        # the compensator offset at the table after the reversal: -B_c/2 filtered (T_bc << 50 ms)
         B_c = getattr(p, "B_c", None) or p.B_c1
-        assert sig[f"{a}.comp_offset"] == pytest.approx(-B_c, rel=1e-9)
+        assert sig[f"{a}.comp_offset"] == pytest.approx(-B_c / 2, rel=1e-9)
         if a in ("y", "z"):
             assert {"theta_m1", "theta_m2", "tau_1", "tau_2", "F_a1", "F_a2", "yaw", "servo_error_2"} <= names
             assert sig[f"{a}.tau_1"] == m.value("tau_1")

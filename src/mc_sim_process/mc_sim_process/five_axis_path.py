@@ -14,9 +14,11 @@ Frames (spec C.3):
 * table rotation ``p_M = R_y(b) R_z(c) p_T``; ``b``, ``c`` are the *physical* right-hand
   table rotations (rad).
 
-NC sign convention: every array of this module holds the physical ``b``. The NC's B word
-is ``B' = -b`` (ISO 841 primed table axis); :func:`to_nc` / :func:`from_nc` are the one
-place where that sign is applied (C keeps its sign: the spec maps B only).
+NC sign convention: every array of this module holds the physical ``b``, and so does
+``nc/setpoints`` (the axis commands the NC sends its drives, in the drives' convention). A
+part program's B word is ``B' = -b`` (ISO 841 primed table axis); :func:`to_nc` /
+:func:`from_nc` are the one place where that sign is applied, for B words read or written
+(C keeps its sign: the spec maps B only).
 
 Path (spec C.3, C.4): ``theta(t) = theta_0 - s(t) / R_TCP`` for CW (``+`` for CCW), ``s``
 from rest with ``s'' = F / T_ramp`` for ``T_ramp`` and then ``s' = F``;
@@ -486,6 +488,15 @@ def hold_reference(seg: HoldSegments, k: Any) -> np.ndarray:
     return seg.position[i] + seg.velocity[i] * (j * seg.dt)[:, None]
 
 
+def evaluation_window(p: FiveAxisParams, t_end: float) -> tuple[float, float]:
+    """The window a run is judged in (s), by the summary, the tests and the figures alike:
+    from ``t_eval`` (the start ramp's transient gone) for one revolution of the path, or to
+    the end of the run or of the path if that comes first. One revolution: the surface is
+    cut once (1.1 revolutions cut the first 0.1 again), and the path's end (a stop without
+    deceleration ramp) stays outside."""
+    return p.t_eval, min(t_end, p.t_eval + p.period, p.duration)
+
+
 # --------------------------------------------------------------------------------------
 # Ball bar and TCP deviation (spec C.7)
 # --------------------------------------------------------------------------------------
@@ -524,13 +535,22 @@ def ball_bar(p: FiveAxisParams, X: Any, Y: Any, Z: Any, b: Any, c: Any) -> BallB
 # --------------------------------------------------------------------------------------
 # The NC of the cone-frustum test (what nc_program plays, tick by tick)
 # --------------------------------------------------------------------------------------
+def first_direction(rate: np.ndarray) -> int:
+    """The sign (-1 or +1) of the first non-zero commanded rate of one axis, 0 if it never
+    moves: the direction its compensators start in (spec C.6, revised start state)."""
+    nz = np.flatnonzero(np.asarray(rate) != 0.0)
+    return int(np.sign(rate[nz[0]])) if nz.size else 0
+
+
 class PathProgram:
     """The cone-frustum path as an NC program: at tick ``i`` (time ``i T_ipo``) the
     ``nc/setpoints`` values of :func:`linear_hold` row ``min(i, N)``.
 
     ``values(i)`` -> ``{"nc.<a>_set": q_i (m or rad), "nc.<a>_rate": v_i (m/s or rad/s)}``
     for the joints x, y, z, b, c (physical b). The engine and the ``nc_program`` node call
-    the same method, so both feed the axes identical set points.
+    the same method, so both feed the axes identical set points. :attr:`start` and
+    :attr:`start_direction` are each axis's first set point and first commanded direction
+    (-1, 0, +1): the axes start at rest there, compensators at that direction's level.
 
     Args:
         p: validated parameters; ``T_ipo`` must be the communication step and ``dt_servo``
@@ -541,6 +561,7 @@ class PathProgram:
         self.params = p
         self.hold = linear_hold(p)
         self.start = {a: float(self.hold.position[0, j]) for j, a in enumerate(JOINTS)}
+        self.start_direction = {a: first_direction(self.hold.velocity[:, j]) for j, a in enumerate(JOINTS)}
 
     def values(self, i: int) -> dict[str, float]:
         """Set points of tick ``i`` (>= 0); after the last IK point the last one, held."""

@@ -6,7 +6,9 @@ At tick k (time t_k, ticks of ``comm_step`` = the path's interpolation period T_
   at t_k and the secant rate v_k to the next one, for x, y, z, b, c;
 * every axis advances t_{k-1} -> t_k following the linear hold q_{k-1} + v_{k-1} (t -
   t_{k-1}) of NC tick k-1 (so the reference at t is the IK's linear interpolation at t:
-  no command delay); it publishes its state at t_k.
+  no command delay); it publishes its state at t_k;
+* the ground truth: the forward kinematics of the actual positions minus each axis's
+  static deflection at the start (Z's sag: the machine is referenced at rest, spec C.7).
 
 The axes are not coupled (no cutting force, spec C.2), so the graph's Jacobi scheme adds
 no coupling error, and each axis can run a whole chunk of ticks alone: ``direct``
@@ -57,8 +59,11 @@ class FiveAxisEngine:
         for a in FIVE_AXIS_JOINTS:
             params = scn.machine.axes[a]
             entry = MODELS[model_name(params)]
-            self.drives[a] = entry.model(params, scn.dt, scn.source, "dt", q0=self.program.start[a])
+            self.drives[a] = entry.model(params, scn.dt, scn.source, "dt", q0=self.program.start[a],
+                                         s0=self.program.start_direction[a])
             self.modules[a] = entry.module
+        #: static deflections at the start (Z's sag), removed before the forward kinematics (C.7)
+        self.reference = {a: d.static_deflection for a, d in self.drives.items()}
         self.n_rows = scn.n_ticks + 1
         self.period_ns = round(scn.comm_step * 1e9)
         self.schedules = fault_schedules(scn.timeline.faults, scn.machine.axes, self.period_ns)
@@ -82,7 +87,7 @@ class FiveAxisEngine:
         values = self.program.values(k)
         for a, drive in self.drives.items():
             values.update(self.modules[a].axis_signals(f"feed_{a}", drive.state, drive.params))
-        q = [np.array([values[f"feed_{a}.position"]]) for a in FIVE_AXIS_JOINTS]
+        q = [np.array([values[f"feed_{a}.position"] - self.reference[a]]) for a in FIVE_AXIS_JOINTS]
         values.update({name: float(v[0]) for name, v in truth_signals(self.scenario.process.path, *q).items()})
         return values
 
@@ -159,7 +164,8 @@ class FiveAxisEngine:
             out[f"nc.{a}_rate"] = self.vel[a][lo:hi]
         for a, drive in self.drives.items():
             out.update(self.modules[a].axis_signals(f"feed_{a}", self.states[a][lo:hi], drive.params))
-        out.update(truth_signals(self.scenario.process.path, *(out[f"feed_{a}.position"] for a in FIVE_AXIS_JOINTS)))
+        out.update(truth_signals(self.scenario.process.path,
+                                 *(out[f"feed_{a}.position"] - self.reference[a] for a in FIVE_AXIS_JOINTS)))
         return {name: np.asarray(out[name], dtype=float) for name in self.names}
 
     def extra(self, n: int) -> dict[str, Any]:

@@ -39,10 +39,10 @@ from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_core.params import from_mapping
 from mc_sim_core.topics import EVENTS_TOPIC, FIVE_AXIS_JOINTS, FIVE_AXIS_TOPICS
 from mc_sim_core.yamlio import check_keys, load_yaml, require_mapping
-from mc_sim_drives.five_axis_params import MODELS, parse_five_axis_axes
+from mc_sim_drives.five_axis_params import MODELS, parse_five_axis_axes, static_deflections
 from mc_sim_process.axis_faults import KINDS as AXIS_FAULT_KINDS, check_fault_step, fault_schedules
 from mc_sim_process.faults import parse_faults
-from mc_sim_process.five_axis_path import FiveAxisParams, PathProgram
+from mc_sim_process.five_axis_path import FiveAxisParams, PathProgram, evaluation_window
 from mc_sim_process.timeline import Timeline, to_parameter
 
 from mc_sim_bringup.graph import add_recorder, fields_of
@@ -135,8 +135,11 @@ def describe_five_axis(scn: Scenario) -> str:
 
 
 def path_metadata(scn: Scenario) -> str:
-    """``mc_sim.material`` of a five-axis bag: the path parameters (no cutting process)."""
-    return json.dumps({"path": scn.process.preset, **dataclasses.asdict(scn.process.path)}, sort_keys=True)
+    """``mc_sim.material`` of a five-axis bag: the path parameters (no cutting process) and
+    ``reference``, each axis's static deflection at the start (m or rad), which the
+    evaluation of the recorded positions removes (spec C.7)."""
+    return json.dumps({"path": scn.process.preset, **dataclasses.asdict(scn.process.path),
+                       "reference": static_deflections(scn.machine.axes)}, sort_keys=True)
 
 
 def no_spindle_speed(params: Any) -> tuple[float, str]:
@@ -155,14 +158,15 @@ def five_axis_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | N
     if diagnosis:
         raise ConfigError(scn.source, "diagnosis", "the five-axis machine has no tool diagnosis (no cutting process)")
     p = scn.process.path
-    start = PathProgram(p).start
+    program = PathProgram(p)
     feed: dict[str, Any] = {**common, "axes": list(FIVE_AXIS_JOINTS),
                             "models": [model_name(scn.machine.axes[a]) for a in FIVE_AXIS_JOINTS], "load_axes": [],
                             "kinematics": "cone_frustum", **fields_of(p, "path"),
                             "timeline": to_parameter(scn.timeline), "ground_truth": True}
     for a in FIVE_AXIS_JOINTS:
         feed.update(fields_of(scn.machine.axes[a], f"feed_{a}"))
-        feed[f"feed_{a}.start"] = start[a]
+        feed[f"feed_{a}.start"] = program.start[a]
+        feed[f"feed_{a}.start_direction"] = program.start_direction[a]
     out: dict[str, dict[str, Any]] = {
         "nc_program": {**common, "kind": scn.kind, "program": "cone_frustum", **fields_of(p, "path")},
         "feed_axes": feed,
@@ -196,22 +200,18 @@ class Evaluation:
     following: dict[str, float]
 
 
-def evaluation_window(p: FiveAxisParams, t_end: float) -> tuple[float, float]:
-    """The window the run is judged in (s): from ``t_eval`` (the start ramp's transient
-    gone) for one revolution of the path, or to the end of the run or of the path if that
-    comes first. One revolution: the surface is cut once (1.1 revolutions cut the first
-    0.1 again), and the path's end (a stop without deceleration ramp) stays outside."""
-    return p.t_eval, min(t_end, p.t_eval + p.period, p.duration)
-
-
 def evaluate(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray]) -> Evaluation:
     """Ball bar, normal deviation, tool marks and following errors of a run's signals
-    (``feed_<a>.position`` and ``feed_<a>.following_error``) in :func:`evaluation_window`."""
+    (``feed_<a>.position`` and ``feed_<a>.following_error``) in
+    :func:`~mc_sim_process.five_axis_path.evaluation_window`, from the actual positions
+    minus each axis's static deflection at the start (Z's sag: the machine referenced at
+    rest, spec C.7)."""
     from mc_sim_process.five_axis_path import ball_bar
     from mc_sim_process.tool_marks import tool_marks_from_axes
 
     p = scn.process.path
-    q = np.column_stack([signals[f"feed_{a}.position"] for a in FIVE_AXIS_JOINTS])
+    ref = static_deflections(scn.machine.axes)  # the machine is referenced at rest (spec C.7)
+    q = np.column_stack([signals[f"feed_{a}.position"] - ref[a] for a in FIVE_AXIS_JOINTS])
     t0, t1 = evaluation_window(p, float(t[-1]) if t.size else 0.0)
     m = (t >= t0) & (t <= t1)
     bb = ball_bar(p, *q[m].T)
@@ -234,30 +234,60 @@ def angle_clusters(deg: np.ndarray, gap: float = 1.0) -> str:
     return ", ".join(f"{lo:.1f}-{hi:.1f}" for lo, hi in out) or "none"
 
 
+#: the nonlinear parts of an axis model, zeroed for the linear reference of :func:`reversal_steps`
+NONLINEAR_FIELDS = ("f_b", "f_t", "f", "B_c", "tau_fc", "b_m", "f_b1", "f_b2", "f_t1", "f_t2", "B_c1", "B_c2",
+                    "tau_fc1", "tau_fc2", "b_m1", "b_m2")
+#: the averaging windows of a reversal step (s, from the commanded reversal): before, and after it settled
+STEP_BEFORE = (-0.1, 0.0)
+STEP_AFTER = (0.3, 0.45)
+
+
+def linear_following_error(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray], axis: str) -> np.ndarray:
+    """The following error (m or rad, per sample of ``t``) the axis would have without
+    friction, compensators and backlash (:data:`NONLINEAR_FIELDS` zeroed, gravity and the
+    servo kept), following the run's own set points ``nc.<axis>_set`` / ``_rate``: the
+    same compiled axis model, so the servo's exact linear lag (the 40 Hz speed loop, the
+    acceleration terms of a fast reversal) cancels in the difference."""
+    from mc_sim_drives.five_axis_params import entry_of
+
+    params = scn.machine.axes[axis]
+    entry = entry_of(params)
+    lin = dataclasses.replace(params, **{f: 0.0 for f in NONLINEAR_FIELDS if hasattr(params, f)})
+    pos = np.ascontiguousarray(signals[f"nc.{axis}_set"], dtype=float)
+    vel = np.ascontiguousarray(signals[f"nc.{axis}_rate"], dtype=float)
+    drive = entry.model(lin, scn.dt, scn.source, "dt", q0=float(pos[0]))
+    rec = np.zeros((t.size, drive.state.shape[0]))
+    entry.module.follow_hold(drive.state, drive.p, 0, t.size, scn.substeps, scn.dt, pos, vel, rec)
+    return np.asarray(entry.module.axis_signals("a", rec, lin)["a.following_error"])
+
+
 def reversal_steps(scn: Scenario, t: np.ndarray, signals: dict[str, np.ndarray], axis: str,
                    cmd: Any = None) -> list[tuple[float, float]]:
-    """(path angle deg, step) of each commanded reversal of ``axis`` inside the evaluation
-    window: the change of the following error's residual e - v_cmd / K_pp + a_cmd / K_pp^2
-    (the lag of a first-order loop to second order in the command's rate v_cmd and its
-    change a_cmd) from the 0.1 s before the reversal to 0.3-0.45 s after it, when the glitch
-    has settled (m or rad; with the compensator mis-set it is B_c - b_m - 2 f_t / K_a at
-    the table, C.6). ``cmd``: the path's :func:`~mc_sim_process.five_axis_path.commands`,
-    if already at hand."""
+    """(path angle deg, step) of every commanded reversal of ``axis`` inside the evaluation
+    window: the change of the following error against :func:`linear_following_error`
+    from the 0.1 s before the reversal to 0.3-0.45 s after it, when the glitch has settled
+    (m or rad; with the compensator mis-set it is B_c - b_m - 2 f_t / K_a at the table,
+    C.6). A reversal whose windows do not fit into the run has the step ``nan`` (listed,
+    not measured). ``cmd``: the path's :func:`~mc_sim_process.five_axis_path.commands`, if
+    already at hand."""
     from mc_sim_process.five_axis_path import commands, reversal_angles
 
     p = scn.process.path
     t0, t1 = evaluation_window(p, float(t[-1]))
-    params = scn.machine.axes[axis]
-    rate = signals[f"nc.{axis}_rate"]
-    resid = signals[f"feed_{axis}.following_error"] - rate / params.K_pp + np.gradient(rate, t) / params.K_pp ** 2
     cmd = commands(p) if cmd is None else cmd
     q = cmd.q[:, FIVE_AXIS_JOINTS.index(axis)]
+    found = [(t_r, th) for t_r, th in zip(reversal_angles(cmd.t, q), reversal_angles(cmd.theta, q)) if t0 <= t_r <= t1]
+    if not found:
+        return []
+    resid = signals[f"feed_{axis}.following_error"] - linear_following_error(scn, t, signals, axis)
     out = []
-    for t_r, th in zip(reversal_angles(cmd.t, q), reversal_angles(cmd.theta, q)):  # times, then angles
-        if t0 + 0.1 <= t_r <= t1 - 0.45:
-            before = resid[(t >= t_r - 0.1) & (t < t_r)].mean()
-            after = resid[(t >= t_r + 0.3) & (t <= t_r + 0.45)].mean()
-            out.append((math.degrees(float(th)) % 360, float(after - before)))
+    for t_r, th in found:
+        step = float("nan")
+        if t[0] <= t_r + STEP_BEFORE[0] and t_r + STEP_AFTER[1] <= t[-1]:
+            before = resid[(t >= t_r + STEP_BEFORE[0]) & (t < t_r + STEP_BEFORE[1])].mean()
+            after = resid[(t >= t_r + STEP_AFTER[0]) & (t <= t_r + STEP_AFTER[1])].mean()
+            step = float(after - before)
+        out.append((math.degrees(float(th)) % 360, step))
     return out
 
 
@@ -276,7 +306,8 @@ def five_axis_rows(res: Any) -> list[str]:
     m = (res.t >= ev.t[0]) & (res.t <= ev.t[-1])
     rows = [f"evaluated {ev.t[0]:.3f}-{ev.t[-1]:.3f} s ({abs(ev.theta[-1] - ev.theta[0]) / (2 * math.pi):.3f} rev; "
             "one revolution from t_eval, the start ramp and the path's final stop left out)",
-            "axis | span | top speed | reversals at theta (deg) | peak following error | reversal step (each)"]
+            "axis | span | top speed | reversals at theta (deg) | peak following error | reversal step (each; n/m: "
+            "the run ends too soon to measure it)"]
     for a in FIVE_AXIS_JOINTS:
         rot = a in ("b", "c")
         unit, scale, sp = ("deg", math.degrees(1.0), "deg/s") if rot else ("mm", 1e3, "mm/s")
@@ -285,7 +316,7 @@ def five_axis_rows(res: Any) -> list[str]:
         steps = reversal_steps(scn, res.t, res.signals, a, cmd)
         rows.append(f"{a} | {pos.min() * scale:.2f} .. {pos.max() * scale:.2f} {unit} | {np.abs(vel).max() * scale:.2f} {sp} | "
                     + (", ".join(f"{round(th, 1) % 360:.1f}" for th, _ in steps) or "none") + f" | {ev.following[a] * es:.1f} {eu} | "
-                    + (", ".join(f"{st * es:+.2f}" for _, st in steps) or "-") + f" {eu}")
+                    + (", ".join("n/m" if math.isnan(st) else f"{st * es:+.2f}" for _, st in steps) or "-") + f" {eu}")
     for sched in fault_schedules(scn.timeline.faults, scn.machine.axes, round(scn.comm_step * 1e9)).values():
         rows += [f"fault: {st.message}" for i in sched.event_ticks() for st in sched.statuses_at(i)]
     L = ev.dL + p.R_TCP
