@@ -18,10 +18,10 @@ import yaml
 from graph_helpers import fresh_domain, read, run_graph
 from mc_sim_bringup.engines.five_axis import FiveAxisEngine
 from mc_sim_bringup.machines.five_axis import evaluate
-from mc_sim_process.five_axis_path import evaluation_window
 from mc_sim_bringup.scenario import load_scenario
 from mc_sim_core.errors import ConfigError
-from mc_sim_process.five_axis_path import ball_bar, commands, forward_kinematics, reversal_angles
+from mc_sim_drives.five_axis_params import static_deflections
+from mc_sim_process.five_axis_path import ball_bar, commands, evaluation_window, forward_kinematics, reversal_angles
 
 ROOT = Path(__file__).resolve().parents[1]
 AXES = ("x", "y", "z", "b", "c")
@@ -258,9 +258,9 @@ def test_attribution_a_glitch_settles_to_a_step_after_each_reversal(tmp_path, ax
     """C.11.4 with S3: friction and the S1 compensator on one axis only. The other axes move
     exactly as in the nominal run (no friction, B_c = 0: the axes are not coupled), and
     the axis's difference to the nominal run is constant (a step, within 0.2 um or
-    0.2 urad) outside the window from 3 deg before to 5 deg after each of its reversals:
-    the glitch is local to the reversal. The window starts before the reversal because an
-    axis slowing down through the friction's stick window sticks before its command turns."""
+    0.2 urad) outside [theta_rev - 0.5 deg, theta_rev + 5 deg] of each of its reversals
+    (C.11.9; the window is the glitch whose locality this checks, 0.5 deg before for the
+    envelope reaching back)."""
     scn, res, q = full(tmp_path, f"five_axis_s3_{axis}")
     nom, res0, q0 = full(tmp_path, "five_axis_s1", NO_FRICTION)
     j = AXES.index(axis)
@@ -270,7 +270,7 @@ def test_attribution_a_glitch_settles_to_a_step_after_each_reversal(tmp_path, ax
     m = window(scn, res)
     deg = np.degrees(ball_bar(scn.process.path, *q0[m].T).theta) % 360
     rev = reversal_deg(scn, axis)
-    excluded = near(deg, rev, before=3.0, after=5.0)
+    excluded = near(deg, rev, before=0.5, after=5.0)
     diff = (q[m, j] - q0[m, j])
     segment = np.cumsum(np.r_[0, np.diff(excluded.astype(int)) != 0])
     steps = []
@@ -282,14 +282,17 @@ def test_attribution_a_glitch_settles_to_a_step_after_each_reversal(tmp_path, ax
 
 
 def test_a_compensator_on_c_alone_makes_no_step(tmp_path):
-    """C never reverses (monotonic at 34 deg/s): its friction and compensator leave the TCP
-    within 0.2 um of the nominal run."""
+    """C never reverses (monotonic at 34 deg/s): with its friction, matched feed-forward and
+    compensator, C differs from the nominal run by the constant half offset B_c/2 of the
+    symmetric start (spec C.6) within 0.2 urad in the evaluation window: no step. Over the
+    whole run the only other difference is the breakaway from rest at the start (stiction
+    1.3 f against the feed-forward's f), below 10 urad (0.5 um at the TCP radius)."""
     scn, res, q = full(tmp_path, "five_axis_s3_c")
     nom, res0, q0 = full(tmp_path, "five_axis_s1", NO_FRICTION)
-    m = window(scn, res)
-    p = scn.process.path
-    d = np.linalg.norm(forward_kinematics(p, *q[m].T).P_W - forward_kinematics(p, *q0[m].T).P_W, axis=1)
-    assert d.max() < 0.2e-6
+    c = scn.machine.axes["c"]
+    d = q[:, 4] - q0[:, 4] - c.B_c / 2
+    assert np.max(np.abs(d[window(scn, res)])) < 0.2e-6
+    assert np.max(np.abs(d)) < 10e-6
 
 
 def test_z_errors_leave_no_trace_on_the_surface(tmp_path):
@@ -349,12 +352,16 @@ def _reversal_steps(scn, res, q, q0, j: int) -> list[tuple[float, float, float]]
 
 def test_reversal_step_is_the_lost_motion_on_the_normal(tmp_path):
     """C.11.7 on X: the TCP step at each X reversal is (B_c - b_m - 2 f_t / K_a) projected
-    on the surface normal within 15 %. With the compensator alone (no friction) the step is
-    B_c projected and settles with tau = 1 / K_pp within 20 %; with friction it settles
-    slower (stick, then the speed integrator: the 63 % time is about 0.2 s here, docs)."""
+    on the surface normal within 15 %, with the friction feed-forward on (S3_x: the
+    machine's matched one) and off. The feed-forward settles it at least three times faster
+    than the speed integrator's wind-up does without it (measured 57-59 ms against 0.20-0.21
+    s; spec C.11.7 asks 1 / K_pp = 33 ms within 50 %: docs/five_axis.md says why not). With
+    the compensator alone (no friction) the step is B_c projected and settles with
+    tau = 1 / K_pp within 20 %."""
     nom, res0, q0 = full(tmp_path, "five_axis_s1", NO_FRICTION)
     scn, res, q = full(tmp_path, "five_axis_s3_x")
     x = scn.machine.axes["x"]
+    assert x.tau_fc == pytest.approx(x.f_b + x.lead / (2 * math.pi) * x.f_t, rel=1e-12)
     m0 = window(nom, res0)
     steps = _reversal_steps(scn, res, q, q0, 0)
     assert len(steps) == 2
@@ -362,11 +369,14 @@ def test_reversal_step_is_the_lost_motion_on_the_normal(tmp_path):
     cmd = commands(scn.process.path)
     times = [cmd.t[i] for i in np.flatnonzero(np.sign(np.diff(cmd.q[:, 0])[1:]) != np.sign(np.diff(cmd.q[:, 0])[:-1])) + 1
              if t[0] + 0.2 < cmd.t[i] < t[-1] - 0.5]
-    for (step, s_dir, _), t_r in zip(steps, times):
+    scn_off, res_off, q_off = full(tmp_path, "five_axis_s3_x", {**NO_FRICTION, "x": {"tau_fc": 0.0}})
+    for (step, s_dir, t63), (step_off, _, t63_off), t_r in zip(steps, _reversal_steps(scn_off, res_off, q_off, q0, 0),
+                                                               times):
         row = q0[m0][int(np.searchsorted(t, t_r))]
         pred = _normal_step(scn.process.path, row, 0, s_dir * (x.B_c - x.b_m - 2 * x.f_t / x.K_a))
-        assert step == pytest.approx(pred, rel=0.15)
-    comp_only = {**NO_FRICTION, "x": {"f_b": 0.0, "f_t": 0.0}}
+        assert step == pytest.approx(pred, rel=0.15) and step_off == pytest.approx(pred, rel=0.15)
+        assert 3 * t63 < t63_off, (t63, t63_off)
+    comp_only = {**NO_FRICTION, "x": {"f_b": 0.0, "f_t": 0.0, "tau_fc": 0.0}}
     scn_c, res_c, q_c = full(tmp_path, "five_axis_s1", comp_only)
     for (step, s_dir, t63), t_r in zip(_reversal_steps(scn_c, res_c, q_c, q0, 0), times):
         row = q0[m0][int(np.searchsorted(t, t_r))]
@@ -374,25 +384,111 @@ def test_reversal_step_is_the_lost_motion_on_the_normal(tmp_path):
         assert t63 == pytest.approx(1.0 / x.K_pp, rel=0.2)
 
 
+def referenced(scn, q: np.ndarray) -> np.ndarray:
+    """Actual positions (n, 5) minus each axis's static deflection at the start (spec C.7)."""
+    ref = static_deflections(scn.machine.axes)
+    return q - np.array([ref[a] for a in AXES])
+
+
+def _departures(scn, dev: np.ndarray, t: np.ndarray, axis: str) -> list[float]:
+    """At each commanded reversal of ``axis`` in the run: the largest departure (m) of
+    ``dev`` in the 0.5 s after it from its mean over the 0.1 s before it."""
+    cmd = commands(scn.process.path)
+    out = []
+    for t_r in reversal_angles(cmd.t, cmd.q[:, AXES.index(axis)]):
+        if t_r + 0.5 <= t[-1]:
+            level = dev[(t >= t_r - 0.1) & (t < t_r)].mean()
+            out.append(float(np.max(np.abs(dev[(t >= t_r) & (t <= t_r + 0.5)] - level))))
+    return out
+
+
+def test_original_setting_has_no_large_motion_error(tmp_path):
+    """C.11.8 (the paper's contrast), whole runs. d_n is taken against the ideal-axis run
+    (equal gains, no friction), whose lag it shares. S1-matched (compensators and friction
+    feed-forward at the original setting): over the whole run, start ramp and final stop
+    included, d_n stays within 2 um of the ideal run's, so at no reversal of any axis does
+    it depart by 2 um from its level before; its ball-bar range is within 2 um of the ideal
+    run's. S1 (only B_c mis-set): at every X, Y and B reversal d_n departs at least twice
+    as far as S1-matched's at the same reversal (the mis-set steps)."""
+    ideal, res0, q0 = full(tmp_path, "five_axis_s1", NO_FRICTION)
+    bb0 = ball_bar(ideal.process.path, *referenced(ideal, q0).T)
+    dev, ev = {}, {}
+    for base in ("five_axis_s1_matched", "five_axis_s1"):
+        scn, res, q = full(tmp_path, base)
+        dev[base] = ball_bar(scn.process.path, *referenced(scn, q).T).d_n - bb0.d_n
+        ev[base] = evaluate(scn, res.t, res.signals)
+    matched = dev["five_axis_s1_matched"]
+    assert np.max(np.abs(matched)) < 2e-6, np.max(np.abs(matched))
+    assert abs(np.ptp(ev["five_axis_s1_matched"].dL) - np.ptp(evaluate(ideal, res0.t, res0.signals).dL)) < 2e-6
+    for axis in ("x", "y", "z", "b"):
+        m_dep = _departures(ideal, matched, res0.t, axis)
+        assert len(m_dep) >= 2 and max(m_dep) < 2e-6, (axis, m_dep)
+        if axis != "z":
+            s_dep = _departures(ideal, dev["five_axis_s1"], res0.t, axis)
+            print(axis, "departure S1", np.round(np.array(s_dep) * 1e6, 2), "S1-matched", np.round(np.array(m_dep) * 1e6, 2))
+            assert all(s > 2 * m for s, m in zip(s_dep, m_dep)), (axis, s_dep, m_dep)
+
+
+def test_ideal_axes_at_rest_read_zero(tmp_path):
+    """C.7 (reference state): the machine is referenced at rest, so ideal axes (no friction,
+    no compensator) held at the first set point read dL = 0 and d_n = 0, Z's gravity sag
+    included (the truth topics and the evaluation remove each axis's static deflection)."""
+    scn, res, q = full(tmp_path, "five_axis_s1", NO_FRICTION)
+    at_rest = ball_bar(scn.process.path, *referenced(scn, q[:1]).T)
+    assert abs(at_rest.dL[0]) < 1e-12 and abs(at_rest.d_n[0]) < 1e-12
+    assert abs(res.signals["truth.dL"][0]) < 1e-12
+    assert static_deflections(scn.machine.axes)["z"] < -16e-6  # the sag it removes
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "b", "z", "c"])
+def test_disturbed_marks_lie_just_after_that_axis_reversals(tmp_path, axis):
+    """C.11.9, whole evaluation window, no exclusion: in S3_x, S3_y and S3_b every disturbed
+    mark (both profile planes) lies within [theta_rev - 0.5 deg, theta_rev + 5 deg] of a
+    reversal of that axis (the path runs CW: after is a smaller angle) and each reversal
+    has its cluster; S3_z and S3_c have none."""
+    scn, res, _ = full(tmp_path, f"five_axis_s3_{axis}")
+    ev = evaluate(scn, res.t, res.signals)
+    bad = np.concatenate([np.degrees(prof.psi[prof.disturbed]) % 360 for prof in (ev.marks.bottom, ev.marks.upper)])
+    if axis in ("z", "c"):
+        assert bad.size == 0
+        return
+    rev = reversal_deg(scn, axis)
+    assert bad.size > 0 and near(bad, rev, before=0.5, after=5.0).all(), np.sort(bad)
+    t0, t1 = evaluation_window(scn.process.path, float(res.t[-1]))
+    cmd = commands(scn.process.path)
+    j = AXES.index(axis)
+    inside = [th for t_r, th in zip(reversal_angles(cmd.t, cmd.q[:, j]), reversal_angles(cmd.theta, cmd.q[:, j]))
+              if t0 < t_r < t1 - 0.3]
+    for th in np.degrees(inside) % 360:
+        assert near(bad, np.array([th]), before=0.5, after=5.0).any(), th
+
+
 def test_halving_dt(tmp_path):
-    """Step-size convergence of the ball bar: without friction halving dt changes dL by less
-    than 0.05 um (first order: the change halves again); with S1's friction the rms change
-    stays below 0.05 um and the largest (at B's stick-slip reversal) shrinks first order."""
+    """Step-size convergence: without friction halving dt changes dL by less than 0.05 um in
+    the evaluation window; with S1's friction and compensators the change of d_n over the
+    whole run is first order too (it halves again; the largest, at X's stick-slip reversal,
+    is 0.114 um from 0.1 ms to 0.05 ms: docs/five_axis.md)."""
     out = {}
     for label, axes in (("ideal", NO_FRICTION), ("s1", None)):
-        dls = []
+        bbs = []
         for dt in (1e-4, 5e-5, 2.5e-5):
             scn, res, q = full(tmp_path, "five_axis_s1", axes, dt=dt)
-            dls.append(ball_bar(scn.process.path, *q[window(scn, res)].T).dL)
-        d1, d2 = np.abs(dls[0] - dls[1]), np.abs(dls[1] - dls[2])
-        out[label] = (d1.max(), d2.max(), float(np.sqrt(np.mean(d1 ** 2))))
-    assert out["ideal"][0] < 0.05e-6 and out["ideal"][1] < 0.6 * out["ideal"][0]
-    assert out["s1"][2] < 0.05e-6 and out["s1"][1] < 0.6 * out["s1"][0]
+            bbs.append((ball_bar(scn.process.path, *referenced(scn, q)[window(scn, res)].T),
+                        ball_bar(scn.process.path, *referenced(scn, q).T)))
+        out[label] = bbs
+    (w1, _), (w2, _), (w3, _) = out["ideal"]
+    d1, d2 = np.abs(w1.dL - w2.dL), np.abs(w2.dL - w3.dL)
+    assert d1.max() < 0.05e-6 and d2.max() < 0.6 * d1.max()
+    (_, s1), (_, s2), (_, s3) = out["s1"]
+    e1, e2 = np.max(np.abs(s1.d_n - s2.d_n)), np.max(np.abs(s2.d_n - s3.d_n))
+    assert e2 < 0.6 * e1, (e1, e2)
+    assert np.sqrt(np.mean((s1.d_n - s2.d_n) ** 2)) < 0.01e-6
 
 
 def test_summary_reversal_steps_are_the_lost_motion(tmp_path):
     """The run summary's reversal step of every axis in S1 is B_c - b_m - 2 f_t / K_a at the
-    table within 15 % (per motor of a twin drive; B: B_c, no screw), alternating in sign."""
+    table within 2 % (per motor of a twin drive; B: B_c, no screw), alternating in sign, at
+    every commanded reversal in the evaluation window (Z's two included)."""
     from mc_sim_bringup.machines.five_axis import five_axis_rows, reversal_steps
 
     scn, res, _ = full(tmp_path, "five_axis_s1")
@@ -405,9 +501,9 @@ def test_summary_reversal_steps_are_the_lost_motion(tmp_path):
         else:
             want = p.B_c
         steps = [st for _, st in reversal_steps(scn, res.t, res.signals, a)]
-        assert steps, a
+        assert len(steps) == 2, a
         for st in steps:
-            assert abs(st) == pytest.approx(want, rel=0.15), (a, steps)
+            assert abs(st) == pytest.approx(want, rel=0.02), (a, steps)
         assert all(s1 * s2 < 0 for s1, s2 in zip(steps, steps[1:]))
     rows = five_axis_rows(res)
     assert any(r.startswith("x | ") and "68.6, 317.9" in r for r in rows)

@@ -24,11 +24,14 @@ contact (``b_m = 0`` in C.9: the dead zone is off). Integration is semi-implicit
 velocities, then the positions with the new velocities.
 
 Initial state (:func:`initial_state`): static equilibrium holding the offset command
-``q0 + s0 B_c/2`` of the first commanded direction ``s0`` (spec C.6, revised):
-``theta_m = (q0 + s0 B_c/2)/k``, ``x_t = k theta_m``, at rest, springs relaxed (with
-``b_m > 0`` the nut sits in the middle of the gap), ``s_dir = s0``, the compensator offset
-and the friction feed-forward at their levels, the PI integrator holding ``-tau_ff`` (the
-motor torque is 0). No static deflection (:func:`static_deflection` = 0).
+``q0 + s0 B_c/2`` of the first commanded direction ``s0`` (spec C.6, revised), as after
+coming to rest moving in ``s0`` (a homing move): ``theta_m = (q0 + s0 B_c/2)/k``, at rest,
+``s_dir = s0``, the compensator offset and the friction feed-forward at their levels, the
+guides and the motor holding their Coulomb friction ``s0 f_t``, ``s0 f_b`` by stiction (the
+screw stretched by ``f_t/K_a``, the nut against its flank of the backlash gap), the motor
+torque ``k F_a + s0 f_b`` from the feed-forward and the PI integrator. So a start in ``s0``
+needs no friction build-up; with the matched compensator (``B_c = b_m + 2 f_t/K_a``) the
+table sits on ``q0``. No static deflection under gravity (:func:`static_deflection` = 0).
 """
 
 from __future__ import annotations
@@ -218,8 +221,13 @@ def initial_state(params: BallscrewAxisParams, q0: float, s0: float) -> np.ndarr
     s[DELTA_BC] = s0 * 0.5 * p.B_c / k
     s[TAU_FF] = s0 * p.tau_fc
     s[THETA_M] = q0 / k + s[DELTA_BC]
-    s[X_T] = k * s[THETA_M]
-    s[INT_E] = -s[TAU_FF] * p.T_i / velocity_gain(p)
+    s[F_F_T] = s0 * p.f_t  # come to rest moving in s0: the guides hold their Coulomb force
+    s[F_A] = s[F_F_T]
+    h = 0.5 * p.b_m
+    s[X_T] = k * s[THETA_M] - (s[F_A] / p.K_a + s0 * h)
+    s[TAU_F_M] = s0 * p.f_b
+    s[TAU] = k * s[F_A] + s[TAU_F_M]
+    s[INT_E] = (s[TAU] - s[TAU_FF]) * p.T_i / velocity_gain(p)
     s[Q_REF] = q0
     return s
 

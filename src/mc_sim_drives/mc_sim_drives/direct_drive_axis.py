@@ -17,9 +17,10 @@ speed feedback is the table speed; ``theta_ref = q_ref`` (rad); ``B_c`` in rad;
 
 Initial state (:func:`initial_state`): static equilibrium holding the offset command
 ``q0 + s0 B_c/2`` of the first commanded direction ``s0`` (spec C.6, revised): ``theta``
-on it at rest, ``s_dir = s0``, the feed-forward at ``s0 tau_fc``, the PI integrator
-pre-charged with the holding torque ``tau = M_g sin(theta)`` minus the feed-forward (so
-that friction carries nothing at the start). The table encoder closes the loop and the
+on it at rest as after coming to rest moving in ``s0``, ``s_dir = s0``, the feed-forward
+at ``s0 tau_fc``, the bearings holding their Coulomb torque ``s0 f`` by stiction, the motor
+torque ``M_g sin(theta) + s0 f`` from the feed-forward and the pre-charged PI integrator
+(a start in ``s0`` needs no friction build-up). The table encoder closes the loop and the
 integrator holds the gravity torque: no static deflection (:func:`static_deflection` = 0).
 """
 
@@ -176,8 +177,9 @@ def initial_state(params: DirectDriveAxisParams, q0: float, s0: float) -> np.nda
     s[THETA] = q0 + s[DELTA_BC]
     tg = p.M_g * math.sin(s[THETA])
     s[TAU_G] = tg
-    s[TAU] = tg
-    s[INT_E] = (tg - s[TAU_FF]) * p.T_i / velocity_gain(p)
+    s[TAU_F] = s0 * p.f  # come to rest moving in s0: the bearings hold their Coulomb torque
+    s[TAU] = tg + s[TAU_F]
+    s[INT_E] = (s[TAU] - s[TAU_FF]) * p.T_i / velocity_gain(p)
     s[Q_REF] = q0
     return s
 

@@ -41,14 +41,17 @@ Decisions the spec leaves open (all values in the YAML):
 * Semi-implicit (symplectic) Euler at dt = 0.1 ms.
 
 Initial state (:func:`initial_state`): static equilibrium holding the offset command of
-the first commanded direction ``s0`` (spec C.6, revised): motor j at ``q0/k + Delta_bcj``,
-``Delta_bcj = s0 B_cj/(2k)`` (semi-closed loop: the feedback sits on the command), at rest,
-``s_dir = s0``, the friction feed-forwards at ``s0 tau_fcj``.
-Each screw carries half of the gravity load ``F_aj = -M_t g_axis/2`` (the yaw balance
-needs equal forces), so screw j is pre-deflected by ``F_aj/K_aj`` (plus ``b_mj/2`` when it
-has backlash); the driven part hangs at ``q_t = q0 - (delta_1 + delta_2)/2`` with yaw
-``psi = (delta_1 - delta_2)/(2 d_t2)``; the PI integrators are pre-charged with the
-holding torques ``tau_j = k F_aj`` minus the feed-forwards. The static deflection of the
+the first commanded direction ``s0`` (spec C.6, revised), as after coming to rest moving
+in ``s0``: motor j at ``q0/k + Delta_bcj``, ``Delta_bcj = s0 B_cj/(2k)`` (semi-closed loop:
+the feedback sits on the command), at rest, ``s_dir = s0``, the friction feed-forwards at
+``s0 tau_fcj``, the guides holding their Coulomb friction ``s0 (f_t1 + f_t2)`` and the
+motors ``s0 f_bj`` by stiction, the screws carrying it with gravity.
+Each screw carries half of the gravity load ``-M_t g_axis/2`` (the yaw balance
+needs equal forces) plus its guide's friction, so screw j is pre-deflected by
+``delta_j = F_aj/K_aj`` (plus ``b_mj/2`` when it has backlash); the nuts sit at
+``k theta_mj - delta_j``, the driven part at their mean with the yaw of their difference;
+the PI integrators are pre-charged with the holding torques ``tau_j = k F_aj + s0 f_bj``
+minus the feed-forwards. The static deflection of the
 driven part's centre, ``-(delta_1 + delta_2)/2`` (Z: the sag ``M_t g / (K_a1 + K_a2)``
 below the motors' command), is :func:`static_deflection`. Without gravity everything is relaxed at ``q_t = q0``
 (with ``b_mj > 0`` the nuts sit in the middle of their gaps).
@@ -56,8 +59,8 @@ below the motors' command), is :func:`static_deflection`. Without gravity everyt
 
 from __future__ import annotations
 
+import dataclasses
 import math
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -315,12 +318,26 @@ def velocity_gains(params: TwinDriveAxisParams) -> tuple[float, float]:
     return (p.J_m1 + Mk2) * w, (p.J_m2 + Mk2) * w
 
 
-def _screw_deflections(p: TwinDriveAxisParams) -> tuple[float, float, float]:
-    """Each screw's gravity share ``F`` (N, yaw balance) and the deflections ``k theta_mj -
-    y_nj`` (m) it causes at rest (plus half the backlash gap in its direction)."""
-    F = -0.5 * p.M_t * p.g_axis
-    sgn = 1.0 if F > 0.0 else (-1.0 if F < 0.0 else 0.0)
-    return F, F / p.K_a1 + sgn * 0.5 * p.b_m1, F / p.K_a2 + sgn * 0.5 * p.b_m2
+def _sgn(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+def _screw_forces(p: TwinDriveAxisParams, s0: float) -> tuple[float, float, float]:
+    """At rest after moving in ``s0``: the guides' Coulomb friction ``F_f = s0 (f_t1 + f_t2)``
+    and the screw forces ``F_a1``, ``F_a2`` (N) that hold it and gravity with the yaw in
+    balance (unequal guides share ``F_f`` in proportion, a yaw torque the screws carry)."""
+    F_f = s0 * (p.f_t1 + p.f_t2)
+    total = F_f - p.M_t * p.g_axis
+    diff = 0.0
+    if p.f_t1 != p.f_t2:
+        diff = (p.d_t1 / p.d_t2) * F_f * (p.f_t2 - p.f_t1) / (p.f_t1 + p.f_t2)
+    return F_f, 0.5 * (total - diff), 0.5 * (total + diff)
+
+
+def _screw_deflections(p: TwinDriveAxisParams, F_a1: float, F_a2: float) -> tuple[float, float]:
+    """The deflections ``k theta_mj - y_nj`` (m) under the screw forces (plus half the
+    backlash gap in the force's direction)."""
+    return (F_a1 / p.K_a1 + _sgn(F_a1) * 0.5 * p.b_m1, F_a2 / p.K_a2 + _sgn(F_a2) * 0.5 * p.b_m2)
 
 
 def initial_state(params: TwinDriveAxisParams, q0: float, s0: float) -> np.ndarray:
@@ -328,7 +345,8 @@ def initial_state(params: TwinDriveAxisParams, q0: float, s0: float) -> np.ndarr
     +1) at the command ``q0`` (m), gravity included: see the module docstring."""
     p = params
     k = lead_ratio(p)
-    F, delta1, delta2 = _screw_deflections(p)
+    F_f, F1, F2 = _screw_forces(p, s0)
+    delta1, delta2 = _screw_deflections(p, F1, F2)
     s = np.zeros(N_STATES)
     s[S_DIR] = s[S_FF1] = s[S_FF2] = s0
     s[DELTA_BC1] = s0 * 0.5 * p.B_c1 / k
@@ -340,11 +358,13 @@ def initial_state(params: TwinDriveAxisParams, q0: float, s0: float) -> np.ndarr
     n1, n2 = k * s[THETA_M1] - delta1, k * s[THETA_M2] - delta2  # the nuts
     s[Q_T] = 0.5 * (n1 + n2)
     s[PSI] = (n2 - n1) / (2.0 * p.d_t2)
-    s[F_A1] = s[F_A2] = F
+    s[F_A1], s[F_A2], s[F_F_T] = F1, F2, F_f
+    s[TAU_F_M1], s[TAU_F_M2] = s0 * p.f_b1, s0 * p.f_b2
     K1, K2 = velocity_gains(p)
-    s[TAU_1] = s[TAU_2] = k * F
-    s[INT_E1] = (k * F - s[TAU_FF1]) * p.T_i / K1
-    s[INT_E2] = (k * F - s[TAU_FF2]) * p.T_i / K2
+    s[TAU_1] = k * F1 + s[TAU_F_M1]
+    s[TAU_2] = k * F2 + s[TAU_F_M2]
+    s[INT_E1] = (s[TAU_1] - s[TAU_FF1]) * p.T_i / K1
+    s[INT_E2] = (s[TAU_2] - s[TAU_FF2]) * p.T_i / K2
     s[Q_REF] = q0
     return s
 
@@ -353,7 +373,8 @@ def static_deflection(params: TwinDriveAxisParams) -> float:
     """Position of the driven part's centre at the start equilibrium minus the offset
     command (m): ``-(delta_1 + delta_2)/2``, Z's sag under gravity (0 without gravity).
     With unequal compensator values the offset command is the mean of both motors'."""
-    _, delta1, delta2 = _screw_deflections(params)
+    _, F1, F2 = _screw_forces(dataclasses.replace(params, f_t1=0.0, f_t2=0.0), 0.0)
+    delta1, delta2 = _screw_deflections(params, F1, F2)
     return -0.5 * (delta1 + delta2)
 
 

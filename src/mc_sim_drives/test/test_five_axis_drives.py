@@ -134,14 +134,18 @@ def test_stiffest_modes_from_the_linearised_matrices(axes: dict[str, Any]) -> No
 @pytest.mark.parametrize("s0", [0, 1, -1])
 def test_static_equilibrium_start(axes: dict[str, Any], axis: str, q0: float, friction: bool, s0: int) -> None:
     """Held command at rest over 1 s, in either start direction (the compensators at their
-    levels): no start transient above 0.1 um / 0.1 urad, without friction too (nothing is
-    held by stiction then); the static deflection is Z's sag only."""
+    levels, the friction held as after a move in that direction): no start transient above
+    0.1 um / 0.1 urad, without friction too (nothing is held by stiction then). The axis
+    sits at the offset command minus the guides' friction stretch (semi-closed screws) and
+    its static deflection, which is Z's gravity sag only."""
     p = axes[axis] if friction else linear(axes[axis])
     m = axis_model(p)(p, DT, q0=q0, s0=s0)
     B_c = p.B_c if hasattr(p, "B_c") else p.B_c1
-    expect = -0.5 * p.M_t * abs(p.g_axis) * (1 / p.K_a1 + 1 / p.K_a2) / 2 if axis == "z" else 0.0
-    assert m.static_deflection == pytest.approx(expect, rel=1e-12, abs=0.0)
-    assert m.position == pytest.approx(q0 + s0 * B_c / 2 + m.static_deflection, rel=1e-12)
+    sag = 0.5 * p.M_t * abs(p.g_axis) * (1 / p.K_a1 + 1 / p.K_a2) / 2 if axis == "z" else 0.0
+    assert m.static_deflection == pytest.approx(-sag, rel=1e-12, abs=0.0)
+    stretch = {"x": lambda: p.f_t / p.K_a, "y": lambda: p.f_t1 / p.K_a1, "z": lambda: p.f_t1 / p.K_a1}
+    lost = stretch[axis]() if axis in stretch else 0.0
+    assert m.position == pytest.approx(q0 + s0 * (B_c / 2 - lost) - sag, rel=1e-12)
     x0 = m.position
     drift = 0.0
     for _ in range(1000):
@@ -338,8 +342,8 @@ def test_friction_feed_forward_carries_the_coulomb_friction(axes: dict[str, Any]
     """Spec C.6 (revised): in steady motion the matched feed-forward tau_fc = f_b + k f_t
     (per twin motor; f on B) carries the Coulomb friction, so the speed PI's integrator holds
     only the viscous part; it switches with the speed command's sign at the reversal,
-    filtered by T_bc, and starts at the first direction's level with the integrator holding
-    its opposite (the motor torque at rest is the holding torque)."""
+    filtered by T_bc, and starts at the first direction's level, the motor torque at rest
+    being the friction it holds (as after a move in that direction)."""
     p = dataclasses.replace(axes[axis], **({"M_g": 0.0} if axis == "b" else {}))
     fc = p.tau_fc if hasattr(p, "tau_fc") else p.tau_fc1
     name = "tau_ff" if hasattr(p, "tau_fc") else "tau_ff1"
@@ -347,7 +351,7 @@ def test_friction_feed_forward_carries_the_coulomb_friction(axes: dict[str, Any]
     m = axis_model(p)(p, DT, q0=0.0, s0=1)
     assert m.value(name) == fc
     tau0 = m.value("tau") if hasattr(p, "tau_fc") else m.value("tau_1")
-    assert tau0 == 0.0
+    assert tau0 == pytest.approx(fc, rel=1e-12)  # matched: the held friction is the feed-forward
     v = SPEED[axis]
     m.advance_ramp(20000, 0.0, v)
     K_vp = entry_of(p).module.velocity_gain(p) if hasattr(p, "tau_fc") else tw.velocity_gains(p)[0]
