@@ -247,3 +247,37 @@ def test_killed_campaign_resumes(space):
         if out.exists():
             out.rename(space / "resumed5")
     assert_same_set(ref, space / "resumed5", bags=True)
+
+
+def test_plots_inside_a_bag_do_not_break_the_data_set(space, tmp_path, capsys):
+    """`mc-sim plot` of a bag of a data set writes `<bag>/plots`; the documented resume
+    (the same `mc-sim dataset` again) still verifies that run, leaves every file as it
+    was and exits 0; the bag still reads. A bag damaged behind the campaign's back is
+    redone even with plots in it (they show the old bag and go with it)."""
+    from mc_sim_diag.bagio import read_bag
+
+    out = tmp_path / "set"
+    cmd = ["dataset", "--n", "2", "--seed", str(SEED), "--out", str(out), "--workers", "1",
+           "--config", str(space / "small.yaml"), "--quiet"]
+    assert cli_main(cmd) == 0
+    bag = out / "bags" / "run_0000"
+    assert cli_main(["plot", str(bag)]) == 0
+    assert sorted((bag / "plots").glob("*.png"))
+    labels = (out / "labels.json").read_bytes()
+    before = _stats(out, [0, 1])
+    capsys.readouterr()
+    assert cli_main(cmd) == 0, capsys.readouterr().err
+    assert _stats(out, [0, 1]) == before and (out / "labels.json").read_bytes() == labels
+    assert read_bag(bag, topics=["spindle/current"]).topics  # the reader ignores the plots
+    # damaged: redone, the stale plots removed with the old bag, the set as before
+    with open(bag / "run_0000.mcap", "ab") as fh:
+        fh.write(b"\0")
+    assert cli_main(cmd) == 0, capsys.readouterr().err
+    assert not (bag / "plots").exists() and (out / "labels.json").read_bytes() == labels
+    # anything else a user put into a bag that must be redone is not deleted
+    (bag / "notes.txt").write_text("mine")
+    with open(bag / "run_0000.mcap", "ab") as fh:
+        fh.write(b"\0")
+    assert cli_main(cmd) == 2
+    err = capsys.readouterr().err
+    assert "notes.txt" in err and str(bag) in err and "redone" in err, err

@@ -220,21 +220,41 @@ class Campaign:
             (self.root / name).unlink(missing_ok=True)
 
 
+def is_bag_file(name: str) -> bool:
+    """A file name rosbag2 writes into a bag directory (metadata, MCAP or SQLite storage,
+    a temporary file of the writer)."""
+    return name == "metadata.yaml" or name.endswith((".mcap", ".tmp")) or ".db3" in name
+
+
+#: what ``mc-sim plot`` writes into a bag directory by default: figures of that bag
+PLOTS_DIR = "plots"
+
+
 def _files_match(bag: Path, files: Any) -> bool:
+    """The bag's rosbag2 files are those of the marker, byte for byte. Other entries (the
+    ``plots/`` of ``mc-sim plot``, a user's notes) are not the bag's and are ignored: the
+    reader ignores them too."""
     if not isinstance(files, dict) or not files or not bag.is_dir():
         return False
-    if sorted(p.name for p in bag.iterdir()) != sorted(files):
+    if sorted(p.name for p in bag.iterdir() if is_bag_file(p.name) and not p.is_dir()) != sorted(files):
         return False
     return all(sha256(bag / name) == digest for name, digest in files.items())
 
 
+def _plots_only(path: Path) -> bool:
+    return path.name == PLOTS_DIR and path.is_dir() and all(q.is_file() and q.suffix == ".png"
+                                                            for q in path.iterdir())
+
+
 def remove_bag(path: Path) -> None:
-    """Delete a bag directory; refuse one holding anything but rosbag2 files."""
-    odd = [p.name for p in path.iterdir()
-           if not (p.name == "metadata.yaml" or p.suffix in (".mcap", ".tmp") or ".db3" in p.name)]
+    """Delete a bag directory that is to be redone: its rosbag2 files and the figures
+    ``mc-sim plot`` wrote into it (``plots/`` holding PNG files only: they show the old
+    bag). Anything else is refused (a ConfigError naming it), so no file of a user goes."""
+    odd = [p.name for p in path.iterdir() if not (is_bag_file(p.name) and not p.is_dir()) and not _plots_only(p)]
     if odd:
-        raise ConfigError(str(path), "output.bag", f"exists and is not a rosbag2 directory (it holds {odd[0]}); "
-                          "refusing to delete it")
+        raise ConfigError(str(path), "output.bag", f"this bag is to be redone (it is not the one its completion "
+                          f"marker names), but it holds {odd[0]}, which is not a rosbag2 file nor mc-sim plot's "
+                          "figures; refusing to delete it: move it away and run the command again")
     shutil.rmtree(path)
 
 
