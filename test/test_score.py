@@ -157,6 +157,44 @@ def test_errors_name_the_option_and_the_key(dataset, tmp_path, capsys):
     assert "no labels.json" in capsys.readouterr().err
 
 
+def test_default_out_is_one_folder_per_detector_and_never_replaced_silently(dataset, capsys):
+    """Without --out each detector (and split) writes its own folder under <dataset>/score,
+    so the docs' commands stand side by side; a second score into a folder with a report is
+    refused (exit 2, naming the folder and --overwrite) before anything is scored, and the
+    report stays; --overwrite replaces it."""
+    cmd = ["score", "--dataset", str(dataset), "--no-figures", "--quiet", "--detector"]
+    assert cli_main([*cmd, "tooth_breakage"]) == 0
+    assert cli_main([*cmd, "revolution_step"]) == 0
+    assert cli_main([*cmd, EXAMPLE]) == 0
+    assert cli_main([*cmd, "tooth_breakage", "--split", "test"]) == 0
+    folders = {p.name: json.loads((p / "report.json").read_text())["detector"]
+               for p in (dataset / "score").iterdir()}
+    assert folders == {"tooth_breakage": "mc_sim_diag.breakage:BreakageDetector",
+                       "revolution_step": "mc_sim_diag.baseline:RevolutionStepDetector",
+                       "my_detector.RevolutionRippleRise": EXAMPLE,
+                       "tooth_breakage-test": "mc_sim_diag.breakage:BreakageDetector"}
+    out = dataset / "score" / "tooth_breakage"
+    stamp = (out / "report.json").stat().st_mtime_ns
+    capsys.readouterr()
+    assert cli_main([*cmd, "tooth_breakage"]) == 2
+    err = capsys.readouterr().err
+    assert f"{out}: --out: holds a report already" in err and "--overwrite" in err, err
+    assert cli_main([*cmd, "revolution_step", "--out", str(out)]) == 2  # an explicit --out alike
+    assert (out / "report.json").stat().st_mtime_ns == stamp
+    assert json.loads((out / "report.json").read_text())["detector"] == "mc_sim_diag.breakage:BreakageDetector"
+    assert cli_main([*cmd, "revolution_step", "--out", str(out), "--overwrite"]) == 0
+    assert json.loads((out / "report.json").read_text())["detector"] == "mc_sim_diag.baseline:RevolutionStepDetector"
+
+
+def test_score_help_names_every_builtin_detector(capsys):
+    from mc_sim_diag.detector import BUILTIN
+
+    with pytest.raises(SystemExit):
+        cli_main(["score", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert BUILTIN and all(f"{name} ({cls})" in text for name, cls in BUILTIN.items()), text
+
+
 @pytest.fixture
 def ctx():
     context = rclpy.Context()

@@ -50,8 +50,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_diag.detector import Alarm, Detector, MachineInfo, class_name, load_detector_class, params_from_file, \
-    without_latch
+from mc_sim_diag.detector import BUILTIN, Alarm, Detector, MachineInfo, class_name, load_detector_class, \
+    params_from_file, without_latch
 
 #: thresholds of the ROC sweep, as factors on the detector's own threshold
 LAMBDAS = (0.25, 0.35, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 10.0)
@@ -695,15 +695,47 @@ def split_runs(doc: Mapping[str, Any], split: str, source: str = "labels.json") 
     return sel
 
 
+def report_folder(detector: str, split: str = "all") -> str:
+    """The name of a detector's report folder under ``<dataset>/score``: the built-in name
+    (``tooth_breakage``), ``module.Class``, or ``file.Class`` for ``path/to/file.py:Class``;
+    ``-train`` / ``-test`` appended for a split."""
+    spec = detector.strip()
+    if spec in BUILTIN:
+        name = spec
+    else:
+        mod, _, cls = spec.rpartition(":")
+        name = f"{Path(mod).stem if mod.endswith('.py') else mod}.{cls}"
+    name = "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
+    return name if split == "all" else f"{name}-{split}"
+
+
+def default_out(dataset: str | Path, detector: str, split: str = "all") -> Path:
+    """``<dataset>/score/<report folder>`` (:func:`report_folder`): one folder per detector
+    (and split), so that the reports of several detectors stand side by side."""
+    return Path(dataset) / "score" / report_folder(detector, split)
+
+
+REPORT_FILES = ("report.json", "report.md")
+
+
+def check_out(dest: Path, overwrite: bool) -> None:
+    """Refuse (ConfigError naming the folder) to replace an existing report without
+    ``overwrite``."""
+    if not overwrite and any((dest / name).exists() for name in REPORT_FILES):
+        raise ConfigError(str(dest), "--out", "holds a report already (report.json); pass --overwrite to replace "
+                          "it, or choose another --out")
+
+
 def score_dataset(dataset: str | Path, detector: str, config: str | Path | None = None,
                   out: str | Path | None = None, *, figs: bool = True, split: str = "all",
-                  quiet: bool = False) -> dict:
+                  quiet: bool = False, overwrite: bool = False) -> dict:
     """Score detector ``detector`` (``module:Class``, file path or built-in name) with the
     settings of ``config`` (its section ``config_section``; default settings without a
     file) on the runs of split ``split`` (``train``, ``test`` or ``all``) of the data set
     ``dataset``; write ``report.json``, ``report.md`` and the figures into ``out`` (default
-    ``<dataset>/score``). Returns the report. A progress bar goes to stderr when it is a
-    terminal, unless ``quiet``."""
+    :func:`default_out`: ``<dataset>/score/<detector>``). An existing report there is a
+    ConfigError unless ``overwrite`` (checked before anything is scored). Returns the
+    report. A progress bar goes to stderr when it is a terminal, unless ``quiet``."""
     from mc_sim_core.progress import progress
 
     root = Path(dataset)
@@ -711,6 +743,8 @@ def score_dataset(dataset: str | Path, detector: str, config: str | Path | None 
     rows = split_runs(doc, split, str(root / "labels.json"))
     cls = load_detector_class(detector, "--detector", "")
     params = without_latch(params_from_file(cls, config))
+    dest = Path(out) if out is not None else default_out(root, detector, split)
+    check_out(dest, overwrite)
     results = [score_run(cls, params, root, row) for row in progress(rows, desc="score", unit="run", quiet=quiet)]
     name = detector if detector.rpartition(":")[0].endswith(".py") else class_name(cls)
     rep = build_report(results, name, params, {"path": str(dataset), "seed": doc.get("seed"),
@@ -719,7 +753,6 @@ def score_dataset(dataset: str | Path, detector: str, config: str | Path | None 
                                                "generator_version": doc.get("generator_version"),
                                                "generator_format": doc.get("generator_format"),
                                                "config": doc.get("config")})
-    dest = Path(out) if out is not None else root / "score"
     dest.mkdir(parents=True, exist_ok=True)
     (dest / "report.json").write_text(json.dumps(rep, indent=1) + "\n")
     (dest / "report.md").write_text(markdown(rep))
@@ -737,9 +770,9 @@ def cmd_score(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     rep = score_dataset(args.dataset, args.detector, args.config, args.out, figs=not args.no_figures,
-                        split=args.split, quiet=args.quiet)
+                        split=args.split, quiet=args.quiet, overwrite=args.overwrite)
     s = rep["summary"]
-    dest = args.out if args.out is not None else Path(args.dataset) / "score"
+    dest = args.out if args.out is not None else default_out(args.dataset, args.detector, args.split)
     which = "" if args.split == "all" else f" (split {args.split}: {s['runs']} runs)"
     print(f"{rep['detector']}{which}: {s['detected_within_1_rev']}/{s['broken']} detected within 1 revolution, "
           f"{s['false_alarms']} false alarms in {s['cutting_h']:.4f} h of cutting "
@@ -754,10 +787,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--dataset", type=Path, required=True, help="data set directory (labels.json, bags/)")
     p.add_argument("--detector", required=True,
-                   help="module:Class, path/to/file.py:Class or a built-in name (tooth_breakage, revolution_step)")
+                   help="module:Class, path/to/file.py:Class or a built-in name: "
+                   + "; ".join(f"{k} ({v})" for k, v in BUILTIN.items()))
     p.add_argument("--config", type=Path, help="YAML file with the detector's section (e.g. config/diagnosis.yaml; "
                    "default: the detector's defaults)")
-    p.add_argument("--out", type=Path, help="output directory (default: <dataset>/score)")
+    p.add_argument("--out", type=Path, help="output directory (default: <dataset>/score/<detector>, e.g. "
+                   "score/tooth_breakage, score/my_detector.RevolutionRippleRise; -train or -test appended for a "
+                   "--split); an existing report there is refused without --overwrite")
+    p.add_argument("--overwrite", action="store_true", help="replace the report in --out")
     p.add_argument("--no-figures", action="store_true", help="reports only, no PNG figures")
     p.add_argument("--split", choices=SPLITS, default="all",
                    help="score only the runs of this split of labels.json (default: all runs)")
