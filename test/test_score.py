@@ -195,6 +195,68 @@ def test_score_help_names_every_builtin_detector(capsys):
     assert BUILTIN and all(f"{name} ({cls})" in text for name, cls in BUILTIN.items()), text
 
 
+UNDECLARED = """
+from mc_sim_diag.detector import DetectorMixin, DetectorStatus
+
+class ReadsFeed(DetectorMixin):
+    requires = ("spindle.I_A", "spindle.phi_SH")
+    score = float("nan")
+    status = DetectorStatus()
+
+    @classmethod
+    def create(cls, params, machine):
+        return cls()
+
+    def reset(self):
+        pass
+
+    def alarms(self):
+        return []
+
+    def update(self, t, sample):
+        if t >= 0.5:
+            return sample["feed_x.I_MF"] > 1.0  # read, but not declared
+        return None
+"""
+
+
+def test_a_detector_reading_an_undeclared_channel_is_told_the_rule(dataset, tmp_path, capsys):
+    """Offline (mc-sim score) a detector that reads a channel it did not declare ends with
+    exit 2 and a message naming the detector, the run, the time, the channel and the
+    declared channels, not with "unexpected error KeyError"."""
+    path = tmp_path / "reads_feed.py"
+    path.write_text(UNDECLARED)
+    spec = f"{path}:ReadsFeed"
+    assert cli_main(["score", "--dataset", str(dataset), "--detector", spec, "--out", str(tmp_path / "o"),
+                     "--no-figures", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mc-sim: configuration error: {spec}: requires: ReadsFeed read channel 'feed_x.I_MF' "
+                          f"in run 0 ({dataset / 'bags' / 'run_0000'}) at t = 0.5"), err
+    assert "holds only the channels the detector declares in requires and optional (spindle.I_A, " \
+           "spindle.phi_SH)" in err and "KeyError" not in err, err
+    # a KeyError that is no channel name is the detector's own: not disguised as one
+    own = tmp_path / "own_key_error.py"
+    own.write_text(UNDECLARED.replace('sample["feed_x.I_MF"]', '{}["threshold"]'))
+    assert cli_main(["score", "--dataset", str(dataset), "--detector", f"{own}:ReadsFeed", "--out", str(tmp_path / "p"),
+                     "--no-figures", "--quiet"]) == 1
+    assert "unexpected error KeyError: 'threshold'" in capsys.readouterr().err
+
+
+def test_the_node_names_an_undeclared_channel_too(tmp_path):
+    """In the node graph the same rule: a ConfigError out of the run naming the detector,
+    the node and the time."""
+    path = tmp_path / "reads_feed.py"
+    path.write_text(UNDECLARED)
+    spec = f"{path}:ReadsFeed"
+    with InProcessGraph(short("example1", 0.6), bag=None, diagnosis=True, domain_id=fresh_domain(),
+                        overrides={"tool_diagnosis": {"detector_class": spec}}) as g:
+        with pytest.raises(ConfigError) as info:
+            g.run(wall_limit=300)
+    msg = str(info.value)
+    assert msg.startswith(f"{spec}: requires: ReadsFeed read channel 'feed_x.I_MF' in node /mc5/tool_diagnosis "
+                          "at t = 0.5"), msg
+
+
 @pytest.fixture
 def ctx():
     context = rclpy.Context()

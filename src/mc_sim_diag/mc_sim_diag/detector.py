@@ -281,6 +281,28 @@ def load_detector_class(spec: str, source: str = "detector", key: str = "detecto
     return cls
 
 
+def undeclared_channel(exc: KeyError, detector: Any, sample: Mapping[str, Any], t: float, source: str,
+                       where: str = "") -> ConfigError | None:
+    """The error to raise for a ``KeyError`` that ``detector.update(t, sample)`` raised by
+    reading a channel its sample does not hold (it did not declare it); None when the
+    KeyError is of another kind (a key that is no channel name, ``<model>.<state>``: re-raise
+    that one).
+
+    A sample holds exactly the channels a detector declares in ``requires`` and those of
+    ``optional`` that are present: the ConfigError names ``source`` (the detector as it was
+    given), the run or node (``where``), the time, the channel and the declared channels."""
+    name = exc.args[0] if len(exc.args) == 1 else None
+    if not isinstance(name, str) or name in sample or not (name in CHANNELS or "." in name):
+        return None  # not a channel name: a KeyError of the detector's own
+    cls = type(detector).__name__
+    declared = ", ".join(dict.fromkeys((*getattr(detector, "requires", ()), *getattr(detector, "optional", ()))))
+    unknown = "" if name in CHANNELS else f"; {name!r} is no channel at all (known: {', '.join(CHANNELS)})"
+    return ConfigError(source, "requires", f"{cls} read channel {name!r}{' ' + where if where else ''} at t = "
+                       f"{t:.6f} s, but a sample holds only the channels the detector declares in requires and "
+                       f"optional ({declared or 'none'}): add {name!r} to {cls}.requires (or to optional, and read "
+                       f"it only when `{name!r} in sample`){unknown}")
+
+
 def class_name(cls: type) -> str:
     """``module:Class`` of a class (the name a report gives)."""
     return f"{cls.__module__}:{cls.__qualname__}"

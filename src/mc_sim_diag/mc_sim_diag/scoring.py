@@ -51,7 +51,7 @@ import numpy as np
 
 from mc_sim_core.errors import ConfigError
 from mc_sim_diag.detector import BUILTIN, Alarm, Detector, MachineInfo, class_name, load_detector_class, \
-    params_from_file, without_latch
+    params_from_file, undeclared_channel, without_latch
 
 #: thresholds of the ROC sweep, as factors on the detector's own threshold
 LAMBDAS = (0.25, 0.35, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 10.0)
@@ -212,7 +212,8 @@ def spindle_angle(t: np.ndarray, signals: Mapping[str, np.ndarray]) -> np.ndarra
 
 
 def evaluate_run(detector: Detector, t: Sequence[float] | np.ndarray, signals: Mapping[str, np.ndarray],
-                 truth: RunTruth, lambdas: Sequence[float] = LAMBDAS) -> RunResult:
+                 truth: RunTruth, lambdas: Sequence[float] = LAMBDAS, *, source: str = "",
+                 where: str = "") -> RunResult:
     """Stream one run through a fresh ``detector`` and score it against ``truth``.
 
     Args:
@@ -222,6 +223,9 @@ def evaluate_run(detector: Detector, t: Sequence[float] | np.ndarray, signals: M
             and a spindle angle or speed.
         truth: the run's ground truth.
         lambdas: thresholds of the ROC sweep (factors on the detector's own threshold).
+        source, where: the detector as given (``--detector``) and the run (``run 3 (bag)``),
+            named by the ConfigError raised when the detector reads a channel it did not
+            declare (:func:`~mc_sim_diag.detector.undeclared_channel`).
     """
     keys = [k for k in (*detector.requires, *detector.optional) if k in signals]
     missing = [k for k in detector.requires if k not in signals]
@@ -230,9 +234,17 @@ def evaluate_run(detector: Detector, t: Sequence[float] | np.ndarray, signals: M
     tt = np.asarray(t, dtype=float)
     cols = [np.asarray(signals[k], dtype=float).tolist() for k in keys]
     score = np.full(tt.size, np.nan)
-    for i, ti in enumerate(tt.tolist()):
-        detector.update(ti, {k: c[i] for k, c in zip(keys, cols)})
-        score[i] = detector.score
+    ti, sample = math.nan, {}
+    try:
+        for i, ti in enumerate(tt.tolist()):
+            sample = {k: c[i] for k, c in zip(keys, cols)}
+            detector.update(ti, sample)
+            score[i] = detector.score
+    except KeyError as exc:
+        err = undeclared_channel(exc, detector, sample, ti, source or class_name(type(detector)), where)
+        if err is None:
+            raise
+        raise err from None
     alarms = list(detector.alarms())
     phi = spindle_angle(tt, signals)
 
@@ -452,8 +464,9 @@ def bag_of(root: Path, row: Mapping[str, Any]) -> Path:
                       f"no bag at {local}: make the data set without --no-bags")
 
 
-def score_run(cls: type, params: Any, root: Path, row: Mapping[str, Any]) -> RunResult:
-    """Read one run's bag, build a fresh detector and evaluate it."""
+def score_run(cls: type, params: Any, root: Path, row: Mapping[str, Any], spec: str | None = None) -> RunResult:
+    """Read one run's bag, build a fresh detector and evaluate it (``spec``: the detector as
+    given, for the error messages)."""
     from mc_sim_diag.bagio import read_bag
     from mc_sim_diag.detector import CHANNELS
 
@@ -461,7 +474,8 @@ def score_run(cls: type, params: Any, root: Path, row: Mapping[str, Any]) -> Run
     topics = {CHANNELS[c].topic for c in (*cls.requires, *cls.optional)} | {"spindle/joint_states"}
     if row.get("broken"):
         topics |= {"spindle/current", "process/teeth"}
-    data = read_bag(bag_of(root, row), topics=sorted(topics))
+    bag = bag_of(root, row)
+    data = read_bag(bag, topics=sorted(topics))
     drive = (data.machine or {}).get("main_drive") or {}
     ratio = float(drive["i_B"]) * float(drive["i_G"]) if "i_B" in drive and "i_G" in drive else None
     machine = MachineInfo(z=int(row["z"]), gear_ratio=ratio, sample_rate_hz=1.0 / data.tick_period())
@@ -478,7 +492,8 @@ def score_run(cls: type, params: Any, root: Path, row: Mapping[str, Any]) -> Run
         ok = np.all([~np.isnan(v) for v in grid.values()], axis=0)
         t = (np.arange(n) * data.tick_period())[ok]
         sig = {k: v[ok] for k, v in grid.items()}
-    return evaluate_run(det, t, sig, truth_from_labels(row, breakage_snr(data, row)))
+    return evaluate_run(det, t, sig, truth_from_labels(row, breakage_snr(data, row)), source=spec or class_name(cls),
+                        where=f"in run {row['index']} ({bag})")
 
 
 def load_labels(root: Path) -> dict:
@@ -745,7 +760,8 @@ def score_dataset(dataset: str | Path, detector: str, config: str | Path | None 
     params = without_latch(params_from_file(cls, config))
     dest = Path(out) if out is not None else default_out(root, detector, split)
     check_out(dest, overwrite)
-    results = [score_run(cls, params, root, row) for row in progress(rows, desc="score", unit="run", quiet=quiet)]
+    results = [score_run(cls, params, root, row, detector)
+               for row in progress(rows, desc="score", unit="run", quiet=quiet)]
     name = detector if detector.rpartition(":")[0].endswith(".py") else class_name(cls)
     rep = build_report(results, name, params, {"path": str(dataset), "seed": doc.get("seed"),
                                                "n": len(doc["runs"]), "split": split, "runs_in_split": len(rows),

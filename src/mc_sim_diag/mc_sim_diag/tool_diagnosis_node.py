@@ -31,7 +31,7 @@ from mc_sim_core.cdr import parse_doubles, parse_joint_state
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.ros import LOCKSTEP_QOS, NS, declare, declare_schema, exit_at_end, node_source, number, \
     pin_use_sim_time, read_schema, set_stamp, spin_node, with_sim_time
-from mc_sim_diag.detector import BUILTIN, CHANNELS, MachineInfo, load_detector_class
+from mc_sim_diag.detector import BUILTIN, CHANNELS, MachineInfo, load_detector_class, undeclared_channel
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR}
 VECTOR = {"vector.x": 0, "vector.y": 1, "vector.z": 2}
@@ -157,7 +157,15 @@ class ToolDiagnosisNode(Node):
         del self._parts[t_ns]
         for old in [s for s in self._parts if s < t_ns]:
             del self._parts[old]  # an incomplete older sample can no longer complete in order
-        event = self.detector.update(t_ns / NS, part)
+        try:
+            event = self.detector.update(t_ns / NS, part)
+        except KeyError as exc:
+            spec = self.get_parameter("detector_class").value or self.kind
+            err = undeclared_channel(exc, self.detector, part, t_ns / NS, spec,
+                                     f"in node {self.get_fully_qualified_name()}")
+            if err is None:
+                raise
+            raise err from None
         if event is not None:
             self.detections += 1
             self.pub_event.publish(self._status(t_ns))
