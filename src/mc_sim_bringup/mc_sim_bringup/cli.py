@@ -79,6 +79,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             with InProcessGraph(scn, bag=bag, real_time_factor=args.real_time_factor,
                                 diagnosis=args.diagnosis) as graph:
                 out = graph.run()
+                if args.diagnosis:
+                    from mc_sim_bringup.summary import alarm_lines
+
+                    diag = alarm_lines(graph.nodes["tool_diagnosis"].detector, scn.duration)
             if out.exit_code != 0:
                 raise SimulationStopped(out.error or f"sim_clock exit code {out.exit_code}")
             wall, label = out.wall_s, "ROS 2 node graph (one process)"
@@ -91,6 +95,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         res = result_from_bag(scn, bag, wall)
     print(format_summary(res, label))
+    if args.diagnosis:
+        if args.engine in ("direct", "lockstep"):
+            diag = [f"diagnosis: none (--diagnosis runs the tool_diagnosis node of the node graph; --engine "
+                    f"{args.engine} has no nodes)"]
+        elif args.engine != "graph":
+            from mc_sim_bringup.summary import diagnosis_lines
+
+            diag = diagnosis_lines(bag)
+        print("\n".join(diag))
     return 0
 
 
@@ -142,6 +155,10 @@ def cmd_summary(args: argparse.Namespace) -> int:
     res = result_from_bag(scn, bag)
     engine = read_bag(bag, topics=[]).metadata.get("mc_sim.engine", "unknown engine")
     print(format_summary(res, f"from bag ({engine})"))
+    from mc_sim_bringup.summary import diagnosis_lines
+
+    for line in diagnosis_lines(bag):
+        print(line)
     return 0
 
 

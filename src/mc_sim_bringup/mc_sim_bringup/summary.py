@@ -171,6 +171,66 @@ def format_summary(res: RunResult, engine: str = "direct engine") -> str:
     return "\n".join(lines)
 
 
+def alarm_lines(detector, end_s: float) -> list[str]:
+    """What the tool_diagnosis node's detector found (``mc-sim run --diagnosis`` in one
+    process): its first alarm (time, tooth or insert when it names one, deciding channel)
+    and the number of alarms, or "no alarm" up to ``end_s``."""
+    name = type(detector).__name__
+    alarms = list(detector.alarms())
+    if not alarms:
+        return [f"diagnosis ({name}): no alarm in 0-{end_s:g} s"]
+    a = alarms[0]
+    tooth = f", tooth {a.tooth}" if a.tooth is not None else ""
+    channel = f", decided by {a.channel}" if a.channel else ""
+    more = f" ({len(alarms)} alarms)" if len(alarms) > 1 else ""
+    return [f"diagnosis ({name}): first alarm at t = {a.t:.4f} s{tooth}{channel}{more}"]
+
+
+def diagnosis_lines(bag) -> list[str]:
+    """What a bag's ``/diagnostics`` says (``mc-sim summary``, ``mc-sim run --diagnosis
+    --engine processes``): per monitored tool the first ERROR status (its alarm time
+    ``t_detect`` and tooth as published then, when the detector reports them, else the
+    stamp; and its message), or that there was none and the last level. Empty if the bag
+    has no ``/diagnostics``."""
+    from pathlib import Path
+
+    import yaml
+
+    from mc_sim_diag.bagio import read_bag
+
+    try:
+        info = yaml.safe_load((Path(bag) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        topics = {t["topic_metadata"]["name"] for t in info.get("topics_with_message_count") or ()}
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return []
+    if "/diagnostics" not in topics:
+        return []
+    data = read_bag(bag, topics=["/diagnostics"])
+    first: dict[str, tuple] = {}
+    last: dict[str, int] = {}
+    for t, msg in sorted(data.raw.get("/diagnostics", []), key=lambda item: item[0]):
+        for st in msg.status:
+            level = int(st.level[0] if isinstance(st.level, (bytes, bytearray)) else st.level)
+            last[st.name] = level
+            if level >= 2 and st.name not in first:
+                first[st.name] = (t, st.message, {kv.key: kv.value for kv in st.values})
+    out = []
+    for name in sorted(last):
+        if name not in first:
+            level = {0: "OK", 1: "WARN"}.get(last[name], str(last[name]))
+            out.append(f"diagnosis {name} (/diagnostics): no alarm (last status {level})")
+            continue
+        t, message, values = first[name]
+        try:
+            t = float(values.get("t_detect", t))
+        except ValueError:
+            pass
+        tooth = f", tooth {values['tooth']}" if values.get("tooth") not in (None, "", "None") else ""
+        out.append(f"diagnosis {name} (/diagnostics): first alarm at t = {t:.4f} s{tooth} as published then "
+                   f"({message})")
+    return out or ["diagnosis (/diagnostics): no status recorded"]
+
+
 def mc5_rows(res: RunResult) -> list[str]:
     """MC5: per phase the set points, feed per tooth set and simulated, tooth passes,
     torque (true), armature, field and feed currents."""
