@@ -3,6 +3,7 @@ resolve, a README that stays short, nothing pointing outside the repository."""
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -90,3 +91,48 @@ def test_pytest_ini_lists_only_test_folders_that_exist():
     block = text.split("testpaths =", 1)[1].split("\n# ", 1)[0]
     paths = [line.strip() for line in block.splitlines()[1:] if line.startswith("    ")]
     assert paths and all((ROOT / p).is_dir() for p in paths), paths
+
+
+DIAGNOSIS = ROOT / "docs" / "diagnosis.md"
+
+
+def test_the_detector_template_on_the_page_runs(tmp_path, monkeypatch, capsys):
+    """The first-hour template of docs/diagnosis.md is examples/detector_template.py, byte
+    for byte, and the page's commands score it: saved as my_first_detector.py, `mc-sim score
+    --detector my_first_detector.py:WindowDrop` on a small data set writes its report into
+    score/my_first_detector.WindowDrop beside the built-in detector's."""
+    from mc_sim_bringup.cli import main as cli_main
+
+    text = DIAGNOSIS.read_text(encoding="utf-8")
+    block = text.split("<!-- template: examples/detector_template.py -->\n", 1)[1].split("<!-- end template -->", 1)[0]
+    assert block.startswith("```python\n") and block.endswith("\n```\n"), block[:40]
+    code = block[len("```python\n"):-len("```\n")]
+    assert code == (ROOT / "examples" / "detector_template.py").read_text(encoding="utf-8")
+    assert "mc-sim score --dataset runs/ds --detector my_first_detector.py:WindowDrop" in text
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "my_first_detector.py").write_text(code)
+    (tmp_path / "small.yaml").write_text("dataset:\n  stationary_min_s: 0.1\n  stationary_min_rev: 3.0\n"
+                                         "  v_min_mm_s: 10.0\n  exit_s: 0.1\n")
+    assert cli_main(["dataset", "--n", "2", "--seed", "5", "--out", "runs/ds", "--workers", "1", "--quiet",
+                     "--config", "small.yaml"]) == 0
+    for det in ("tooth_breakage", "my_first_detector.py:WindowDrop"):
+        assert cli_main(["score", "--dataset", "runs/ds", "--detector", det, "--no-figures", "--quiet"]) == 0
+    rep = json.loads((tmp_path / "runs/ds/score/my_first_detector.WindowDrop/report.json").read_text())
+    assert rep["detector"] == "my_first_detector.py:WindowDrop" and rep["summary"]["runs"] == 2
+    assert rep["summary"]["broken"] == 1 and rep["summary"]["cutting_h"] > 0
+    assert (tmp_path / "runs/ds/score/tooth_breakage/report.md").is_file()
+
+
+def test_label_columns_table_lists_every_label_in_order():
+    from mc_sim_bringup.dataset.labels import LABEL_COLUMNS
+
+    section = DIAGNOSIS.read_text(encoding="utf-8").split("\n## Label columns\n", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| `")]
+    assert tuple(re.match(r"\| `([^`]+)`", r).group(1) for r in rows) == LABEL_COLUMNS
+
+
+def test_the_generator_format_named_is_the_codes():
+    from mc_sim_bringup.dataset.labels import GENERATOR_FORMAT
+
+    text = " ".join(DIAGNOSIS.read_text(encoding="utf-8").split())
+    assert f"`GENERATOR_FORMAT` (`dataset/labels.py`, now {GENERATOR_FORMAT})" in text
