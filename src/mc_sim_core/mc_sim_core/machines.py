@@ -43,7 +43,9 @@ class MachineKind:
     - ``max_motor_speed(spindle params) -> (rad/s, reason)``: the no-load top motor speed;
     - ``motor_per_spindle(spindle params) -> float``: motor speed / spindle speed;
     - ``describe(scn) -> str``: one phrase for ``mc-sim check``;
-    - ``figures(data, window, zoom) -> {key: Figure}``, with ``figure_signals`` required.
+    - ``figures(data, window, zoom) -> {key: Figure}``, with ``figure_signals`` required;
+    - optional, ``dataset``: a :class:`mc_sim_bringup.dataset.kinds.DatasetKind`, the
+      kind's generator of ``mc-sim dataset --machine`` (a kind without one has no data set).
     """
 
     name: str  #: the kind: ``Machine.kind``, the bag's ``mc_sim.kind``
@@ -134,6 +136,7 @@ register(MachineKind(
         "motor_per_spindle": "mc_sim_drives.dc_spindle_drive:motor_per_spindle",
         "describe": "mc_sim_bringup.machines.mc5:describe_milling",
         "figures": "mc_sim_diag.plots:build_figures",
+        "dataset": "mc_sim_bringup.dataset.kinds:MC5",
     }))
 
 register(MachineKind(
@@ -153,6 +156,7 @@ register(MachineKind(
         "motor_per_spindle": "mc_sim_drives.pwm_dc_spindle_drive:motor_per_spindle",
         "describe": "mc_sim_bringup.machines.lathe:describe_turning",
         "figures": "mc_sim_diag.plots:build_lathe_figures",
+        "dataset": "mc_sim_bringup.dataset.lathe:LATHE",
     }))
 
 register(MachineKind(

@@ -143,11 +143,13 @@ class RunTruth:
 SPLITS = ("all", "train", "test")
 #: what a report records of its data set
 DATASET_KEYS = ("path", "seed", "n", "split", "runs_in_split", "test_fraction", "generator_version",
-                "generator_format")
+                "generator_format", "machine")
 
 #: label columns of ``mc-sim dataset`` kept as conditions of a run
 CONDITION_KEYS = ("z", "rpm", "rpm_after", "a_p_mm", "fz_mm", "noise_scale", "change", "t_change", "exit",
-                  "radius_mm", "material", "feed_in_runup", "long")
+                  "radius_mm", "material", "feed_in_runup", "long",
+                  # the lathe's (``mc-sim dataset --machine lathe``)
+                  "d_mm", "f_mm", "force_factor")
 
 
 def truth_from_labels(row: Mapping[str, Any], snr: float | None = None) -> RunTruth:
@@ -464,15 +466,17 @@ def bag_of(root: Path, row: Mapping[str, Any]) -> Path:
                       f"no bag at {local}: make the data set without --no-bags")
 
 
-def score_run(cls: type, params: Any, root: Path, row: Mapping[str, Any], spec: str | None = None) -> RunResult:
+def score_run(cls: type, params: Any, root: Path, row: Mapping[str, Any], spec: str | None = None,
+              snr: bool = True) -> RunResult:
     """Read one run's bag, build a fresh detector and evaluate it (``spec``: the detector as
-    given, for the error messages)."""
+    given, for the error messages; ``snr``: the bags hold per-tooth ground truth, so a
+    breakage's SNR is computed)."""
     from mc_sim_diag.bagio import read_bag
     from mc_sim_diag.detector import CHANNELS
 
     # only the topics the detector, the spindle angle and (broken runs) the SNR need
     topics = {CHANNELS[c].topic for c in (*cls.requires, *cls.optional)} | {"spindle/joint_states"}
-    if row.get("broken"):
+    if row.get("broken") and snr:
         topics |= {"spindle/current", "process/teeth"}
     bag = bag_of(root, row)
     data = read_bag(bag, topics=sorted(topics))
@@ -492,7 +496,8 @@ def score_run(cls: type, params: Any, root: Path, row: Mapping[str, Any], spec: 
         ok = np.all([~np.isnan(v) for v in grid.values()], axis=0)
         t = (np.arange(n) * data.tick_period())[ok]
         sig = {k: v[ok] for k, v in grid.items()}
-    return evaluate_run(det, t, sig, truth_from_labels(row, breakage_snr(data, row)), source=spec or class_name(cls),
+    return evaluate_run(det, t, sig, truth_from_labels(row, breakage_snr(data, row) if snr else None),
+                        source=spec or class_name(cls),
                         where=f"in run {row['index']} ({bag})")
 
 
@@ -536,7 +541,10 @@ def build_report(results: Sequence[RunResult], detector: str, params: Any, datas
           "radius_mm": breakdown(results, "radius_mm",
                                  _edges(cfg, "radius_min_mm", "radius_max_mm", 3, vals("radius_mm"))),
           "material": breakdown(results, "material"),
-          "feed_in_runup": breakdown(results, "feed_in_runup")}
+          "feed_in_runup": breakdown(results, "feed_in_runup"),
+          # the lathe's conditions
+          "d_mm": breakdown(results, "d_mm", _edges(cfg, "d_min_mm", "d_max_mm", 3, vals("d_mm"))),
+          "f_mm": breakdown(results, "f_mm", _edges(cfg, "f_min_mm", "f_max_mm", 3, vals("f_mm")))}
     runs = []
     for r in results:
         d = r.detected
@@ -710,6 +718,16 @@ def split_runs(doc: Mapping[str, Any], split: str, source: str = "labels.json") 
     return sel
 
 
+def default_detector(doc: Mapping[str, Any], root: Path) -> str:
+    """The detector a data set's generator names for its runs (``labels.json`` key
+    ``detector``: ``tooth_breakage`` for the MC5 milling, ``insert_fracture`` for the
+    lathe); a set without one is an MC5 set of an earlier version."""
+    name = doc.get("detector", "tooth_breakage")
+    if not isinstance(name, str) or not name:
+        raise ConfigError(str(root / "labels.json"), "detector", f"{name!r}: expected a detector name")
+    return name
+
+
 def report_folder(detector: str, split: str = "all") -> str:
     """The name of a detector's report folder under ``<dataset>/score``: the built-in name
     (``tooth_breakage``), ``module.Class``, or ``file.Class`` for ``path/to/file.py:Class``;
@@ -741,7 +759,7 @@ def check_out(dest: Path, overwrite: bool) -> None:
                           "it, or choose another --out")
 
 
-def score_dataset(dataset: str | Path, detector: str, config: str | Path | None = None,
+def score_dataset(dataset: str | Path, detector: str | None = None, config: str | Path | None = None,
                   out: str | Path | None = None, *, figs: bool = True, split: str = "all",
                   quiet: bool = False, overwrite: bool = False) -> dict:
     """Score detector ``detector`` (``module:Class``, file path or built-in name) with the
@@ -753,14 +771,18 @@ def score_dataset(dataset: str | Path, detector: str, config: str | Path | None 
     report. A progress bar goes to stderr when it is a terminal, unless ``quiet``."""
     from mc_sim_core.progress import progress
 
+    from mc_sim_core.machines import DEFAULT_KIND, machine_kind
+
     root = Path(dataset)
     doc = load_labels(root)
     rows = split_runs(doc, split, str(root / "labels.json"))
+    kind = machine_kind(doc.get("machine", DEFAULT_KIND), str(root / "labels.json"), "machine")
+    detector = detector or default_detector(doc, root)
     cls = load_detector_class(detector, "--detector", "")
     params = without_latch(params_from_file(cls, config))
     dest = Path(out) if out is not None else default_out(root, detector, split)
     check_out(dest, overwrite)
-    results = [score_run(cls, params, root, row, detector)
+    results = [score_run(cls, params, root, row, detector, snr=kind.truth_teeth)
                for row in progress(rows, desc="score", unit="run", quiet=quiet)]
     name = detector if detector.rpartition(":")[0].endswith(".py") else class_name(cls)
     rep = build_report(results, name, params, {"path": str(dataset), "seed": doc.get("seed"),
@@ -768,7 +790,7 @@ def score_dataset(dataset: str | Path, detector: str, config: str | Path | None 
                                                "test_fraction": (doc.get("split") or {}).get("test_fraction"),
                                                "generator_version": doc.get("generator_version"),
                                                "generator_format": doc.get("generator_format"),
-                                               "config": doc.get("config")})
+                                               "machine": kind.name, "config": doc.get("config")})
     dest.mkdir(parents=True, exist_ok=True)
     (dest / "report.json").write_text(json.dumps(rep, indent=1) + "\n")
     (dest / "report.md").write_text(markdown(rep))
@@ -785,10 +807,11 @@ def cmd_score(args: argparse.Namespace) -> int:
     import time
 
     t0 = time.perf_counter()
-    rep = score_dataset(args.dataset, args.detector, args.config, args.out, figs=not args.no_figures,
+    detector = args.detector or default_detector(load_labels(Path(args.dataset)), Path(args.dataset))
+    rep = score_dataset(args.dataset, detector, args.config, args.out, figs=not args.no_figures,
                         split=args.split, quiet=args.quiet, overwrite=args.overwrite)
     s = rep["summary"]
-    dest = args.out if args.out is not None else default_out(args.dataset, args.detector, args.split)
+    dest = args.out if args.out is not None else default_out(args.dataset, detector, args.split)
     which = "" if args.split == "all" else f" (split {args.split}: {s['runs']} runs)"
     print(f"{rep['detector']}{which}: {s['detected_within_1_rev']}/{s['broken']} detected within 1 revolution, "
           f"{s['false_alarms']} false alarms in {s['cutting_h']:.4f} h of cutting "
@@ -802,8 +825,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser("score", help="score a detector (module:Class) on a data set of `mc-sim dataset`",
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--dataset", type=Path, required=True, help="data set directory (labels.json, bags/)")
-    p.add_argument("--detector", required=True,
-                   help="module:Class, path/to/file.py:Class or a built-in name: "
+    p.add_argument("--detector",
+                   help="default: the data set's own (labels.json: tooth_breakage for mc5 sets, insert_fracture for "
+                   "lathe sets); module:Class, path/to/file.py:Class or a built-in name: "
                    + "; ".join(f"{k} ({v})" for k, v in BUILTIN.items()))
     p.add_argument("--config", type=Path, help="YAML file with the detector's section (e.g. config/diagnosis.yaml; "
                    "default: the detector's defaults)")

@@ -40,8 +40,8 @@ from typing import Any
 
 from mc_sim_core.errors import ConfigError, McSimError
 from mc_sim_bringup.dataset.config import DatasetConfig
-from mc_sim_bringup.dataset.draws import SIMULATED, RunSpec
-from mc_sim_bringup.dataset.labels import RunRecord, labels_row
+from mc_sim_bringup.dataset.draws import RunSpec
+from mc_sim_bringup.dataset.labels import RunRecord
 
 CAMPAIGN_FILE = "campaign.json"
 MARKER_DIR = "complete"
@@ -95,17 +95,21 @@ def _write_json(path: Path, doc: Any) -> None:
     os.replace(tmp, path)
 
 
-def spec_from_row(row: dict) -> RunSpec:
-    """The RunSpec of a label row (lists back to tuples)."""
-    return RunSpec(**{f.name: tuple(row[f.name]) if isinstance(row[f.name], list) else row[f.name]
-                      for f in fields(RunSpec)})
+def spec_from_row(row: dict, spec_class: type = RunSpec) -> Any:
+    """The run spec (``spec_class``, default the MC5's RunSpec) of a label row (lists back
+    to tuples)."""
+    return spec_class(**{f.name: tuple(row[f.name]) if isinstance(row[f.name], list) else row[f.name]
+                         for f in fields(spec_class)})
 
 
 class Campaign:
     """The bookkeeping of one data set directory for one command (a context manager:
     takes the lock, checks or writes ``campaign.json``, empties ``bags/.partial``)."""
 
-    def __init__(self, root: Path, options: dict[str, Any], *, overwrite: bool = False) -> None:
+    def __init__(self, root: Path, options: dict[str, Any], *, overwrite: bool = False, gen: Any = None) -> None:
+        if gen is None:
+            from mc_sim_bringup.dataset.kinds import MC5 as gen
+        self.gen = gen  # the machine kind's data-set generator (:mod:`.kinds`)
         self.root = Path(root)
         self.options = options
         self.overwrite = overwrite
@@ -197,10 +201,10 @@ class Campaign:
         try:
             doc = json.loads(self.marker(spec.index).read_text())
             row = doc["labels"]
-            done = spec_from_row(row)
+            done = spec_from_row(row, self.gen.spec_class)
         except (OSError, ValueError, KeyError, TypeError):
             return None
-        if (doc.get("campaign") != self.digest or replace(done, **{k: None for k in SIMULATED}) != spec
+        if (doc.get("campaign") != self.digest or replace(done, **{k: None for k in self.gen.simulated}) != spec
                 or row.get("bag") != bag or doc.get("scenario") != sha256(scenario)):
             return None
         if bag is not None and not _files_match(Path(bag), doc.get("files")):
@@ -262,35 +266,38 @@ def remove_bag(path: Path) -> None:
 class Job:
     """One run as a task: what :func:`run_job` needs (picklable; paths as strings)."""
 
-    spec: RunSpec
+    spec: Any  # the kind's run spec (RunSpec for the MC5)
     scenario: str
-    cfg: DatasetConfig
+    cfg: Any  # the kind's generator config
     sensors: dict
     bag: str | None  # final bag directory, or None (no bag)
     marker: str
     digest: str
     keep_signals: bool = True
+    machine: str = "mc5"  # whose data-set generator simulates it (:mod:`.kinds`)
 
 
 def run_job(job: Job) -> RunRecord:
     """Simulate one run, commit its bag (rename) and write its completion marker; the
     worker function of every executor (in-process, process pool, Dask)."""
-    from mc_sim_bringup.dataset.running import simulate
+    from mc_sim_bringup.dataset.kinds import dataset_kind
 
+    gen = dataset_kind(job.machine)
     partial = None
     if job.bag is not None:
         final = Path(job.bag)
         partial = final.parent / PARTIAL_DIR / _worker_token() / final.name
     try:
         hashes: dict[str, str] = {}  # hashed while written
-        rec = simulate(job.spec, Path(job.scenario), job.cfg, job.sensors, bag=job.bag is not None, bag_dir=partial,
-                       hashes=hashes)
+        rec = gen.simulate(job.spec, Path(job.scenario), job.cfg, job.sensors, bag=job.bag is not None,
+                           bag_dir=partial, hashes=hashes)
         files = {}
         if partial is not None:
             files = {p.name: hashes.get(p.name) or sha256(p) for p in sorted(partial.iterdir())}
             _commit(partial, final)
         _write_json(Path(job.marker), {"index": job.spec.index, "campaign": job.digest,
-                                       "labels": labels_row(rec.spec, rec.bag), "scenario": sha256(Path(job.scenario)),
+                                       "labels": gen.labels_row(rec.spec, rec.bag),
+                                       "scenario": sha256(Path(job.scenario)),
                                        "files": files})
     finally:
         if partial is not None and partial.exists():  # cut short: not committed

@@ -11,12 +11,15 @@ from typing import Any
 
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.params import check_value
-from mc_sim_bringup.dataset.config import DatasetConfig, load_config, load_sensor_profile
+from mc_sim_bringup.dataset.config import DatasetConfig, load_sensor_profile
 from mc_sim_bringup.dataset.running import generate
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     """The options of ``mc-sim dataset`` / ``python -m mc_sim_bringup.dataset``."""
+    ap.add_argument("--machine", default="mc5", help="machine kind whose generator draws the runs: mc5 (milling, "
+                    "tool breakage; the default) or lathe (turning, insert fracture); any registered kind with a "
+                    "data-set generator")
     ap.add_argument("--n", type=int, default=20, help="number of runs (default 20; half healthy, half broken)")
     ap.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     ap.add_argument("--out", type=Path, default=Path("runs/dataset"), help="output directory (default runs/dataset)")
@@ -26,10 +29,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--scheduler", metavar="tcp://HOST:PORT|local:N",
                     help="run on Dask distributed, one task per run: a running scheduler, or a LocalCluster of N "
                     "worker processes on loopback; --out must be shared by every worker (same absolute path)")
-    ap.add_argument("--config", type=Path, help="YAML with a 'dataset:' section (e.g. config/diagnosis.yaml)")
-    ap.add_argument("--base", type=Path, help="base scenario (default config/scenarios/example2.yaml)")
+    ap.add_argument("--config", type=Path, help="YAML with the generator's section: 'dataset:' (mc5, e.g. "
+                    "config/diagnosis.yaml) or 'lathe_dataset:' (lathe)")
+    ap.add_argument("--base", type=Path, help="base scenario (default config/scenarios/example2.yaml; lathe: "
+                    "lathe_b8.yaml)")
     ap.add_argument("--sensors", type=Path, help="sensor file (default config/sensors.yaml)")
-    ap.add_argument("--profile", default="default", help="sensor profile in the sensor file (default 'default'; "
+    ap.add_argument("--profile", help="sensor profile in the sensor file (default: 'default', lathe: 'lathe'; "
                     "'noise-free' for none)")
     ap.add_argument("--overwrite", action="store_true", help="start over: forget the runs in --out (also one made "
                     "with other options) and replace their bags; without it the same command resumes an "
@@ -48,17 +53,21 @@ def cmd_dataset(args: argparse.Namespace) -> int:
         raise ConfigError("--n", "", f"{args.n} runs: expected a whole number >= 1")
     if args.workers < 1:
         raise ConfigError("--workers", "", f"{args.workers}: expected a whole number >= 1")
-    cfg = load_config(args.config)
+    from mc_sim_bringup.dataset.kinds import dataset_kind
+
+    gen = dataset_kind(args.machine)
+    cfg = gen.load_config(args.config)
     if args.test_fraction is not None:
         cfg = with_test_fraction(cfg, args.test_fraction)
-    sensors = load_sensor_profile(args.sensors, args.profile)
+    sensors = load_sensor_profile(args.sensors, args.profile or gen.default_profile)
     # Ctrl-C interrupts the campaign (resumable) also when the shell started it with SIGINT
     # ignored (a background job of a script), as the nodes do
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         recs = generate(args.n, args.seed, out=args.out, bags=not args.no_bags, workers=args.workers, cfg=cfg,
                         base=args.base, sensors=sensors, overwrite=args.overwrite, progress=not args.quiet,
-                        scheduler=args.scheduler, keep_signals=False, compression=args.compression)
+                        scheduler=args.scheduler, keep_signals=False, compression=args.compression,
+                        machine=args.machine)
     except KeyboardInterrupt:
         print(f"mc-sim dataset: interrupted; the complete runs are kept in {args.out}: run the same command "
               "again to resume", file=sys.stderr)
@@ -70,8 +79,9 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
 
 def with_test_fraction(cfg: DatasetConfig, value: float, source: str = "--test-fraction") -> DatasetConfig:
-    """``cfg`` with another test fraction, range-checked (ConfigError naming ``source``)."""
-    meta = {f.name: f for f in fields(DatasetConfig)}["test_fraction"].metadata
+    """``cfg`` (any generator's config) with another test fraction, range-checked
+    (ConfigError naming ``source``)."""
+    meta = {f.name: f for f in fields(type(cfg))}["test_fraction"].metadata
     return replace(cfg, test_fraction=check_value(value, meta, source, ""))
 
 

@@ -127,23 +127,29 @@ def sensor_record(sensors: Mapping | None) -> dict | None:
 
 
 def write_labels(records: Sequence[RunRecord], root: Path, cfg: DatasetConfig, seed: int, base: Path,
-                 sensors: Mapping | None = None) -> None:
+                 sensors: Mapping | None = None, gen=None) -> None:
     """``labels.csv`` (one row per run, with its split) and ``labels.json`` (rows and the
     provenance: generator version and format, master seed, the resolved config, the base
     scenario with the SHA-256 of it and of the machine and material copies, the sensor
-    profile, the split rule's test fraction and counts)."""
+    profile, the split rule's test fraction and counts). ``gen``: the machine kind's
+    data-set generator (:mod:`.kinds`, default the MC5's): its label rows and columns, and
+    ``machine`` in ``labels.json``."""
     from mc_sim_core import __version__
 
-    rows = [{**r.labels(), "split": split_of(seed, r.spec.index, cfg.test_fraction)} for r in records]
+    if gen is None:
+        from mc_sim_bringup.dataset.kinds import MC5 as gen
+    rows = [{**gen.labels_row(r.spec, r.bag), "split": split_of(seed, r.spec.index, cfg.test_fraction)}
+            for r in records]
     root.mkdir(parents=True, exist_ok=True)
     with open(root / "labels.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=LABEL_COLUMNS)
+        w = csv.DictWriter(fh, fieldnames=gen.label_columns)
         w.writeheader()
         for row in rows:
-            w.writerow({k: (";".join(f"{x:g}" for x in row[k]) if k == "runout_um" else
-                            "" if row[k] is None else row[k]) for k in LABEL_COLUMNS})
+            w.writerow({k: (";".join(f"{x:g}" for x in row[k]) if isinstance(row[k], (list, tuple)) else
+                            "" if row[k] is None else row[k]) for k in gen.label_columns})
     files = sorted(p for p in [*(root / "machines").glob("*.yaml"), root / "materials.yaml"] if p.is_file())
-    doc = {"generator": "mc_sim_bringup.dataset", "generator_version": __version__,
+    doc = {"generator": "mc_sim_bringup.dataset", "machine": gen.machine, "detector": gen.default_detector,
+           "generator_version": __version__,
            "generator_format": GENERATOR_FORMAT, "seed": int(seed), "n": len(rows), "base": str(base),
            "base_sha256": file_sha256(base),
            "files_sha256": {p.relative_to(root).as_posix(): file_sha256(p) for p in files},

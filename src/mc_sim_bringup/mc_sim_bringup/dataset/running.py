@@ -111,7 +111,7 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
              cfg: DatasetConfig | None = None, base: str | Path | None = None,
              sensors: dict | None = None, overwrite: bool = False, progress: bool = False,
              scheduler: str | None = None, resume: bool = True, keep_signals: bool = True,
-             compression: str | None = None) -> list[RunRecord]:
+             compression: str | None = None, machine: str = "mc5") -> list[RunRecord]:
     """Draw, simulate and label ``n`` runs; write labels (and bags) into ``out``.
 
     Args:
@@ -139,6 +139,9 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
         compression: MCAP chunk compression of the bags, ``none``, ``zstd`` or ``lz4``
             (None: the base scenario's ``output.compression``, default none); in each run's
             scenario file, so a run resumed with another compression is redone.
+        machine: the machine kind (registry name) whose data-set generator draws and
+            simulates the runs (:mod:`.kinds`; ``mc5`` milling, ``lathe`` turning). ``cfg``
+            and ``sensors`` are that generator's.
 
     Returns:
         The runs in index order; a run taken over (``resume``) has ``t`` and ``signals``
@@ -150,10 +153,11 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
         WorkerLostError: a worker process died; the complete runs are kept (resume).
     """
     from mc_sim_bringup.dataset.campaign import Campaign, campaign_options
-    from mc_sim_bringup.dataset.scenarios import base_files
+    from mc_sim_bringup.dataset.kinds import dataset_kind
 
-    cfg = cfg or DatasetConfig()
-    cfg.check("dataset config", "dataset")
+    gen = dataset_kind(machine, "dataset", "machine")
+    cfg = cfg or gen.config_class()
+    cfg.check("dataset config", gen.config_section)
     if n < 1:
         raise ConfigError("dataset", "n", f"{n!r} runs: expected a whole number >= 1")
     if scheduler is not None:
@@ -164,9 +168,9 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
         from mc_sim_bringup.mcap_bulk import check_compression
 
         check_compression(compression, "mcap", "dataset", "compression")
-    base = Path(base) if base is not None else default_base()
-    sensors = load_sensor_profile() if sensors is None else sensors
-    specs = draw_runs(cfg, n, seed, base)
+    base = Path(base) if base is not None else gen.default_base()
+    sensors = load_sensor_profile(None, gen.default_profile) if sensors is None else sensors
+    specs = gen.draw_runs(cfg, n, seed, base)
     tmp = None
     if out is None:
         tmp = tempfile.TemporaryDirectory(prefix="mc_sim_dataset_")
@@ -175,41 +179,42 @@ def generate(n: int, seed: int, *, out: str | Path | None = None, bags: bool = T
     else:
         root = Path(out).resolve()  # workers (Dask: on other hosts) get absolute paths
     try:
-        options = campaign_options(n, seed, bags, cfg, base_files(base), sensors)
-        with Campaign(root, options, overwrite=overwrite) as camp:
+        options = {**campaign_options(n, seed, bags, cfg, gen.base_files(base), sensors), **gen.campaign_extra}
+        with Campaign(root, options, overwrite=overwrite, gen=gen) as camp:
             done, jobs = _plan(camp, specs, base, cfg, sensors, bags, resume and not overwrite, keep_signals,
-                               compression)
+                               compression, gen)
             if jobs and done and progress:
                 print(f"mc-sim dataset: {len(done)} of {n} runs complete in {root} already (resumed), "
                       f"{len(jobs)} to run", file=sys.stderr, flush=True)
             _execute(camp, jobs, done, n, workers, scheduler, progress)
             records = [done[i] for i in range(n)]
             if out is not None:
-                write_labels(records, root, cfg, seed, base, sensors)
+                write_labels(records, root, cfg, seed, base, sensors, gen=gen)
     finally:
         if tmp is not None:
             tmp.cleanup()
     return records
 
 
-def _plan(camp: Any, specs: list[RunSpec], base: Path, cfg: DatasetConfig, sensors: dict, bags: bool,
-          resume: bool, keep_signals: bool, compression: str | None = None) -> tuple[dict[int, RunRecord], list]:
+def _plan(camp: Any, specs: list, base: Path, cfg: Any, sensors: dict, bags: bool,
+          resume: bool, keep_signals: bool, compression: str | None, gen: Any) -> tuple[dict[int, RunRecord], list]:
     """Write every run's scenario; take over the runs whose completion markers verify
     (``resume``), forget the others and make them jobs (longest first)."""
     from mc_sim_bringup.dataset.campaign import Job
 
-    scen_dir = prepare_dir(camp.root, base)
+    scen_dir = gen.prepare_dir(camp.root, base)
     done: dict[int, RunRecord] = {}
     jobs = []
     for spec in specs:
         bag = str(camp.root / "bags" / f"run_{spec.index:04d}") if bags else None
-        path = write_scenario(spec, base, cfg, scen_dir, bag, compression)
+        path = gen.write_scenario(spec, base, cfg, scen_dir, bag, compression)
         prev = camp.completed(spec, path, bag) if resume else None
         if prev is not None:
             done[spec.index] = prev
             continue
         camp.discard(spec.index, bag)
-        jobs.append(Job(spec, str(path), cfg, sensors, bag, str(camp.marker(spec.index)), camp.digest, keep_signals))
+        jobs.append(Job(spec, str(path), cfg, sensors, bag, str(camp.marker(spec.index)), camp.digest, keep_signals,
+                        gen.machine))
     if jobs:
         camp.drop_labels()
     jobs.sort(key=lambda j: -j.spec.duration)  # longest first: the last to finish are short ones
@@ -315,7 +320,9 @@ class _Pool:
         method = "spawn"
         if fork_is_safe():
             try:
-                warm_up(jobs[0])
+                from mc_sim_bringup.dataset.kinds import dataset_kind
+
+                dataset_kind(jobs[0].machine).warm_up(jobs[0])
             except Exception:  # noqa: BLE001 - the worker that runs the job reports its error
                 pass
             if fork_is_safe():  # still (the warm-up started no thread)
