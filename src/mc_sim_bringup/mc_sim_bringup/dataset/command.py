@@ -87,7 +87,8 @@ def with_test_fraction(cfg: DatasetConfig, value: float, source: str = "--test-f
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``dataset`` to an ``argparse`` sub-parser set (as ``mc-sim dataset``)."""
-    p = subparsers.add_parser("dataset", help="generate a labelled tool-breakage data set (runs, labels, bags)",
+    p = subparsers.add_parser("dataset", help="generate a labelled fault data set (runs, labels, bags): MC5 tool breakage, "
+                              "or --machine lathe: insert fracture",
                               description=_package_doc())
     add_arguments(p)
     p.set_defaults(fn=cmd_dataset)
