@@ -70,7 +70,8 @@ def lathe_set(space) -> Path:
 
 def test_a_lathe_set_is_a_function_of_its_seed(space, lathe_set):
     """Labels: the lathe's columns, half the runs with an insert fracture inside the cut; the
-    set made again on two workers is the same byte for byte, bag message for message."""
+    set made again on two workers is the same byte for byte, bag message for message, and
+    with zstd chunk compression the same messages in smaller bags."""
     doc = json.loads((lathe_set / "labels.json").read_text())
     assert doc["machine"] == "lathe" and doc["detector"] == "insert_fracture" and doc["n"] == 6
     runs = doc["runs"]
@@ -89,6 +90,13 @@ def test_a_lathe_set_is_a_function_of_its_seed(space, lathe_set):
                   if c.topic == "/lathe/process/events"]
     assert any(f"insert fractured at {runs[1]['t_break']:.6f} s" in st.message for e in events for st in e.status)
     assert_same_set(lathe_set, made(space, "two", "--n", "6", "--workers", "2"))
+    # zstd-compressed chunks: the same messages (rosbags decompresses), smaller files
+    z = made(space, "zstd", "--n", "6", "--workers", "2", "--compression", "zstd")
+    for i in range(6):
+        bag = f"run_{i:04d}"
+        assert messages(z / "bags" / bag) == messages(lathe_set / "bags" / bag), bag
+        assert "compression: zstd" in (z / "scenarios" / f"{bag}.yaml").read_text()
+        assert (z / "bags" / bag / f"{bag}.mcap").stat().st_size < (lathe_set / "bags" / bag / f"{bag}.mcap").stat().st_size
 
 
 def _markers(out: Path) -> list[int]:
