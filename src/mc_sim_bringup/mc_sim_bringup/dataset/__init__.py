@@ -1,7 +1,8 @@
 """Labelled fault data sets: randomized MAHO MC5 milling runs with tool breakages (the
-default), or with ``--machine lathe`` CNC lathe turning runs with insert fractures
-(:mod:`.lathe`); one generator per machine kind, named by the machine registry
-(:mod:`.kinds`). The rest of this docstring describes the milling runs.
+default), or with --machine lathe CNC lathe turning runs with insert fractures.
+
+One generator per machine kind, named by the machine registry (:mod:`.kinds`; the lathe's:
+:mod:`.lathe`). The rest of this docstring describes the milling runs.
 
 Every run is derived from a base scenario (default ``config/scenarios/example2.yaml``):
 machine, workpiece (width ``y_W``, cutter axis ``y_A0``) are kept; the generator draws
