@@ -171,3 +171,10 @@ def test_unknown_or_datasetless_machine_kinds_are_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"{cfg}: lathe_dataset.rpm_min" in err and "100" in err, err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_a_lathe_set_on_dask_is_the_pools(space, lathe_set):
+    """`--scheduler local:2` (a Dask LocalCluster of 2 worker processes on loopback): the
+    set of the process pool, byte for byte and message for message."""
+    assert_same_set(lathe_set, made(space, "dask", "--n", "6", "--scheduler", "local:2"))
