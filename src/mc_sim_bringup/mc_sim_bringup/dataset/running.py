@@ -1,5 +1,6 @@
-"""Running a data set: simulate each run with the direct engine, apply the sensor model, write its bag
-through the one recording loop; the runs go to this process, a process pool or Dask
+"""Running a data set: simulate each run (MC5: with the direct engine, apply the sensor model,
+write its bag through the one recording loop; another machine kind: its generator's
+``simulate``, :mod:`.kinds`); the runs go to this process, a process pool or Dask
 (:mod:`.cluster`), with the resume bookkeeping of :mod:`.campaign`."""
 
 from __future__ import annotations
@@ -16,9 +17,8 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_bringup.dataset.config import DatasetConfig, default_base, load_sensor_profile
-from mc_sim_bringup.dataset.draws import RunSpec, draw_runs
-from mc_sim_bringup.dataset.scenarios import prepare_dir, write_scenario
+from mc_sim_bringup.dataset.config import DatasetConfig, load_sensor_profile
+from mc_sim_bringup.dataset.draws import RunSpec
 from mc_sim_bringup.dataset.labels import RECORD_SIGNALS, TRUTH_SIGNALS, RunRecord, labels_row, onset_time, \
     write_labels
 
