@@ -115,15 +115,24 @@ class Scenario:
         return int(round(self.output.period / self.dt))
 
 
-def resolve_ref(ref: str, base: Path, subdir: str) -> Path:
-    """A file named by ``ref``: a path (absolute or relative to ``base``) or a bare name."""
+def resolve_ref(ref: str, base: Path, subdir: str, source: str, key: str) -> Path:
+    """A file named by ``ref``: a path (absolute or relative to ``base``) or a bare name,
+    looked up in ``<base>/../<subdir>`` and ``<base>/<subdir>``.
+
+    Raises:
+        ConfigError: naming ``source`` (the file that names it) and ``key``, when no such
+            file exists; the message lists the paths looked at.
+    """
     p = Path(ref)
     if p.suffix in (".yaml", ".yml"):
-        return p if p.is_absolute() else (base / p)
-    for cand in (base.parent / subdir / f"{ref}.yaml", base / subdir / f"{ref}.yaml"):
-        if cand.exists():
+        cands = [p if p.is_absolute() else (base / p)]
+    else:
+        cands = [base.parent / subdir / f"{ref}.yaml", base / subdir / f"{ref}.yaml"]
+    for cand in cands:
+        if cand.is_file():
             return cand
-    return base.parent / subdir / f"{ref}.yaml"
+    raise ConfigError(source, key, f"{ref!r} names no file: looked for {' and '.join(str(c) for c in cands)} "
+                      f"(a name of {subdir}/ beside the scenario or its folder, or a path to a .yaml file)")
 
 
 def load_machine(path: Path) -> Machine:
@@ -168,10 +177,14 @@ def load_sensors_key(data: Any, source: str, scenario_dir: Path) -> tuple[dict, 
     data = require_mapping(data, source, "sensors")
     check_keys(data, source, "sensors", set(), {"profile", "seed", "file"})
     profile = data.get("profile", "default")
+    if not isinstance(profile, str):
+        raise ConfigError(source, "sensors.profile", f"expected a sensor profile name, got {profile!r}")
     seed = number_in(data, "seed", source, "sensors", ge=0, le=2**31 - 1, default=0, unit="(integer)")
     if not float(seed).is_integer():
         raise ConfigError(source, "sensors.seed", f"expected a whole number in [0, 2147483647], got {seed!r}")
     ref = data.get("file")
+    if ref is not None and not isinstance(ref, str):
+        raise ConfigError(source, "sensors.file", f"expected a path to a sensor file, got {ref!r}")
     if ref is not None:
         path = Path(ref) if Path(ref).is_absolute() else scenario_dir / ref
     else:
@@ -218,7 +231,7 @@ def load_scenario(path: str | Path, *, bag: str | Path | None = None, storage: s
     machine_ref = data["machine"]
     if not isinstance(machine_ref, str):
         raise ConfigError(src, "machine", f"expected a machine name or path, got {machine_ref!r}")
-    machine = load_machine(resolve_ref(machine_ref, path.parent, "machines"))
+    machine = load_machine(resolve_ref(machine_ref, path.parent, "machines", src, "machine"))
     proc = dict(require_mapping(data["process"], src, "process"))
     kind = machine_kind(machine.kind, machine.source, "machine")
     check_keys(data, src, "", {"name", "machine", "duration", "dt", "process"}, COMMON_KEYS | set(kind.scenario_keys))

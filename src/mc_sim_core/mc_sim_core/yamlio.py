@@ -116,6 +116,16 @@ def require_mapping(value: Any, source: str, key: str) -> dict:
     return value
 
 
+def require_list(value: Any, source: str, key: str) -> list:
+    """``value`` as a list (``None``: empty), or ConfigError naming ``key``."""
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        got = {dict: "a mapping", str: "plain text", bool: "true/false"}.get(type(value), type(value).__name__)
+        raise ConfigError(source, key or "(top level)", f"expected a list, got {got}")
+    return value
+
+
 def check_keys(data: dict, source: str, prefix: str, required: set[str], optional: set[str]) -> None:
     """Refuse unknown keys and report the first missing required key."""
     allowed = required | optional

@@ -35,7 +35,6 @@ the ``feed_axes`` node use for the steps of tick i + 1. The ground-truth event o
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -205,8 +204,10 @@ class AxisFaultSchedule:
         self._jit = as_jit(base)
         self.period_ns = int(period_ns)
         self.entries: list[_Entry] = []
-        self.changes: frozenset[int] = frozenset()  #: intervals whose parameters may differ from the one before
-        self._sorted: list[int] = []
+        #: (first, last) interval of each fault whose parameters may differ from the one before
+        #: (the start and every interval of its ramp); intervals, not sets: a ramp of an hour
+        #: is two numbers
+        self._spans: list[tuple[int, int]] = []
         self._last: int | None = None
         for f in faults:
             self.add(f)
@@ -222,9 +223,12 @@ class AxisFaultSchedule:
         self.entries.insert(at, e)
         for j, o in enumerate(self.entries):  # every start value from the faults before it
             o.start = {n: self._start(n, o.i0 - 1, j) for n in o.target}
-        self.changes = frozenset(i for o in self.entries for i in range(o.i0, o.i0 + o.n + 1))
-        self._sorted = sorted(self.changes)
+        self._spans = sorted((o.i0, o.i0 + o.n) for o in self.entries)
         self._last = None
+
+    def changes(self, i: int) -> bool:
+        """Whether the parameters of interval ``i`` may differ from those of interval ``i - 1``."""
+        return any(a <= i <= b for a, b in self._spans)
 
     def _start(self, name: str, i: int, upto: int) -> float:
         """The value a fault ramps ``name`` from: the one in force at interval ``i``; for a
@@ -260,15 +264,15 @@ class AxisFaultSchedule:
         kernel parameters of their intervals k - 1): what a compiled loop runs in one call."""
         if k1 <= k0:
             return []
-        lo, hi = bisect.bisect_right(self._sorted, k0 - 1), bisect.bisect_left(self._sorted, k1 - 1)
-        cuts = [k0, *(i + 1 for i in self._sorted[lo:hi]), k1]
+        inner = sorted({i for a, b in self._spans for i in range(max(a, k0), min(b, k1 - 2) + 1)})
+        cuts = [k0, *(i + 1 for i in inner), k1]
         return [(a, b, self.kernel_params(a - 1)) for a, b in zip(cuts, cuts[1:])]
 
     def update(self, i: int) -> tuple | None:
         """Ticks run in order: the kernel parameters of interval ``i`` if they differ from
         those of the interval before (or on the first call), else None."""
         first, self._last = self._last is None or self._last != i - 1, i
-        return self.kernel_params(i) if first or i in self.changes else None
+        return self.kernel_params(i) if first or self.changes(i) else None
 
     @property
     def faults(self) -> list[AxisFault]:

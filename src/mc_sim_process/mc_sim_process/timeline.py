@@ -25,7 +25,7 @@ import numpy as np
 from mc_sim_core.errors import ConfigError
 from mc_sim_core.jit import inline_kernel, kernel
 from mc_sim_core.steps import step_index
-from mc_sim_core.yamlio import check_keys, number_in, parse_yaml_text, require_mapping
+from mc_sim_core.yamlio import check_keys, number_in, parse_yaml_text, require_list, require_mapping
 from mc_sim_process.faults import ToothBreakage, fault_mapping, parse_faults
 
 
@@ -167,7 +167,7 @@ def parse_cut(sp: Any, source: str, prefix: str = "setpoints") -> tuple[CutStep,
     """Validate the ``cut`` list of a turning ``setpoints`` mapping: {t, depth (m), feed (m/rev)}."""
     sp = require_mapping(sp if sp is not None else {}, source, prefix)
     out: list[CutStep] = []
-    for i, item in enumerate(sp.get("cut", []) or []):
+    for i, item in enumerate(require_list(sp.get("cut"), source, f"{prefix}.cut")):
         key = f"{prefix}.cut[{i}]"
         item = require_mapping(item, source, key)
         check_keys(item, source, key, {"t", "depth", "feed"}, set())
@@ -185,14 +185,14 @@ def parse_setpoints(sp: Any, source: str, prefix: str = "setpoints") -> tuple[tu
     sp = require_mapping(sp if sp is not None else {}, source, prefix)
     check_keys(sp, source, prefix, set(), {"spindle_speed", "feed_x", "cut"})
     spindle: list[SpindleStep] = []
-    for i, item in enumerate(sp.get("spindle_speed", []) or []):
+    for i, item in enumerate(require_list(sp.get("spindle_speed"), source, f"{prefix}.spindle_speed")):
         key = f"{prefix}.spindle_speed[{i}]"
         item = require_mapping(item, source, key)
         check_keys(item, source, key, {"t", "rpm"}, set())
         spindle.append(SpindleStep(number_in(item, "t", source, key, ge=0.0, unit="s"),
                                    number_in(item, "rpm", source, key, ge=0.0, le=1.0e5, unit="rpm")))
     feed: list[FeedSegment] = []
-    for i, item in enumerate(sp.get("feed_x", []) or []):
+    for i, item in enumerate(require_list(sp.get("feed_x"), source, f"{prefix}.feed_x")):
         key = f"{prefix}.feed_x[{i}]"
         item = require_mapping(item, source, key)
         check_keys(item, source, key, {"t", "velocity"}, set())

@@ -69,13 +69,23 @@ def test_a_ramp_is_a_midpoint_staircase_from_the_value_in_force():
     s = AxisFaultSchedule(AXES["x"], MS, [grow])
     assert s.params(9) is AXES["x"] and s.params(-1) is AXES["x"]
     assert [s.params(i).b_m for i in range(10, 15)] == [2e-5 * (j + 0.5) / 4 for j in range(4)] + [2e-5]
-    assert s.params(14).f_t == 250.0 and s.changes == frozenset(range(10, 15))
+    assert s.params(14).f_t == 250.0 and [i for i in range(30) if s.changes(i)] == list(range(10, 15))
     s.add(fault("{type: backlash_growth, t: 0.012, axis: x, b_m: 1.0e-5}"))
     assert [s.params(i).b_m for i in (11, 12, 13, 20)] == [2e-5 * 1.5 / 4, 1e-5, 1e-5, 1e-5]
     (ev,) = s.statuses_at(12)
     kv = dict(ev.values)
     assert float(kv["b_m_before"]) == 2e-5 * 1.5 / 4 and float(kv["b_m_after"]) == 1e-5
     assert s.event_ticks() == [10, 12]
+
+
+def test_a_ramp_longer_than_any_run_costs_two_numbers():
+    """A ramp of 1e300 s (the fuzzer's find) is scheduled as an interval, not as a set of
+    its ticks: the schedule builds at once and cuts a compiled loop only inside its window."""
+    slow = fault("{type: backlash_growth, t: 0.01, axis: x, b_m: 2.0e-5, ramp: 1.0e+300}")
+    s = AxisFaultSchedule(AXES["x"], MS, [slow])
+    assert s.changes(10) and s.changes(10**9) and not s.changes(9)
+    parts = s.segments(0, 20)
+    assert [(a, b) for a, b, _ in parts] == [(0, 11)] + [(k, k + 1) for k in range(11, 20)]
 
 
 def test_sides_of_a_twin_drive():

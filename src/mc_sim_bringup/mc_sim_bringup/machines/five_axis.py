@@ -106,7 +106,7 @@ def load_five_axis_scenario(path: Path, data: dict, machine: Machine, proc: dict
     ref = proc.pop("path", "cone_frustum")
     if not isinstance(ref, str):
         raise ConfigError(src, "process.path", f"expected a path preset name or file, got {ref!r}")
-    preset = resolve_ref(ref, path.parent, "five_axis")
+    preset = resolve_ref(ref, path.parent, "five_axis", src, "process.path")
     base = dict(require_mapping(load_yaml(preset), str(preset), ""))
     comm_step = data.get("comm_step", 1.0e-3)
     merged = {**base, **proc, "T_ipo": comm_step, "dt_servo": dt}

@@ -81,7 +81,7 @@ def load_turning_scenario(path: Path, data: dict, machine: Machine, proc: dict, 
     if "r_WP" not in merged:
         raise ConfigError(src, "process.r_WP", "missing required key (workpiece radius in m, (0, 1])")
     r_WP = number_in(merged, "r_WP", src, "process", gt=0.0, le=1.0, unit="m")
-    if (data.get("setpoints") or {}).get("feed_x"):
+    if require_mapping(data.get("setpoints") or {}, src, "setpoints").get("feed_x"):
         raise ConfigError(src, "setpoints.feed_x", "the lathe has no feed drive: give depth and feed per "
                           "revolution as setpoints.cut")
     timeline = parse_timeline(data, src, duration, 1, kinds=("insert_fracture",))
