@@ -2,6 +2,7 @@
 # both build what they need from scratch (venv, then the five packages).
 #
 #   make venv     .venv from requirements.txt (skipped while up to date)
+#   make colcon   .venv-colcon from requirements-colcon.txt (colcon, for the colcon build test)
 #   make install  non-editable install of src/* into .venv (when src/ changed)
 #   make run      run a scenario:  make run SCENARIO=config/scenarios/x.yaml
 #   make test     pytest:          make test PYTEST_ARGS="-k bag -x"
@@ -24,6 +25,8 @@ ROS_ENV := ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$${ROS_DOMAIN_I
 
 # Stamps live inside .venv, so deleting .venv invalidates them.
 VENV_STAMP := $(VENV)/.stamp-requirements
+COLCON_VENV := .venv-colcon
+COLCON_STAMP := $(COLCON_VENV)/.stamp-requirements
 INSTALL_STAMP := $(VENV)/.stamp-install
 
 # Everything the installed packages are built from: the shared setup helper
@@ -32,13 +35,20 @@ INSTALL_STAMP := $(VENV)/.stamp-install
 PKG_INPUTS := src/setup_common.py $(shell find src -mindepth 2 \( -name build -o -name '*.egg-info' \
 	-o -name __pycache__ -o -name test \) -prune -o -print) $(shell find config -name '*.yaml')
 
-.PHONY: venv install run test bench clean distclean
+.PHONY: venv colcon install run test bench clean distclean
 
 venv: $(VENV_STAMP)
 
 $(VENV_STAMP): requirements.txt
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install -r requirements.txt
+	touch $@
+
+colcon: $(COLCON_STAMP)
+
+$(COLCON_STAMP): requirements-colcon.txt
+	test -x $(COLCON_VENV)/bin/python || $(PYTHON) -m venv $(COLCON_VENV)
+	$(COLCON_VENV)/bin/python -m pip install -r requirements-colcon.txt
 	touch $@
 
 install: $(INSTALL_STAMP)
@@ -54,8 +64,8 @@ $(INSTALL_STAMP): $(VENV_STAMP) $(PKG_INPUTS)
 run: install
 	$(ROS_ENV) $(VENV)/bin/mc-sim run $(SCENARIO)
 
-test: install
-	$(ROS_ENV) $(VPY) -m pytest $(PYTEST_ARGS)
+test: install colcon
+	$(ROS_ENV) MC_SIM_COLCON=$(CURDIR)/$(COLCON_VENV)/bin/colcon $(VPY) -m pytest $(PYTEST_ARGS)
 
 bench: install
 	$(ROS_ENV) $(VPY) benchmarks/bench_engine.py $(BENCH_ARGS)
@@ -68,4 +78,4 @@ clean:
 	find src test benchmarks -name __pycache__ -type d -prune -exec rm -rf {} + 2>/dev/null || true
 
 distclean: clean
-	rm -rf $(VENV)
+	rm -rf $(VENV) $(COLCON_VENV)

@@ -50,7 +50,9 @@ def _package_xml(package: str) -> dict:
     root = ET.parse("package.xml").getroot()
     name = root.findtext("name")
     if name != package:
-        raise SystemExit(f"setup.py is for {package!r} but package.xml names {name!r}")
+        message = f"setup.py is for {package!r} but package.xml names {name!r}"
+        print(f"error: {message}", file=sys.stderr, flush=True)  # colcon's run_setup swallows the exit text
+        raise SystemExit(1)
     maintainer = root.find("maintainer")
     return {
         "version": root.findtext("version"),
