@@ -247,7 +247,7 @@ def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
 
 
 @pytest.mark.parametrize("node,params,key,text", [
-    ("spindle_drive", {"main_drive.J_M": -1.0}, "main_drive.J_M", "(0, inf)"),
+    ("spindle_drive", {"main_drive.J_M": -1.0}, "main_drive.J_M", "(0, 1000]"),
     ("spindle_drive", {"model": "ac_servo"}, "model", "allowed: dc_flux_weakening"),
     ("feed_axes", {"axes": ["X"]}, "axes", "expected distinct lower-case axis names"),
     ("feed_axes", {"axes": ["x", "y"], "models": ["pmsm_ballscrew", "linear_motor"]}, "models",

@@ -28,7 +28,7 @@ CASES = [
     ({"faults": [{"type": "meteor", "t": 1.0}]}, None, "faults[0].type", "allowed: tooth_breakage"),
     ({"output.period": 1.5e-5}, None, "output.period", "multiple of dt"),
     ({"output.storage": "rosbag1"}, None, "output.storage", "allowed: mcap, sqlite3"),
-    (None, {"main_drive.J_M": -0.06}, "main_drive.J_M", "(0, inf)"),
+    (None, {"main_drive.J_M": -0.06}, "main_drive.J_M", "(0, 1000]"),
     (None, {"main_drive.J_SH": ...}, "main_drive.J_SH", "missing required key"),
     (None, {"feed_x.m_T": "heavy"}, "feed_x.m_T", "expected a number"),
     (None, {"feed_x.lead": 0.01}, "feed_x.lead", "unknown key"),

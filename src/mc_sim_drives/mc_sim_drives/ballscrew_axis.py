@@ -57,20 +57,20 @@ MODEL_NAME = "ballscrew_2dof"
 class BallscrewAxisParams(ServoParams):
     """X axis (spec C.5 2-DOF, C.9; all values [PROP], in the YAML)."""
 
-    J_m: float = param("kg·m²", "inertia of motor + ball screw", gt=0)
-    K_a: float = param("N/m", "equivalent axial stiffness of screw, nut and bearing", gt=0)
-    lead: float = param("m", "ball screw lead l (k = l / 2 pi)", gt=0)
-    c_b: float = param("N·m·s/rad", "viscous damping of bearings, ball screw and nut", ge=0)
-    f_b: float = param("N·m", "Coulomb friction torque of bearings, ball screw and nut", ge=0)
-    M_t: float = param("kg", "mass of the table", gt=0)
-    c_t: float = param("N·s/m", "viscous damping of the linear ball guides", ge=0)
-    f_t: float = param("N", "Coulomb friction force of the linear ball guides", ge=0)
-    c_i: float = param("N·s/m", "internal (axial) damping of the screw-nut spring", ge=0)
-    b_m: float = param("m", "mechanical backlash: dead-zone width of the screw-nut spring", ge=0)
-    B_c: float = param("m", "backlash compensation value at the table", ge=0)
+    J_m: float = param("kg·m²", "inertia of motor + ball screw", gt=0, le=10)
+    K_a: float = param("N/m", "equivalent axial stiffness of screw, nut and bearing", gt=0, le=1e11)
+    lead: float = param("m", "ball screw lead l (k = l / 2 pi)", gt=0, le=1)
+    c_b: float = param("N·m·s/rad", "viscous damping of bearings, ball screw and nut", ge=0, le=100)
+    f_b: float = param("N·m", "Coulomb friction torque of bearings, ball screw and nut", ge=0, le=1e3)
+    M_t: float = param("kg", "mass of the table", gt=0, le=1e5)
+    c_t: float = param("N·s/m", "viscous damping of the linear ball guides", ge=0, le=1e7)
+    f_t: float = param("N", "Coulomb friction force of the linear ball guides", ge=0, le=1e5)
+    c_i: float = param("N·s/m", "internal (axial) damping of the screw-nut spring", ge=0, le=1e8)
+    b_m: float = param("m", "mechanical backlash: dead-zone width of the screw-nut spring", ge=0, le=0.01)
+    B_c: float = param("m", "backlash compensation value at the table", ge=0, le=0.01)
     tau_fc: float = param("N·m", "friction compensation: the NC's estimate of the Coulomb friction torque at the "
-                          "motor, f_b + k f_t (0: off)", ge=0)
-    v_eps: float = param("m/s", "Karnopp stick window of the table (spec §0)", gt=0)
+                          "motor, f_b + k f_t (0: off)", ge=0, le=1e4)
+    v_eps: float = param("m/s", "Karnopp stick window of the table (spec §0)", gt=0, le=0.01)
 
 
 STATE_NAMES: tuple[str, ...] = (

@@ -46,13 +46,14 @@ MODEL_NAME = "direct_drive_1dof"
 class DirectDriveAxisParams(ServoParams):
     """B or C axis (spec C.5 1-DOF, C.9; all values [PROP], in the YAML)."""
 
-    J: float = param("kg·m²", "total inertia of the rotary axis (J_0 + M l^2)", gt=0)
-    c: float = param("N·m·s/rad", "viscous damping of the bearings", ge=0)
-    f: float = param("N·m", "Coulomb friction torque", ge=0)
-    M_g: float = param("N·m", "maximum gravity torque M g l (> 0 restoring, < 0 overturning, 0 for C)")
-    B_c: float = param("rad", "backlash compensation value", ge=0)
+    J: float = param("kg·m²", "total inertia of the rotary axis (J_0 + M l^2)", gt=0, le=1e4)
+    c: float = param("N·m·s/rad", "viscous damping of the bearings", ge=0, le=1e5)
+    f: float = param("N·m", "Coulomb friction torque", ge=0, le=1e5)
+    M_g: float = param("N·m", "maximum gravity torque M g l (> 0 restoring, < 0 overturning, 0 for C)",
+                       ge=-1e6, le=1e6)
+    B_c: float = param("rad", "backlash compensation value (0.1 rad = 5.7 deg)", ge=0, le=0.1)
     tau_fc: float = param("N·m", "friction compensation: the NC's estimate of the Coulomb friction torque f (0: off)",
-                          ge=0)
+                          ge=0, le=1e5)
 
 
 STATE_NAMES: tuple[str, ...] = (

@@ -64,21 +64,22 @@ class CurrentSensorParams:
     """
 
     cutoff_hz: float = param("Hz", "first-order low-pass cutoff (sensor bandwidth / anti-alias filter); 0: off",
-                             ge=0, default=0.0)
-    noise_rms: float = param("A", "additive white Gaussian noise, rms, per conversion; 0: off", ge=0, default=0.0)
+                             ge=0, le=1e6, default=0.0)
+    noise_rms: float = param("A", "additive white Gaussian noise, rms, per conversion; 0: off", ge=0, le=1e4,
+                             default=0.0)
     lsb: float = param("A", "ADC quantisation step (e.g. 2 full_scale / 2^12 for a 12-bit ADC); 0: off",
-                       ge=0, default=0.0)
+                       ge=0, le=1e4, default=0.0)
     full_scale: float = param("A", "ADC range: output clipped to [-full_scale, full_scale - lsb]; 0: no clipping",
-                              ge=0, default=0.0)
+                              ge=0, le=1e5, default=0.0)
     sample_rate: float = param("Hz", "ADC sampling rate (sample and hold); must divide the input rate; "
-                               "0: every input sample", ge=0, default=0.0)
+                               "0: every input sample", ge=0, le=1e7, default=0.0)
 
     def check(self, source: str, prefix: str) -> None:
         """Cross-field checks (called by ``from_mapping``)."""
         key = f"{prefix}.full_scale" if prefix else "full_scale"
         if self.full_scale > 0 and self.lsb >= self.full_scale:
             raise ConfigError(source, key, f"{self.full_scale!r} A must exceed the step lsb = {self.lsb!r} A "
-                              "(allowed: (lsb, inf), or 0 for no clipping)")
+                              "(allowed: (lsb, 1e5], or 0 for no clipping)")
 
     @property
     def is_noise_free(self) -> bool:

@@ -63,35 +63,36 @@ class PwmDcSpindleDriveParams:
     """
 
     # --- DC motor (spec B.3) ---
-    R: float = param("Ω", "armature resistance", gt=0)
-    L: float = param("H", "armature inductance", gt=0)
-    K_T: float = param("N·m/A", "motor torque constant", gt=0)
-    K_b: float = param("V·s/rad", "motor back-EMF constant", gt=0)
+    R: float = param("Ω", "armature resistance", gt=0, le=1e3)
+    L: float = param("H", "armature inductance", gt=0, le=10)
+    K_T: float = param("N·m/A", "motor torque constant", gt=0, le=1e3)
+    K_b: float = param("V·s/rad", "motor back-EMF constant", gt=0, le=1e3)
     # --- amplifier and velocity loop (spec B.2) ---
-    K_A: float = param("V/V", "PWM amplifier gain", gt=0)
-    tau_PWM: float = param("s", "PWM amplifier time constant (the paper's K_PWM)", gt=0)
-    K_N: float = param("V/A", "inner current feedback gain", ge=0)
-    K_tach: float = param("V·s/rad", "tachogenerator gain on the motor speed", gt=0)
-    K_P: float = param("V/V", "speed PI gain", gt=0)
-    T_I: float = param("s", "speed PI integral (reset) time", gt=0)
-    u_max: float = param("V", "speed PI output limit (±u_max)", gt=0)
+    K_A: float = param("V/V", "PWM amplifier gain", gt=0, le=1e4)
+    tau_PWM: float = param("s", "PWM amplifier time constant (the paper's K_PWM)", gt=0, le=1)
+    K_N: float = param("V/A", "inner current feedback gain", ge=0, le=1e3)
+    K_tach: float = param("V·s/rad", "tachogenerator gain on the motor speed", gt=0, le=100)
+    K_P: float = param("V/V", "speed PI gain", gt=0, le=1e5)
+    T_I: float = param("s", "speed PI integral (reset) time", gt=0, le=100)
+    u_max: float = param("V", "speed PI output limit (±u_max)", gt=0, le=1e4)
     # --- motor side mechanics (motor + gearbox + motor pulley) ---
-    J_SM: float = param("kg·m²", "inertia of motor + gearbox + motor pulley", gt=0)
-    B_SM: float = param("N·m·s/rad", "viscous friction, motor side", ge=0)
-    T_SMF: float = param("N·m", "Coulomb friction, motor and gearbox (0 in the paper's first version)", ge=0)
+    J_SM: float = param("kg·m²", "inertia of motor + gearbox + motor pulley", gt=0, le=1e3)
+    B_SM: float = param("N·m·s/rad", "viscous friction, motor side", ge=0, le=1e3)
+    T_SMF: float = param("N·m", "Coulomb friction, motor and gearbox (0 in the paper's first version)", ge=0, le=1e4)
     # --- toothed belt (spec B.4) ---
-    r_S1: float = param("m", "motor pulley radius", gt=0)
-    r_S2: float = param("m", "spindle pulley radius", gt=0)
-    K_B: float = param("N/m", "linear stiffness of the toothed belt", gt=0)
+    r_S1: float = param("m", "motor pulley radius", gt=0, le=10)
+    r_S2: float = param("m", "spindle pulley radius", gt=0, le=10)
+    K_B: float = param("N/m", "linear stiffness of the toothed belt", gt=0, le=1e11)
     # --- spindle (spindle + pulley + chuck + workpiece) ---
-    J_S: float = param("kg·m²", "inertia of spindle + pulley + chuck + workpiece", gt=0)
-    B_S: float = param("N·m·s/rad", "viscous friction, spindle bearings", ge=0)
-    T_SF: float = param("N·m", "Coulomb friction, spindle bearings", ge=0)
+    J_S: float = param("kg·m²", "inertia of spindle + pulley + chuck + workpiece", gt=0, le=1e3)
+    B_S: float = param("N·m·s/rad", "viscous friction, spindle bearings", ge=0, le=1e3)
+    T_SF: float = param("N·m", "Coulomb friction, spindle bearings", ge=0, le=1e4)
     # --- optional belt damping [PROP] (spec B.5: not in the paper) ---
-    D_C: float = param("N·m·s/rad", "belt torsional damping at the spindle pulley (not in the paper)", ge=0, default=0.0)
+    D_C: float = param("N·m·s/rad", "belt torsional damping at the spindle pulley (not in the paper)", ge=0, le=1e5,
+                       default=0.0)
     # --- numerical options ---
-    stick_ratio: float = param("-", "peak stick / Coulomb friction ratio F_S/F_C [PROP]", ge=1, default=1.3)
-    omega_eps: float = param("rad/s", "Karnopp stick velocity window", gt=0, default=1e-3)
+    stick_ratio: float = param("-", "peak stick / Coulomb friction ratio F_S/F_C [PROP]", ge=1, le=10, default=1.3)
+    omega_eps: float = param("rad/s", "Karnopp stick velocity window", gt=0, le=1, default=1e-3)
 
     @property
     def K_C(self) -> float:

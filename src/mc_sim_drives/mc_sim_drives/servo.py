@@ -73,13 +73,14 @@ class ServoParams:
     derive from this one and add their mechanics and their ``B_c``.
     """
 
-    K_pp: float = param("1/s", "position loop gain (equal on all axes for contouring)", gt=0)
-    f_vc: float = param("Hz", "velocity loop crossover; K_vp = J_tot * 2 pi f_vc", gt=0)
-    T_i: float = param("s", "speed PI integral time", gt=0)
-    tau_max: float = param("N·m", "symmetric motor torque limit per motor (0: no limit)", ge=0)
-    T_bc: float = param("s", "backlash compensator filter time constant (0: pure step)", ge=0)
-    stick_ratio: float = param("-", "peak stick / Coulomb friction ratio F_S/F_C (spec §0)", ge=1)
-    omega_eps: float = param("rad/s", "Karnopp stick window, rotating bodies (spec §0)", gt=0)
+    K_pp: float = param("1/s", "position loop gain (equal on all axes for contouring; machines use 10-100, "
+                        "and the step rule refuses gains far below the bound)", gt=0, le=1e6)
+    f_vc: float = param("Hz", "velocity loop crossover; K_vp = J_tot * 2 pi f_vc", gt=0, le=1e4)
+    T_i: float = param("s", "speed PI integral time", gt=0, le=100)
+    tau_max: float = param("N·m", "symmetric motor torque limit per motor (0: no limit)", ge=0, le=1e5)
+    T_bc: float = param("s", "backlash compensator filter time constant (0: pure step)", ge=0, le=10)
+    stick_ratio: float = param("-", "peak stick / Coulomb friction ratio F_S/F_C (spec §0)", ge=1, le=10)
+    omega_eps: float = param("rad/s", "Karnopp stick window, rotating bodies (spec §0)", gt=0, le=1)
 
 
 def omega_vc(params: Any) -> float:

@@ -80,38 +80,39 @@ MODEL_NAME = "twin_drive_4dof"
 class TwinDriveAxisParams(ServoParams):
     """Y or Z axis (spec C.5 4-DOF, C.9; all values [PROP], in the YAML)."""
 
-    lead: float = param("m", "ball screw lead l of both screws (k = l / 2 pi)", gt=0)
-    M_t: float = param("kg", "mass of the driven part", gt=0)
-    J_t: float = param("kg·m²", "inertia of the driven part about the yaw axis", gt=0)
-    d_t1: float = param("m", "distance from the centre of the driven part to the guide ways", gt=0)
-    d_t2: float = param("m", "distance from the centre of the driven part to the nuts", gt=0)
-    g_axis: float = param("m/s²", "gravity acceleration along +axis (Z: -9.81, no counterbalance; Y: 0)")
-    v_eps: float = param("m/s", "Karnopp stick window of the translation (spec §0)", gt=0)
-    J_m1: float = param("kg·m²", "inertia of motor 1 + ball screw 1", gt=0)
-    J_m2: float = param("kg·m²", "inertia of motor 2 + ball screw 2", gt=0)
-    K_a1: float = param("N/m", "equivalent axial stiffness, side 1", gt=0)
-    K_a2: float = param("N/m", "equivalent axial stiffness, side 2", gt=0)
-    c_i1: float = param("N·s/m", "internal damping of screw-nut spring 1", ge=0)
-    c_i2: float = param("N·s/m", "internal damping of screw-nut spring 2", ge=0)
-    c_b1: float = param("N·m·s/rad", "viscous damping of bearings, screw and nut 1", ge=0)
-    c_b2: float = param("N·m·s/rad", "viscous damping of bearings, screw and nut 2", ge=0)
-    f_b1: float = param("N·m", "Coulomb friction torque of bearings, screw and nut 1", ge=0)
-    f_b2: float = param("N·m", "Coulomb friction torque of bearings, screw and nut 2", ge=0)
-    c_t1: float = param("N·s/m", "viscous damping of linear guide 1", ge=0)
-    c_t2: float = param("N·s/m", "viscous damping of linear guide 2", ge=0)
-    f_t1: float = param("N", "Coulomb friction force of linear guide 1", ge=0)
-    f_t2: float = param("N", "Coulomb friction force of linear guide 2", ge=0)
-    b_m1: float = param("m", "mechanical backlash of screw-nut pair 1 (dead-zone width)", ge=0)
-    b_m2: float = param("m", "mechanical backlash of screw-nut pair 2 (dead-zone width)", ge=0)
-    B_c1: float = param("m", "backlash compensation value of motor 1, at the table", ge=0)
-    B_c2: float = param("m", "backlash compensation value of motor 2, at the table", ge=0)
+    lead: float = param("m", "ball screw lead l of both screws (k = l / 2 pi)", gt=0, le=1)
+    M_t: float = param("kg", "mass of the driven part", gt=0, le=1e5)
+    J_t: float = param("kg·m²", "inertia of the driven part about the yaw axis", gt=0, le=1e5)
+    d_t1: float = param("m", "distance from the centre of the driven part to the guide ways", gt=0, le=10)
+    d_t2: float = param("m", "distance from the centre of the driven part to the nuts", gt=0, le=10)
+    g_axis: float = param("m/s²", "gravity acceleration along +axis (Z: -9.81, no counterbalance; Y: 0; at most "
+                          "g = 9.81 in size on a real machine)", ge=-100, le=100)
+    v_eps: float = param("m/s", "Karnopp stick window of the translation (spec §0)", gt=0, le=0.01)
+    J_m1: float = param("kg·m²", "inertia of motor 1 + ball screw 1", gt=0, le=10)
+    J_m2: float = param("kg·m²", "inertia of motor 2 + ball screw 2", gt=0, le=10)
+    K_a1: float = param("N/m", "equivalent axial stiffness, side 1", gt=0, le=1e11)
+    K_a2: float = param("N/m", "equivalent axial stiffness, side 2", gt=0, le=1e11)
+    c_i1: float = param("N·s/m", "internal damping of screw-nut spring 1", ge=0, le=1e8)
+    c_i2: float = param("N·s/m", "internal damping of screw-nut spring 2", ge=0, le=1e8)
+    c_b1: float = param("N·m·s/rad", "viscous damping of bearings, screw and nut 1", ge=0, le=100)
+    c_b2: float = param("N·m·s/rad", "viscous damping of bearings, screw and nut 2", ge=0, le=100)
+    f_b1: float = param("N·m", "Coulomb friction torque of bearings, screw and nut 1", ge=0, le=1e3)
+    f_b2: float = param("N·m", "Coulomb friction torque of bearings, screw and nut 2", ge=0, le=1e3)
+    c_t1: float = param("N·s/m", "viscous damping of linear guide 1", ge=0, le=1e7)
+    c_t2: float = param("N·s/m", "viscous damping of linear guide 2", ge=0, le=1e7)
+    f_t1: float = param("N", "Coulomb friction force of linear guide 1", ge=0, le=1e5)
+    f_t2: float = param("N", "Coulomb friction force of linear guide 2", ge=0, le=1e5)
+    b_m1: float = param("m", "mechanical backlash of screw-nut pair 1 (dead-zone width)", ge=0, le=0.01)
+    b_m2: float = param("m", "mechanical backlash of screw-nut pair 2 (dead-zone width)", ge=0, le=0.01)
+    B_c1: float = param("m", "backlash compensation value of motor 1, at the table", ge=0, le=0.01)
+    B_c2: float = param("m", "backlash compensation value of motor 2, at the table", ge=0, le=0.01)
     tau_fc1: float = param("N·m", "friction compensation of motor 1: the NC's estimate of its Coulomb friction "
-                           "torque, f_b1 + k f_t1 (0: off)", ge=0)
+                           "torque, f_b1 + k f_t1 (0: off)", ge=0, le=1e4)
     tau_fc2: float = param("N·m", "friction compensation of motor 2: the NC's estimate of its Coulomb friction "
-                           "torque, f_b2 + k f_t2 (0: off)", ge=0)
-    K_pp1: float = param("1/s", "position loop gain of motor 1 (a servo mismatch); 0: the axis's K_pp", ge=0,
+                           "torque, f_b2 + k f_t2 (0: off)", ge=0, le=1e4)
+    K_pp1: float = param("1/s", "position loop gain of motor 1 (a servo mismatch); 0: the axis's K_pp", ge=0, le=1e6,
                          default=0.0)
-    K_pp2: float = param("1/s", "position loop gain of motor 2 (a servo mismatch); 0: the axis's K_pp", ge=0,
+    K_pp2: float = param("1/s", "position loop gain of motor 2 (a servo mismatch); 0: the axis's K_pp", ge=0, le=1e6,
                          default=0.0)
 
 

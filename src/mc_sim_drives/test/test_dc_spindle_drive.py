@@ -280,7 +280,7 @@ def test_negative_inertia_is_rejected(mc5_copy: dict[str, Any]) -> None:
     with pytest.raises(ConfigError) as ei:
         from_mapping(DcSpindleDriveParams, cfg, "mc5.yaml", "main_drive")
     msg = str(ei.value)
-    assert "mc5.yaml" in msg and "main_drive.J_M" in msg and "(0, inf)" in msg and "kg·m²" in msg
+    assert "mc5.yaml" in msg and "main_drive.J_M" in msg and "(0, 1000]" in msg and "kg·m²" in msg
 
 
 def test_unknown_and_missing_keys_are_rejected(mc5_copy: dict[str, Any]) -> None:

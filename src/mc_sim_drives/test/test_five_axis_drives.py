@@ -548,10 +548,10 @@ def _write(tmp_path: Path, data: Any) -> Path:
 
 
 @pytest.mark.parametrize("edit,match", [
-    (lambda d: d["x"].update(M_t=-800.0), r"axes\.yaml: axes\.x\.M_t: -800\.0 is outside the allowed range \(0, inf\) kg"),
-    (lambda d: d["b"].update(B_c=-1e-5), r"axes\.yaml: axes\.b\.B_c: -1e-05 is outside the allowed range \[0, inf\) rad"),
-    (lambda d: d["z"].update(T_bc=-0.002), r"z\.T_bc: -0\.002 is outside the allowed range \[0, inf\) s"),
-    (lambda d: d["y"].update(stick_ratio=0.5), r"y\.stick_ratio: 0\.5 is outside the allowed range \[1, inf\)"),
+    (lambda d: d["x"].update(M_t=-800.0), r"axes\.yaml: axes\.x\.M_t: -800\.0 is outside the allowed range \(0, 100000\] kg"),
+    (lambda d: d["b"].update(B_c=-1e-5), r"axes\.yaml: axes\.b\.B_c: -1e-05 is outside the allowed range \[0, 0\.1\] rad"),
+    (lambda d: d["z"].update(T_bc=-0.002), r"z\.T_bc: -0\.002 is outside the allowed range \[0, 10\] s"),
+    (lambda d: d["y"].update(stick_ratio=0.5), r"y\.stick_ratio: 0\.5 is outside the allowed range \[1, 10\]"),
     (lambda d: d["y"].update(K_a3=1e8), r"y\.K_a3: unknown key; allowed keys here: .*K_a1, K_a2"),
     (lambda d: d["c"].pop("f_vc"), r"c\.f_vc: missing required key \(velocity loop crossover"),
     (lambda d: d["x"].update(model="pmsm"), r"x\.model: unknown axis model 'pmsm'; allowed: ballscrew_2dof, "),
@@ -560,7 +560,7 @@ def _write(tmp_path: Path, data: Any) -> Path:
     (lambda d: d.pop("c"), r"axes\.yaml: axes\.c: missing axis"),
     (lambda d: d.update(a={}), r"axes\.yaml: axes\.a: unknown axis; allowed axes: x, y, z, b, c"),
     (lambda d: d.update(b=[1, 2]), r"axes\.yaml: axes\.b: expected a mapping, got a list"),
-    (lambda d: d["x"].update(K_pp="30"), r"x\.K_pp: expected a number in \(0, inf\) 1/s"),
+    (lambda d: d["x"].update(K_pp="30"), r"x\.K_pp: expected a number in \(0, 1e\+06\] 1/s"),
 ])
 def test_bad_yaml_values_are_refused(tmp_path: Path, raw: dict[str, Any], edit: Any, match: str) -> None:
     edit(raw)

@@ -145,7 +145,7 @@ def test_finite_check(feed_params: PmsmFeedDriveParams) -> None:
 def test_config_errors(mc5_copy: dict[str, Any]) -> None:
     base = mc5_copy["feed_x"]
     bad = dict(base, m_T=-400.0)
-    with pytest.raises(ConfigError, match=r"mc5\.yaml: feed_x\.m_T: -400.0 is outside the allowed range \(0, inf\) kg"):
+    with pytest.raises(ConfigError, match=r"mc5\.yaml: feed_x\.m_T: -400.0 is outside the allowed range \(0, 100000\] kg"):
         from_mapping(PmsmFeedDriveParams, bad, "mc5.yaml", "feed_x")
     bad = dict(base, K_V=16.7)
     with pytest.raises(ConfigError, match=r"feed_x\.K_V: unknown key; allowed keys here: .*K_v"):

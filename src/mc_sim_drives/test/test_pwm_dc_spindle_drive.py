@@ -405,10 +405,10 @@ def test_mechanics_rule_binds_for_a_stiff_belt(lathe_raw: dict[str, Any]) -> Non
 @pytest.mark.parametrize(
     ("key", "value", "pattern"),
     [
-        ("J_SM", -0.04, r"spindle_drive\.J_SM: -0.04 is outside the allowed range \(0, inf\) kg·m²"),
-        ("T_SF", -1.0, r"spindle_drive\.T_SF: -1.0 is outside the allowed range \[0, inf\) N·m"),
-        ("stick_ratio", 0.9, r"spindle_drive\.stick_ratio: 0.9 is outside the allowed range \[1, inf\)"),
-        ("K_B", "2e6", r"spindle_drive\.K_B: expected a number in \(0, inf\) N/m"),
+        ("J_SM", -0.04, r"spindle_drive\.J_SM: -0.04 is outside the allowed range \(0, 1000\] kg·m²"),
+        ("T_SF", -1.0, r"spindle_drive\.T_SF: -1.0 is outside the allowed range \[0, 10000\] N·m"),
+        ("stick_ratio", 0.9, r"spindle_drive\.stick_ratio: 0.9 is outside the allowed range \[1, 10\]"),
+        ("K_B", "2e6", r"spindle_drive\.K_B: expected a number in \(0, 1e\+11\] N/m"),
     ],
 )
 def test_parameter_range_errors_name_file_and_key(lathe_raw: dict[str, Any], key: str, value: Any, pattern: str) -> None:
@@ -422,7 +422,7 @@ def test_parameter_range_errors_name_file_and_key(lathe_raw: dict[str, Any], key
 def test_missing_key_and_optional_defaults(lathe_raw: dict[str, Any]) -> None:
     cfg = drive_cfg(lathe_raw)
     del cfg["r_S2"]
-    with pytest.raises(ConfigError, match=r"spindle_drive\.r_S2: missing required key .*\(0, inf\) m"):
+    with pytest.raises(ConfigError, match=r"spindle_drive\.r_S2: missing required key .*\(0, 10\] m"):
         from_mapping(PwmDcSpindleDriveParams, cfg, str(LATHE_YAML), "spindle_drive")
     cfg = drive_cfg(lathe_raw)
     del cfg["D_C"], cfg["stick_ratio"], cfg["omega_eps"]
