@@ -130,7 +130,7 @@ def test_cli_bad_scenario_exit_code_and_message(make_scenario, tmp_path):
     path = make_scenario("example1", {"process.radii": [0.025, -0.025, 0.025]})
     proc = _cli("check", str(path), cwd=tmp_path)
     assert proc.returncode == 2
-    assert str(path) in proc.stderr and "process.radii" in proc.stderr and "(0, inf)" in proc.stderr
+    assert str(path) in proc.stderr and "process.radii" in proc.stderr and "(0, 1]" in proc.stderr
 
 
 def test_cli_builtin_scenario_by_name(tmp_path):

@@ -255,7 +255,7 @@ def test_recorder_without_progress_stops_clock_with_its_name(tmp_path):
     ("feed_axes", {"axes": ["x", "y"], "models": ["pmsm_ballscrew"]}, "models", "one model per axis"),
     ("feed_axes", {"load_axes": ["y"]}, "load_axes", "hosted: ['x']"),
     ("feed_axes", {"feed_x.m_T": "heavy"}, "feed_x.m_T", "expected a number"),
-    ("cutting_process", {"process.radii": [0.025, -1.0]}, "process.radii", "(0, inf)"),
+    ("cutting_process", {"process.radii": [0.025, -1.0]}, "process.radii", "(0, 1]"),
     ("cutting_process", {"timeline": "{faults: [{type: tooth_breakage, t: 1.0, tooth: 9}]}"}, "timeline.faults[0].tooth",
      "[1, 3]"),
     ("nc_program", {"gear_ratio": 0.0}, "gear_ratio", "(0, 100]"),

@@ -16,7 +16,7 @@ CASES = [
     ({"dt": 2.5e-4}, None, "dt", "too coarse for the main drive: allowed (0, "),
     ({"dt": 1.0e-4, "setpoints.spindle_speed": [{"t": 0.01, "rpm": 6000}]}, None, "dt", "too coarse"),
     ({"process.radii": []}, None, "process.radii", "z >= 1"),
-    ({"process.radii": [0.025, 0.0, 0.025]}, None, "process.radii", "(0, inf)"),
+    ({"process.radii": [0.025, 0.0, 0.025]}, None, "process.radii", "(0, 1]"),
     ({"process.x_A0": -0.02}, None, "process.x_A0", "inside the workpiece"),
     ({"process.a_p": "1mm"}, None, "process.a_p", "expected a number"),
     ({"process.material": "unobtainium"}, None, "process.material", "unknown material"),

@@ -96,7 +96,7 @@ class CuttingProcessNode(LockstepParticipant):
     # --- milling (paper A) ------------------------------------------------------------------
     def _init_milling(self, src: str) -> None:
         declare_schema(self, MillingScalars, "process")
-        declare(self, "process.radii", None, "per-tooth radii r_1..r_z incl. radial run-out [m], each in (0, inf)")
+        declare(self, "process.radii", None, "per-tooth radii r_1..r_z incl. radial run-out [m], each in (0, 1]")
         declare_schema(self, KienzleMaterial, "material")
         declare(self, "timeline", "{}", TIMELINE_HELP + " faults: [{type: tooth_breakage, t: s, tooth: 1..z}, ...]")
         material = read_schema(self, KienzleMaterial, "material")

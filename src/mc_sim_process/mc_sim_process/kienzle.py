@@ -23,11 +23,11 @@ from mc_sim_core.params import param
 class KienzleMaterial:
     """Kienzle constants of one work material (spec Table A-3)."""
 
-    k_c11: float = param("N/mm²", "specific cutting force at h = b = 1 mm", gt=0)
+    k_c11: float = param("N/mm²", "specific cutting force at h = b = 1 mm", gt=0, le=1e5)
     one_minus_m_c: float = param("-", "cutting-force exponent 1 - m_c", gt=0, le=1)
-    k_f11: float = param("N/mm²", "specific feed force at h = b = 1 mm", gt=0)
+    k_f11: float = param("N/mm²", "specific feed force at h = b = 1 mm", gt=0, le=1e5)
     one_minus_m_f: float = param("-", "feed-force exponent 1 - m_f", gt=0, le=1)
-    k_p11: float = param("N/mm²", "specific passive force at h = b = 1 mm", gt=0)
+    k_p11: float = param("N/mm²", "specific passive force at h = b = 1 mm", gt=0, le=1e5)
     one_minus_m_p: float = param("-", "passive-force exponent 1 - m_p", gt=0, le=1)
 
 

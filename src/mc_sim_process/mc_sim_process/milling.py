@@ -39,7 +39,7 @@ import numpy as np
 
 from mc_sim_core.errors import ConfigError, SimulationError
 from mc_sim_core.jit import inline_kernel, kernel
-from mc_sim_core.params import as_jit, check_value, from_mapping, param
+from mc_sim_core.params import as_jit, check_value, from_mapping, param, range_text
 from mc_sim_process.kienzle import KienzleMaterial
 
 # --------------------------------------------------------------------------------------
@@ -100,11 +100,12 @@ class MillingScalars:
     """Scalar keys of the ``milling`` config section (validated by from_mapping)."""
 
     a_p: float = param("m", "back engagement (axial depth of cut)", gt=0, le=0.1)
-    y_W: float = param("m", "workpiece width in y (the machined face spans 0 <= y <= y_W)", gt=0)
-    x_A0: float = param("m", "initial cutter-axis x (cutter must start outside: x_A0 + max r_i < 0)")
-    y_A0: float = param("m", "cutter-axis y (constant: only x is fed)")
+    y_W: float = param("m", "workpiece width in y (the machined face spans 0 <= y <= y_W; 10 m: the border-line "
+                       "cell limit at dy = 1 um)", gt=0, le=10)
+    x_A0: float = param("m", "initial cutter-axis x (cutter must start outside: x_A0 + max r_i < 0)", ge=-10, le=10)
+    y_A0: float = param("m", "cutter-axis y (constant: only x is fed)", ge=-10, le=10)
     kappa_deg: float = param("deg", "tool cutting-edge angle kappa (90 for end milling)", gt=0, le=90, default=90.0)
-    dy: float = param("m", "border-line resolution in y (must divide y_W)", gt=0, default=1e-6)
+    dy: float = param("m", "border-line resolution in y (must divide y_W)", gt=0, le=0.1, default=1e-6)
 
 
 def _same(name: str) -> Any:
@@ -116,7 +117,7 @@ def _same(name: str) -> Any:
 
 
 _RADII_META = {"unit": "m", "doc": "per-tooth radii r_1..r_z incl. radial run-out (z = number of entries >= 1)",
-               "gt": 0.0, "ge": None, "lt": None, "le": None, "kind": float}
+               "gt": 0.0, "ge": None, "lt": None, "le": 1.0, "kind": float}
 _MATERIAL_META = {"unit": "-", "doc": "Kienzle constants (KienzleMaterial, config/materials.yaml)",
                   "gt": None, "ge": None, "lt": None, "le": None, "kind": object}
 
@@ -176,7 +177,7 @@ class MillingParams:
         if unknown:
             raise ConfigError(source, key(unknown[0]), f"unknown key; allowed keys here: {', '.join(allowed)}")
         if "radii" not in mapping:
-            raise ConfigError(source, key("radii"), f"missing required key ({_RADII_META['doc']}; list of numbers in (0, inf) m)")
+            raise ConfigError(source, key("radii"), f"missing required key ({_RADII_META['doc']}; list of numbers in {range_text(_RADII_META)} m)")
         radii = _check_radii(mapping["radii"], source, key("radii"))
         if not isinstance(material, KienzleMaterial):
             raise ConfigError(source, key("material"), f"expected a KienzleMaterial, got {type(material).__name__}")
@@ -211,7 +212,7 @@ class MillingParams:
 
 def _check_radii(value: Any, source: str, key: str) -> tuple:
     if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Sequence):
-        raise ConfigError(source, key, f"expected a list of tooth radii in (0, inf) m, got {value!r}")
+        raise ConfigError(source, key, f"expected a list of tooth radii in {range_text(_RADII_META)} m, got {value!r}")
     if len(value) < 1:
         raise ConfigError(source, key, "needs at least one tooth radius (z >= 1); got an empty list")
     if len(value) > MAX_TEETH:

@@ -91,18 +91,18 @@ class TurningForceParams:
     which :func:`mc_sim_core.params.from_mapping` does not validate).
     """
 
-    c0: float = param("-", "constant b_0 of ln F_t (F_t in N)")
-    c_x1: float = param("-", "coefficient of x1 = ln(d / mm)")
-    c_x2: float = param("-", "coefficient of x2 = ln(f / (mm/rev))")
-    c_x2x2: float = param("-", "coefficient of x2^2")
-    c_x2x2x2: float = param("-", "coefficient of x2^3")
-    c_x1x2: float = param("-", "coefficient of x1 x2")
-    c_x1x1: float = param("-", "coefficient of x1^2 (0 in eq. (28))", default=0.0)
-    c_x1x1x1: float = param("-", "coefficient of x1^3 (0 in eq. (28))", default=0.0)
-    d_min_mm: float = param("mm", "validity box: smallest depth of cut", gt=0, default=0.5)
-    d_max_mm: float = param("mm", "validity box: largest depth of cut", gt=0, default=3.0)
-    f_min_mm: float = param("mm/rev", "validity box: smallest feed", gt=0, default=0.1)
-    f_max_mm: float = param("mm/rev", "validity box: largest feed", gt=0, default=0.5)
+    c0: float = param("-", "constant b_0 of ln F_t (F_t in N)", ge=-100, le=100)
+    c_x1: float = param("-", "coefficient of x1 = ln(d / mm)", ge=-100, le=100)
+    c_x2: float = param("-", "coefficient of x2 = ln(f / (mm/rev))", ge=-100, le=100)
+    c_x2x2: float = param("-", "coefficient of x2^2", ge=-100, le=100)
+    c_x2x2x2: float = param("-", "coefficient of x2^3", ge=-100, le=100)
+    c_x1x2: float = param("-", "coefficient of x1 x2", ge=-100, le=100)
+    c_x1x1: float = param("-", "coefficient of x1^2 (0 in eq. (28))", ge=-100, le=100, default=0.0)
+    c_x1x1x1: float = param("-", "coefficient of x1^3 (0 in eq. (28))", ge=-100, le=100, default=0.0)
+    d_min_mm: float = param("mm", "validity box: smallest depth of cut", gt=0, le=100, default=0.5)
+    d_max_mm: float = param("mm", "validity box: largest depth of cut", gt=0, le=100, default=3.0)
+    f_min_mm: float = param("mm/rev", "validity box: smallest feed", gt=0, le=10, default=0.1)
+    f_max_mm: float = param("mm/rev", "validity box: largest feed", gt=0, le=10, default=0.5)
     out_of_range: str = dataclasses.field(default="warn", metadata=_POLICY_META)
 
     @property
@@ -135,11 +135,11 @@ class TurningForceParams:
 
         if not self.d_min_mm < self.d_max_mm:
             raise ConfigError(source, key("d_max_mm"),
-                              f"{self.d_max_mm!r} mm must exceed d_min_mm = {self.d_min_mm!r} mm (allowed: (d_min_mm, inf))")
+                              f"{self.d_max_mm!r} mm must exceed d_min_mm = {self.d_min_mm!r} mm (allowed: (d_min_mm, 100])")
         if not self.f_min_mm < self.f_max_mm:
             raise ConfigError(source, key("f_max_mm"),
                               f"{self.f_max_mm!r} mm/rev must exceed f_min_mm = {self.f_min_mm!r} mm/rev "
-                              "(allowed: (f_min_mm, inf))")
+                              "(allowed: (f_min_mm, 10])")
         _check_policy(self.out_of_range, source, key("out_of_range"))
 
 
@@ -273,7 +273,7 @@ class InsertFracture:
     cutting. Build from configuration with ``from_mapping(InsertFracture, data, source, key)``.
     """
 
-    t: float = param("s", "time of the insert fracture", ge=0)
+    t: float = param("s", "time of the insert fracture", ge=0, le=1e6)
     force_factor: float = param("-", "force multiplier after the fracture (0 = tool stops cutting)", ge=0, le=5)
 
     def __post_init__(self) -> None:
@@ -289,7 +289,7 @@ class TurningResult(NamedTuple):
 
 
 _R_WP_META = {"unit": "m", "doc": "workpiece radius (T_C = r_WP F_t)", "gt": 0.0, "ge": None, "lt": None,
-              "le": None, "kind": float}
+              "le": 1.0, "kind": float}
 
 
 class TurningProcess:

@@ -282,7 +282,7 @@ def test_broken_insert_with_factor_zero_stops_cutting(eq28: TurningForceParams, 
 def test_insert_fracture_ranges() -> None:
     with pytest.raises(ConfigError, match=r"force_factor: 6.0 is outside the allowed range \[0, 5\]"):
         InsertFracture(t=1.0, force_factor=6.0)
-    with pytest.raises(ConfigError, match=r"InsertFracture: t: -1.0 is outside the allowed range \[0, inf\) s"):
+    with pytest.raises(ConfigError, match=r"InsertFracture: t: -1.0 is outside the allowed range \[0, 1e\+06\] s"):
         InsertFracture(t=-1.0, force_factor=1.3)
     with pytest.raises(ConfigError, match=r"scn\.yaml: faults\[0\]\.force_factor: -0.5 is outside"):
         from_mapping(InsertFracture, {"t": 1.0, "force_factor": -0.5}, "scn.yaml", "faults[0]")
@@ -305,7 +305,7 @@ def test_preset_config_errors(presets_raw: dict[str, Any], eq28: TurningForcePar
         TurningForceParams.from_config(cfg, src, "eq28")
     cfg = copy.deepcopy(presets_raw["eq28"])
     cfg["f_min_mm"] = 0.0
-    with pytest.raises(ConfigError, match=r"eq28\.f_min_mm: 0.0 is outside the allowed range \(0, inf\) mm/rev"):
+    with pytest.raises(ConfigError, match=r"eq28\.f_min_mm: 0.0 is outside the allowed range \(0, 10\] mm/rev"):
         TurningForceParams.from_config(cfg, src, "eq28")
     cfg = copy.deepcopy(presets_raw["eq28"])
     del cfg["c0"]
@@ -317,5 +317,5 @@ def test_preset_config_errors(presets_raw: dict[str, Any], eq28: TurningForcePar
         TurningForceParams.from_config(cfg, src, "eq28")
     with pytest.raises(ConfigError, match=r"eq29: unknown turning-force preset; presets here: eq28, table1_full"):
         tu.load_preset(MODELS_YAML, "eq29")
-    with pytest.raises(ConfigError, match=r"r_WP: .*outside the allowed range \(0, inf\) m"):
+    with pytest.raises(ConfigError, match=r"r_WP: .*outside the allowed range \(0, 1\] m"):
         TurningProcess(eq28, -r_WP)
