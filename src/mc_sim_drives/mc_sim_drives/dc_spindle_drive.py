@@ -96,8 +96,8 @@ class DcSpindleDriveParams:
     K_pE: float = param("V/A", "exciting-current PI gain", gt=0, le=1e7)
     T_nE: float = param("s", "exciting-current PI reset time", gt=0, le=100)
     # --- mechanics ---
-    i_B: float = param("-", "belt ratio omega_M / omega_W", gt=0, le=1e3)
-    i_G: float = param("-", "gearbox ratio omega_W / omega_SH", gt=0, le=1e3)
+    i_B: float = param("-", "belt ratio omega_M / omega_W", ge=1e-3, le=1e3)
+    i_G: float = param("-", "gearbox ratio omega_W / omega_SH", ge=1e-3, le=1e3)
     c_B: float = param("N·m/rad", "belt torsional stiffness (motor side)", gt=0, le=1e9)
     d_B: float = param("N·m·s/rad", "belt damping (motor side)", ge=0, le=1e5)
     J_W: float = param("kg·m²", "inertia of driven pulley + shaft + gear input", gt=0, le=1e3)

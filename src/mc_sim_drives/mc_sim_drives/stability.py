@@ -13,6 +13,8 @@ Symplectic Euler is stable for ``dt * lambda_max < 2`` and has a relative freque
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Largest allowed ``dt * lambda_max`` of the mechanical chain.
@@ -31,11 +33,14 @@ def fastest_rate(M: np.ndarray, D: np.ndarray, K: np.ndarray) -> float:
         K: stiffness matrix (n x n).
     """
     n = M.shape[0]
-    Minv = np.linalg.inv(M)
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -Minv @ K
-    A[n:, n:] = -Minv @ D
+    with np.errstate(all="ignore"):
+        Minv = np.linalg.inv(M)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -Minv @ K
+        A[n:, n:] = -Minv @ D
+    if not np.all(np.isfinite(A)):  # parameters at the edge of float range: no step is fine enough
+        return math.inf
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
