@@ -1,5 +1,5 @@
 # mc-sim developer commands. The README documents `make run` and `make test`;
-# both build what they need from scratch (venv, then the five packages).
+# both build what they need from scratch (venv, then the six packages).
 #
 #   make venv     .venv from requirements.txt (skipped while up to date)
 #   make colcon   .venv-colcon from requirements-colcon.txt (colcon, for the colcon build test)
@@ -15,7 +15,7 @@ SHELL := /bin/bash
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 VPY := $(VENV)/bin/python
-PACKAGES := mc_sim_core mc_sim_drives mc_sim_process mc_sim_diag mc_sim_bringup
+PACKAGES := mc_sim_core mc_sim_nc mc_sim_drives mc_sim_process mc_sim_diag mc_sim_bringup
 SCENARIO ?= config/scenarios/example1.yaml
 PYTEST_ARGS ?=
 BENCH_ARGS ?=

@@ -1,4 +1,4 @@
-"""The installed layout of the five ament_python packages in this venv.
+"""The installed layout of the six ament_python packages in this venv.
 
 `make install` puts them into sys.prefix the way colcon puts them into
 install/<pkg>: the ament index marker, share/<pkg>/package.xml, and for every
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-PACKAGES = ["mc_sim_core", "mc_sim_drives", "mc_sim_process", "mc_sim_diag", "mc_sim_bringup"]
+PACKAGES = ["mc_sim_core", "mc_sim_nc", "mc_sim_drives", "mc_sim_process", "mc_sim_diag", "mc_sim_bringup"]
 PREFIX = Path(sys.prefix)
 MARKER_DIR = Path("share", "ament_index", "resource_index", "packages")
 
