@@ -41,7 +41,8 @@ class Motion:
     takes 1/feed minutes), 0 for ``rapid``.  ``tcp``: tool-centre-point control is on
     (G43.4); then ``start``/``end`` are the tool tip in the work frame (linear axes) and the
     B/C angles, for the machine's inverse kinematics, and ``tool_length`` (mm) is the
-    active tool length.
+    active tool length.  ``blend``: the G64 path tolerance (mm) with which the end of this
+    move may be rounded into the next, None for exact stop (G61).
     """
 
     kind: str
@@ -52,6 +53,7 @@ class Motion:
     arc: Arc | None = None
     tcp: bool = False
     tool_length: float = 0.0
+    blend: float | None = None
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ class NcSetup:
         program_stop, optional_stop: ``"pause"`` or ``"ignore"`` for M0 and M1.
         block_delete: the block-delete switch (``/`` blocks skipped when on).
         arc_tolerance: largest start/end radius difference of an arc (mm).
+        blend_tolerance: the path tolerance of G64 without P (mm).
     """
 
     work_offsets: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
@@ -57,6 +58,7 @@ class NcSetup:
     optional_stop: str = "ignore"
     block_delete: bool = True
     arc_tolerance: float = 0.002
+    blend_tolerance: float = 0.01
 
 
 def interpret_file(path: str | Path, dialect: Dialect | str, setup: NcSetup | None = None) -> list[CanonicalBlock]:
@@ -364,12 +366,12 @@ class Interpreter:
         start = list(self.pos)
         target = self._target(axis_words, machine)
         if meaning == "rapid":
-            motion = Motion("rapid", tuple(start), tuple(target), "rapid", 0.0, None, tcp, self._tl())
+            motion = Motion("rapid", tuple(start), tuple(target), "rapid", 0.0, None, tcp, self._tl(), self._blend())
         elif meaning == "linear":
             mode, feed = self._feed(where, self.motion_code, start, target)
             if self.modes["feed_mode"] == "inverse_time" and "F" not in words:
                 raise self.error(where, "inverse-time feed (G93) needs an F word in every G1/G2/G3 block")
-            motion = Motion("linear", tuple(start), tuple(target), mode, feed, None, tcp, self._tl())
+            motion = Motion("linear", tuple(start), tuple(target), mode, feed, None, tcp, self._tl(), self._blend())
         else:
             if tcp:
                 raise self.error(where, f"{self.motion_code}: arcs are not accepted while tool-centre-point "
@@ -378,13 +380,18 @@ class Interpreter:
             if self.modes["feed_mode"] == "inverse_time" and "F" not in words:
                 raise self.error(where, "inverse-time feed (G93) needs an F word in every G1/G2/G3 block")
             arc = self._arc(where, words, start, target, meaning == "arc_cw")
-            motion = Motion("arc", tuple(start), tuple(target), mode, feed, arc, tcp, self._tl())
+            motion = Motion("arc", tuple(start), tuple(target), mode, feed, arc, tcp, self._tl(), self._blend())
         if not tcp:
             self._check_travel(block, target)
             if motion.arc is not None:
                 self._check_arc_travel(block, motion)
         self.pos = target
         return [motion]
+
+    def _blend(self) -> float | None:
+        if self.modes["path_control"] != "blend":
+            return None
+        return self.blend_tolerance if self.blend_tolerance is not None else self.setup.blend_tolerance
 
     def _tl(self) -> float:
         return float(self.tool_offset.get("Z", 0.0)) if self.modes["tool_length"] == "tcp" else 0.0

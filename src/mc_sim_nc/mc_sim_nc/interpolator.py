@@ -1,0 +1,469 @@
+"""Canonical blocks to set points at the NC interpolation period, online and offline.
+
+Profile: a trapezoidal speed profile along the path of every segment (:mod:`profile`),
+its speed and acceleration limits derived from the per-axis limits and the segment's
+direction (:mod:`path`); no jerk limit.  By default every block ends in an exact stop
+(G61).  With G64 (tolerance P, or the setup's default) two consecutive lines are blended
+by a corner arc tangent to both that stays within the tolerance of the programmed corner
+(:func:`~mc_sim_nc.path.corner_arc`); the speed through a tangent junction is limited by
+both segments and by a backward pass over the following segments so that the path can
+always stop at the next exact stop (look-ahead).  G0 runs at the per-axis rapid rates,
+feed moves at F (per minute, per revolution of the *actual* spindle speed, or inverse
+time) times the feed override, capped by the path limits.
+
+:class:`Interpolator` runs online, tick by tick: :meth:`Interpolator.step` takes the live
+inputs (feed override, spindle override, actual spindle speed, actual axis positions) and
+re-plans the current segment from its present speed whenever the cruise speed or the end
+speed they imply changes.  :func:`interpolate` is the vectorised offline path for fixed
+inputs; both evaluate the same profiles, so they give the same set points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from mc_sim_nc.canonical import CanonicalBlock, Dwell, End, Motion, Spindle, Stop
+from mc_sim_nc.path import AxisLimits, Segment, arc_segment, corner_arc, line_segment
+from mc_sim_nc.profile import Profile, profile_at
+
+
+@dataclass(frozen=True)
+class InterpolatorConfig:
+    """Interpolation settings.
+
+    Args:
+        limits: one :class:`AxisLimits` per axis of the dialect, in its order.
+        rotary: per axis, whether it is rotary (deg); default none.
+        period: interpolation period (s), default 1 ms.
+        chord_tolerance: largest chord error between two set points on an arc (mm).
+        max_spindle_rpm: the machine's highest spindle speed (rpm), also the G96 limit
+            when no G50 S is programmed.
+    """
+
+    limits: tuple[AxisLimits, ...]
+    rotary: tuple[bool, ...] = ()
+    period: float = 1e-3
+    chord_tolerance: float = 1e-3
+    max_spindle_rpm: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not self.limits:
+            raise ValueError("InterpolatorConfig.limits: one AxisLimits per axis")
+        if self.rotary and len(self.rotary) != len(self.limits):
+            raise ValueError("InterpolatorConfig.rotary: one flag per axis")
+        if not 1e-6 <= self.period <= 0.1:
+            raise ValueError(f"InterpolatorConfig.period must lie in [1e-6, 0.1] s, got {self.period!r}")
+        if not self.chord_tolerance > 0:
+            raise ValueError("InterpolatorConfig.chord_tolerance must be > 0 (mm)")
+
+
+@dataclass(frozen=True)
+class SetPoint:
+    """The set point of one tick: time ``t`` (s), axis ``position`` and ``velocity``
+    (mm, mm/s; deg, deg/s), ``path_speed`` (mm/s), commanded ``spindle_rpm`` (>= 0, with the
+    override) and ``spindle_direction`` (+1, -1, 0), the executing canonical ``block`` index,
+    the ``events`` that took effect since the previous tick, ``paused`` (waiting at M0/M1
+    for :meth:`Interpolator.resume`) and ``done`` (program finished)."""
+
+    t: float
+    position: np.ndarray
+    velocity: np.ndarray
+    path_speed: float
+    spindle_rpm: float
+    spindle_direction: int
+    block: int
+    events: tuple
+    paused: bool
+    done: bool
+
+
+class _Item:
+    __slots__ = ("kind", "block", "seg", "seconds", "action")
+
+    def __init__(self, kind: str, block: int, seg: Segment | None = None, seconds: float = 0.0, action=None):
+        self.kind, self.block, self.seg, self.seconds, self.action = kind, block, seg, seconds, action
+
+
+def build_items(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig) -> list[_Item]:
+    """Segments, dwells and instant actions in execution order, G64 corners blended, the
+    look-ahead end speeds set."""
+    n = len(config.limits)
+    rotary = np.array(config.rotary or (False,) * n, dtype=bool)
+    items: list[_Item] = []
+    for block in blocks:
+        for action in block.actions:
+            if isinstance(action, Motion):
+                if len(action.start) != n:
+                    raise ValueError(f"block {block.index}: motion over {len(action.start)} axes, limits for {n}")
+                if action.arc is not None:
+                    seg = arc_segment(block.index, action, rotary, config.limits, config.chord_tolerance, config.period)
+                else:
+                    seg = line_segment(block.index, np.asarray(action.start, float), np.asarray(action.end, float),
+                                       rotary, config.limits, action)
+                if seg is not None:
+                    seg.blend = action.blend
+                    items.append(_Item("seg", block.index, seg))
+            elif isinstance(action, Dwell):
+                items.append(_Item("dwell", block.index, seconds=action.seconds))
+            elif isinstance(action, Stop) and action.pause:
+                items.append(_Item("pause", block.index, action=action))
+            else:
+                items.append(_Item("act", block.index, action=action))
+    items = _blend(items, config, rotary)
+    _look_ahead(items, config)
+    return items
+
+
+def _blendable(a: Segment, b: Segment, rotary: np.ndarray) -> bool:
+    return (a.blend is not None and not a.is_arc and not b.is_arc and not a.tcp and not b.tcp
+            and a.feed_mode == b.feed_mode and a.feed_mode in ("rapid", "per_minute", "per_rev")
+            and not np.any(a.u[rotary]) and not np.any(b.u[rotary]))
+
+
+def _blend(items: list[_Item], config: InterpolatorConfig, rotary: np.ndarray) -> list[_Item]:
+    out: list[_Item] = []
+    for k, item in enumerate(items):
+        out.append(item)
+        nxt = items[k + 1] if k + 1 < len(items) else None
+        if item.kind != "seg" or nxt is None or nxt.kind != "seg" or not _blendable(item.seg, nxt.seg, rotary):
+            continue
+        a, b = item.seg, nxt.seg
+        made = corner_arc(a.block, a, b, a.blend, config.limits, config.chord_tolerance, config.period)
+        if made is None:
+            continue
+        d, arc = made
+        a.length -= d
+        a.end = a.p0 + a.u * a.length
+        b.p0 = b.p0 + b.u * d
+        b.length -= d
+        arc.blend = a.blend
+        out.append(_Item("seg", a.block, arc))
+    return [i for i in out if i.kind != "seg" or i.seg.length > 1e-12]
+
+
+def _look_ahead(items: list[_Item], config: InterpolatorConfig) -> None:
+    following: Segment | None = None
+    for item in reversed(items):
+        if item.kind != "seg":
+            following = None if item.kind in ("dwell", "pause") or isinstance(item.action, End) else following
+            continue
+        seg = item.seg
+        v = 0.0
+        if following is not None and seg.blend is not None:
+            du = following.tangent(0.0) - seg.tangent(seg.length)
+            v = min(seg.v_lim, following.v_lim)
+            for i, lim in enumerate(config.limits):
+                c = abs(float(du[i]))
+                if c > 1e-12:
+                    v = min(v, lim.a_max * config.period / c)
+            v = min(v, math.sqrt(following.v_end_max ** 2 + 2.0 * following.a_lim * following.length))
+        seg.v_end_max = v
+        following = seg
+
+
+def cruise_speed(seg: Segment, feed_override: float, spindle_rpm: float) -> float:
+    """The path speed (mm/s) a segment aims for with these inputs."""
+    mode = seg.feed_mode
+    if mode == "rapid":
+        return seg.v_lim
+    if mode == "per_minute":
+        v = seg.feed / 60.0
+    elif mode == "per_rev":
+        v = seg.feed * abs(spindle_rpm) / 60.0
+    else:
+        v = seg.length * seg.feed / 60.0
+    return min(v * feed_override, seg.v_lim)
+
+
+def css_rpm(spindle: Spindle, position: np.ndarray, machine_max: float) -> float:
+    """The programmed spindle speed (rpm) without override: S (G97) or
+    1000 Vc / (pi D) clamped by G50 S (G96)."""
+    if spindle.surface_speed is None:
+        return spindle.rpm
+    diameter = 2.0 * abs(float(position[spindle.css_axis]) - spindle.css_center)
+    clamp = spindle.max_rpm if spindle.max_rpm is not None else machine_max
+    if diameter <= 0.0:
+        return clamp
+    return min(1000.0 * spindle.surface_speed / (math.pi * diameter), clamp)
+
+
+def _start_position(items: list[_Item], n: int, start) -> np.ndarray:
+    if start is not None:
+        return np.asarray(start, dtype=float).copy()
+    for item in items:
+        if item.kind == "seg":
+            return np.asarray(item.seg.p0 if not item.seg.is_arc else item.seg.point(0.0), dtype=float).copy()
+    return np.zeros(n)
+
+
+class Interpolator:
+    """The online interpolator: one :meth:`step` per NC period.
+
+    The k-th call of :meth:`step` (k = 0, 1, ...) returns the set point at t = k period,
+    advancing from t_(k-1) with the inputs given (the live values of the machine).
+    """
+
+    def __init__(self, blocks: Sequence[CanonicalBlock], config: InterpolatorConfig, start=None) -> None:
+        self.config = config
+        self.items = build_items(blocks, config)
+        self.n = len(config.limits)
+        self.k = -1
+        self.i = 0
+        self.t0 = 0.0          # absolute start time of the current item's plan
+        self.v = 0.0           # path speed at the end of the previous segment
+        self.plan: Profile | None = None
+        self.plan_s0 = 0.0
+        self.plan_ve = 0.0
+        self.hold = _start_position(self.items, self.n, start)
+        self.spindle = Spindle(0, 0.0)
+        self.paused = False
+        self._resume = False
+        self.last_block = blocks[0].index if blocks else 0
+
+    @property
+    def done(self) -> bool:
+        return self.i >= len(self.items)
+
+    def resume(self) -> None:
+        """Continue after a pausing M0/M1 (cycle start); the program goes on at the next step."""
+        self._resume = True
+
+    def _targets(self, k: int, feed_override: float, spindle_rpm: float) -> tuple[float, float]:
+        seg = self.items[k].seg
+        vc = cruise_speed(seg, feed_override, spindle_rpm)
+        ve = 0.0
+        if seg.v_end_max > 0.0 and k + 1 < len(self.items) and self.items[k + 1].kind == "seg":
+            ve = min(seg.v_end_max, vc, cruise_speed(self.items[k + 1].seg, feed_override, spindle_rpm))
+        return vc, ve
+
+    def step(self, feed_override: float = 1.0, spindle_override: float = 1.0, spindle_rpm: float = 0.0,
+             position: np.ndarray | None = None) -> SetPoint:
+        """Advance one period; see the class docstring.
+
+        Args:
+            feed_override: factor on F (>= 0; rapids are not overridden).
+            spindle_override: factor on the programmed spindle speed (>= 0).
+            spindle_rpm: the actual (simulated) spindle speed (rpm), for feed per revolution.
+            position: the actual axis positions (mm, deg), for G96; default the set point.
+        """
+        if not (feed_override >= 0 and spindle_override >= 0 and math.isfinite(feed_override)
+                and math.isfinite(spindle_override) and math.isfinite(spindle_rpm)):
+            raise ValueError("overrides must be finite and >= 0, the spindle speed finite")
+        self.k += 1
+        period = self.config.period
+        t_now = self.k * period
+        t_prev = (self.k - 1) * period
+        items = self.items
+        events: list = []
+        # re-plan the running segment when its targets changed
+        if self.plan is not None and self.k > 0:
+            vc, ve = self._targets(self.i, feed_override, spindle_rpm)
+            if vc != self.plan.vc or ve != self.plan_ve:
+                s, v = self.plan.at(t_prev - self.t0)
+                seg = items[self.i].seg
+                self.plan_s0 += s
+                self.plan = Profile(seg.length - self.plan_s0, v, vc, ve, seg.a_lim)
+                self.plan_ve = ve
+                self.t0 = t_prev
+        while self.i < len(items):
+            item = items[self.i]
+            if item.kind == "seg":
+                if self.plan is None:
+                    vc, ve = self._targets(self.i, feed_override, spindle_rpm)
+                    self.plan = Profile(item.seg.length, self.v, vc, ve, item.seg.a_lim)
+                    self.plan_s0, self.plan_ve = 0.0, ve
+                end = self.t0 + self.plan.duration
+                if end > t_now:
+                    break
+                self.v = self.plan.ve
+                self.hold = item.seg.end
+                self.plan = None
+                self.t0 = end
+            elif item.kind == "dwell":
+                end = self.t0 + item.seconds
+                if end > t_now:
+                    break
+                self.t0 = end
+                self.v = 0.0
+            elif item.kind == "pause":
+                if not self._resume:
+                    if not self.paused:
+                        events.append(item.action)
+                    self.paused = True
+                    break
+                self._resume = False
+                self.paused = False
+                self.t0 = t_now
+                self.v = 0.0
+            else:
+                events.append(item.action)
+                if isinstance(item.action, Spindle):
+                    self.spindle = item.action
+            self.last_block = item.block
+            self.i += 1
+        if self.i < len(items) and items[self.i].kind == "seg" and self.plan is not None:
+            seg = items[self.i].seg
+            s, v = self.plan.at(t_now - self.t0)
+            s += self.plan_s0
+            pos = seg.point(s)
+            vel = seg.tangent(s) * v
+            block = seg.block
+        else:
+            pos, vel, v = self.hold, np.zeros(self.n), 0.0
+            block = items[self.i].block if self.i < len(items) else self.last_block
+        sp = self.spindle
+        rpm = css_rpm(sp, pos if position is None else position, self.config.max_spindle_rpm)
+        rpm = min(rpm * spindle_override, self.config.max_spindle_rpm) if sp.direction else 0.0
+        return SetPoint(t_now, pos, vel, v, rpm, sp.direction, block, tuple(events), self.paused, self.done)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Per-tick arrays of the offline path: ``t`` (K,), ``position``/``velocity`` (K, axes),
+    ``path_speed`` (K,), ``block`` (K,) canonical block index, ``spindle_rpm`` and
+    ``spindle_direction`` (K,); ``duration`` the program time (s); ``events``
+    (time, block, action) of the instant actions."""
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    path_speed: np.ndarray
+    block: np.ndarray
+    spindle_rpm: np.ndarray
+    spindle_direction: np.ndarray
+    duration: float
+    events: tuple
+
+
+def interpolate(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig, start=None,
+                spindle_rpm: float = 0.0) -> Trajectory:
+    """The set points of the whole program for override 1 (vectorised).
+
+    Feed per revolution uses the constant ``spindle_rpm``; a pausing M0/M1 is a
+    ValueError (offline there is no one to press cycle start).
+    """
+    items = build_items(blocks, config)
+    n = len(config.limits)
+    period = config.period
+    hold = _start_position(items, n, start)
+    timed: list[tuple] = []   # (t0, profile, seg or None, hold position, block)
+    events: list = []
+    t0, v = 0.0, 0.0
+    spindles: list[tuple[float, Spindle]] = [(-math.inf, Spindle(0, 0.0))]
+    for k, item in enumerate(items):
+        if item.kind == "seg":
+            seg = item.seg
+            vc = cruise_speed(seg, 1.0, spindle_rpm)
+            ve = 0.0
+            if seg.v_end_max > 0.0 and k + 1 < len(items) and items[k + 1].kind == "seg":
+                ve = min(seg.v_end_max, vc, cruise_speed(items[k + 1].seg, 1.0, spindle_rpm))
+            prof = Profile(seg.length, v, vc, ve, seg.a_lim)
+            if not math.isfinite(prof.duration):
+                raise ValueError(f"block {seg.block}: the move never ends (feed per revolution with the "
+                                 "spindle at rest?)")
+            timed.append((t0, prof, seg, None, seg.block))
+            t0 += prof.duration
+            v = prof.ve
+            hold = seg.end
+        elif item.kind == "dwell":
+            timed.append((t0, None, None, hold, item.block, item.seconds))
+            t0 += item.seconds
+            v = 0.0
+        elif item.kind == "pause":
+            raise ValueError(f"block {item.block}: a pausing {item.action.kind} cannot run offline; "
+                             "set it to 'ignore' or use the online Interpolator")
+        else:
+            events.append((t0, item.block, item.action))
+            if isinstance(item.action, Spindle):
+                spindles.append((t0, item.action))
+    duration = t0
+    count = int(math.ceil(duration / period - 1e-9)) + 1 if duration > 0 else 1
+    t = np.arange(count) * period
+    m = len(timed)
+    starts = np.empty(m)
+    ends = np.empty(m)
+    fields = np.zeros((m, 11))   # t1 t2 t3 s1 s2 v0 v1 a1 a3 length ve
+    is_arc = np.zeros(m, dtype=bool)
+    p0 = np.zeros((m, n))
+    u = np.zeros((m, n))
+    center = np.zeros((m, n))
+    e1 = np.zeros((m, n))
+    e2 = np.zeros((m, n))
+    h = np.zeros((m, n))
+    geo = np.ones((m, 5))        # r0 dr a0 sweep length
+    blocks_of = np.zeros(m, dtype=np.int64)
+    for j, entry in enumerate(timed):
+        start_t, prof, seg = entry[0], entry[1], entry[2]
+        starts[j] = start_t
+        blocks_of[j] = entry[4]
+        if seg is None:
+            ends[j] = start_t + entry[5]
+            fields[j] = (math.inf, math.inf, math.inf, 0, 0, 0, 0, 0, 0, 0, 0)
+            p0[j] = entry[3]
+            continue
+        ends[j] = start_t + prof.duration
+        fields[j] = (prof.t1, prof.t2, prof.t3, prof.s1, prof.s2, prof.v0, prof.v1, prof.a1, prof.a3,
+                     prof.length, prof.ve)
+        if seg.is_arc:
+            is_arc[j] = True
+            center[j], e1[j], e2[j], h[j] = seg.center, seg.e1, seg.e2, seg.h
+            geo[j] = (seg.r0, seg.dr, seg.a0, seg.sweep, seg.length)
+        else:
+            p0[j], u[j] = seg.p0, seg.u
+    idx = np.searchsorted(ends, t, side="right") if m else np.zeros(count, dtype=np.int64)
+    running = idx < m
+    j = np.minimum(idx, max(m - 1, 0))
+    position = np.tile(hold, (count, 1))
+    velocity = np.zeros((count, n))
+    speed = np.zeros(count)
+    block = np.full(count, items[-1].block if items else 0, dtype=np.int64)
+    if m and running.any():
+        jr = j[running]
+        f = fields[jr]
+        tau = t[running] - starts[jr]
+        s, vv = profile_at(tau, *f.T)
+        speed[running] = vv
+        block[running] = blocks_of[jr]
+        lin = ~is_arc[jr]
+        rows = np.nonzero(running)[0]
+        if lin.any():
+            position[rows[lin]] = p0[jr[lin]] + u[jr[lin]] * s[lin, None]
+            velocity[rows[lin]] = u[jr[lin]] * vv[lin, None]
+        arc = is_arc[jr]
+        if arc.any():
+            ja = jr[arc]
+            r0, dr, a0, sweep, length = geo[ja].T
+            sa = s[arc]
+            ff = sa / length
+            phi = a0 + sweep * ff
+            r = r0 + dr * ff
+            c, sn = np.cos(phi), np.sin(phi)
+            position[rows[arc]] = center[ja] + r[:, None] * (c[:, None] * e1[ja] + sn[:, None] * e2[ja]) \
+                + h[ja] * ff[:, None]
+            tangent = ((r * sweep)[:, None] * (-sn[:, None] * e1[ja] + c[:, None] * e2[ja])
+                       + dr[:, None] * (c[:, None] * e1[ja] + sn[:, None] * e2[ja]) + h[ja]) / length[:, None]
+            velocity[rows[arc]] = tangent * vv[arc, None]
+    # spindle per tick: the state last set at or before t, speed from the set point
+    times = np.array([x[0] for x in spindles])
+    which = np.searchsorted(times, t, side="right") - 1
+    rpm = np.zeros(count)
+    direction = np.zeros(count, dtype=np.int64)
+    for w in np.unique(which):
+        sp = spindles[w][1]
+        sel = which == w
+        direction[sel] = sp.direction
+        if not sp.direction:
+            continue
+        if sp.surface_speed is None:
+            rpm[sel] = min(sp.rpm, config.max_spindle_rpm)
+        else:
+            diameter = 2.0 * np.abs(position[sel, sp.css_axis] - sp.css_center)
+            clamp = sp.max_rpm if sp.max_rpm is not None else config.max_spindle_rpm
+            with np.errstate(divide="ignore"):
+                n_css = np.where(diameter > 0, 1000.0 * sp.surface_speed / (math.pi * diameter), clamp)
+            rpm[sel] = np.minimum(np.minimum(n_css, clamp), config.max_spindle_rpm)
+    return Trajectory(t, position, velocity, speed, block, rpm, direction, duration, tuple(events))

@@ -1,0 +1,213 @@
+"""Canonical motions to path segments with their speed and acceleration limits.
+
+A segment maps its path parameter s in [0, L] to axis positions.  L is the length in the
+linear axes (mm), or in the rotary axes (deg) for a move of rotary axes only.  Lines move
+every axis in proportion; arcs (the programmed ones and the G64 corner arcs) are
+``c + r(s) (cos(a0 + phi) e1 + sin(a0 + phi) e2) + h s / L`` with phi = sweep s / L,
+e1 and e2 orthonormal vectors of the arc plane (any two axes, or any plane for a corner arc)
+and h the linear motion of the other axes (helix).
+
+Limits along the path, from the per-axis limits (v_max, a_max, rapid rate):
+
+* a line's speed limit is min over axes i of limit_i / |u_i| (u = dp/ds), its acceleration
+  limit min a_max,i / |u_i|;
+* an arc shares each plane axis' acceleration between the tangential and the centripetal
+  part: tangential at most half the smallest plane-axis a_max, speed at most
+  sqrt(a_max r / 2) (centripetal v^2/r within the other half), at most each plane axis'
+  v_max, and small enough that the chord between two set points (one NC period apart)
+  stays within the chordal tolerance: v <= 2 r acos(1 - tol / r) / period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mc_sim_nc.canonical import Motion
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """Limits of one axis: ``v_max`` (mm/s or deg/s) for feed moves, ``a_max`` (mm/s^2, deg/s^2),
+    ``rapid`` the G0 rate (mm/s, deg/s; default ``v_max``)."""
+
+    v_max: float
+    a_max: float
+    rapid: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("v_max", "a_max"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"AxisLimits.{name} must be a finite number > 0, got {value!r}")
+        if self.rapid is not None and not (math.isfinite(self.rapid) and self.rapid > 0):
+            raise ValueError(f"AxisLimits.rapid must be a finite number > 0, got {self.rapid!r}")
+
+    @property
+    def rapid_rate(self) -> float:
+        return self.v_max if self.rapid is None else self.rapid
+
+
+class Segment:
+    """One path segment (a line or an arc) of a canonical block."""
+
+    __slots__ = ("block", "is_arc", "length", "p0", "u", "center", "e1", "e2", "r0", "dr", "a0", "sweep",
+                 "h", "feed_mode", "feed", "v_lim", "a_lim", "blend", "end", "rotary_only", "tcp", "v_end_max",
+                 "item")
+
+    def __init__(self, block: int) -> None:
+        self.block = block
+        self.v_end_max = 0.0
+        self.blend = None
+        self.tcp = False
+
+    def point(self, s: float) -> np.ndarray:
+        if not self.is_arc:
+            return self.p0 + self.u * s
+        f = s / self.length
+        phi = self.a0 + self.sweep * f
+        r = self.r0 + self.dr * f
+        return self.center + r * (math.cos(phi) * self.e1 + math.sin(phi) * self.e2) + self.h * f
+
+    def tangent(self, s: float) -> np.ndarray:
+        """dp/ds at ``s``."""
+        if not self.is_arc:
+            return self.u
+        f = s / self.length
+        phi = self.a0 + self.sweep * f
+        r = self.r0 + self.dr * f
+        c, sn = math.cos(phi), math.sin(phi)
+        return ((r * self.sweep * (-sn * self.e1 + c * self.e2) + self.dr * (c * self.e1 + sn * self.e2))
+                + self.h) / self.length
+
+
+def _path_length(delta: np.ndarray, rotary: np.ndarray) -> tuple[float, bool]:
+    linear = float(np.sqrt(np.sum(delta[~rotary] ** 2)))
+    if linear > 1e-12:
+        return linear, False
+    return float(np.sqrt(np.sum(delta[rotary] ** 2))), True
+
+
+def _line_limits(seg: Segment, limits, rapid: bool) -> None:
+    v, a = math.inf, math.inf
+    for i, lim in enumerate(limits):
+        c = abs(float(seg.u[i]))
+        if c > 1e-15:
+            v = min(v, (lim.rapid_rate if rapid else lim.v_max) / c)
+            a = min(a, lim.a_max / c)
+    seg.v_lim, seg.a_lim = v, a
+
+
+def line_segment(block: int, p0: np.ndarray, p1: np.ndarray, rotary: np.ndarray, limits, motion: Motion) -> Segment | None:
+    delta = p1 - p0
+    length, rot_only = _path_length(delta, rotary)
+    if length <= 1e-12:
+        return None
+    seg = Segment(block)
+    seg.is_arc, seg.length, seg.p0, seg.u = False, length, p0, delta / length
+    seg.rotary_only = rot_only
+    seg.end = p1
+    _line_limits(seg, limits, motion.kind == "rapid")
+    _feed(seg, motion)
+    return seg
+
+
+def _feed(seg: Segment, motion: Motion) -> None:
+    seg.feed_mode, seg.feed = motion.feed_mode, motion.feed
+    seg.tcp = motion.tcp
+
+
+def arc_segment(block: int, motion: Motion, rotary: np.ndarray, limits, chord_tol: float, period: float) -> Segment | None:
+    arc = motion.arc
+    p0 = np.asarray(motion.start, dtype=float)
+    p1 = np.asarray(motion.end, dtype=float)
+    n = len(p0)
+    i1, i2 = arc.axes
+    e1, e2 = np.zeros(n), np.zeros(n)
+    e1[i1], e2[i2] = 1.0, 1.0
+    center = p0.copy()
+    center[i1], center[i2] = arc.center
+    h = p1 - p0
+    h[i1] = h[i2] = 0.0
+    a0 = math.atan2(p0[i2] - arc.center[1], p0[i1] - arc.center[0])
+    r_mean = 0.5 * (arc.radius + arc.radius_end)
+    lin_h = float(np.sqrt(np.sum(h[~rotary] ** 2)))
+    length = math.hypot(r_mean * abs(arc.sweep), lin_h)
+    if length <= 1e-12:
+        return None
+    seg = Segment(block)
+    seg.is_arc, seg.length, seg.center, seg.e1, seg.e2 = True, length, center, e1, e2
+    seg.r0, seg.dr, seg.a0, seg.sweep, seg.h = arc.radius, arc.radius_end - arc.radius, a0, arc.sweep, h
+    seg.rotary_only = False
+    seg.end = p1
+    seg.p0 = p0
+    _arc_limits(seg, limits, [i1, i2], min(arc.radius, arc.radius_end), chord_tol, period, motion.kind == "rapid")
+    _feed(seg, motion)
+    return seg
+
+
+def _arc_limits(seg: Segment, limits, plane: list[int], r: float, chord_tol: float, period: float,
+                rapid: bool = False) -> None:
+    scale = r * abs(seg.sweep) / seg.length  # |dp_i/ds| bound of the plane axes
+    v, a = math.inf, math.inf
+    a_plane = math.inf
+    for i, lim in enumerate(limits):
+        c = scale if i in plane else abs(float(seg.h[i])) / seg.length
+        if c > 1e-15:
+            v = min(v, (lim.rapid_rate if rapid else lim.v_max) / c)
+            a = min(a, lim.a_max / c)
+        if i in plane:
+            a_plane = min(a_plane, lim.a_max)
+    a = min(a, 0.5 * a_plane)
+    v = min(v, math.sqrt(0.5 * a_plane * r))
+    if chord_tol < r:
+        v = min(v, 2.0 * r * math.acos(1.0 - chord_tol / r) / period)
+    seg.v_lim, seg.a_lim = v, a
+
+
+def corner_arc(block: int, a: Segment, b: Segment, tol: float, limits, chord_tol: float,
+               period: float) -> tuple[float, Segment] | None:
+    """The G64 corner arc between lines ``a`` and ``b`` (which meet at a's end): the arc
+    tangent to both whose midpoint lies ``tol`` (or less, on short lines) inside the
+    corner; returns the distance d it cuts off both lines and the arc, or None (tangent or
+    reversing lines)."""
+    cos_t = float(np.dot(a.u, b.u))
+    theta = math.acos(max(-1.0, min(1.0, cos_t)))
+    if theta < 1e-9 or theta > math.pi - 1e-6:
+        return None
+    half = 0.5 * theta
+    radius = tol * math.cos(half) / (1.0 - math.cos(half))
+    d = radius * math.tan(half)
+    d_max = 0.5 * min(a.length, b.length)
+    if d > d_max:
+        d = d_max
+        radius = d / math.tan(half)
+    corner = a.p0 + a.u * a.length
+    t1 = corner - a.u * d
+    normal = b.u - cos_t * a.u
+    normal /= np.linalg.norm(normal)
+    seg = Segment(block)
+    seg.is_arc = True
+    seg.center = t1 + radius * normal
+    seg.e1, seg.e2 = -normal, a.u.copy()
+    seg.r0, seg.dr, seg.a0, seg.sweep = radius, 0.0, 0.0, theta
+    seg.h = np.zeros_like(a.u)
+    seg.length = radius * theta
+    seg.rotary_only = False
+    seg.p0 = t1
+    seg.end = corner + b.u * d
+    plane = [i for i in range(len(a.u)) if abs(a.u[i]) > 1e-15 or abs(b.u[i]) > 1e-15]
+    # the corner plane is not an axis plane: bound |dp_i/ds| by 1 for the axes involved
+    v, acc, a_plane = math.inf, math.inf, math.inf
+    for i in plane:
+        v = min(v, limits[i].v_max)
+        a_plane = min(a_plane, limits[i].a_max)
+    acc = 0.5 * a_plane
+    v = min(v, math.sqrt(0.5 * a_plane * radius))
+    if chord_tol < radius:
+        v = min(v, 2.0 * radius * math.acos(1.0 - chord_tol / radius) / period)
+    seg.v_lim, seg.a_lim = v, acc
+    seg.feed_mode, seg.feed, seg.tcp = a.feed_mode, min(a.feed, b.feed), a.tcp
+    return d, seg
