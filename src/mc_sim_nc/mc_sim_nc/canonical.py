@@ -3,19 +3,21 @@
 Positions are tuples over the dialect's ``axes`` (mm for linear axes, the lathe's X as a
 radius; deg for rotary axes), after work offset, tool offset and unit conversion.  One
 canonical block per executed program block, its actions in the RS-274/NGC order of
-execution (a canned cycle gives several motions in one block).
+execution (a canned cycle gives several motions in one block).  The frequent types
+(:class:`Motion`, :class:`Arc`, :class:`CanonicalBlock`) are NamedTuples, cheap to build
+by the hundred thousand; the others are frozen dataclasses.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 #: feed modes of a :class:`Motion`
 FEED_MODES = ("rapid", "per_minute", "per_rev", "inverse_time")
 
 
-@dataclass(frozen=True)
-class Arc:
+class Arc(NamedTuple):
     """Circular (or, with ``radius_end`` != ``radius``, slightly spiral) motion in a plane.
 
     ``axes`` are the indices of the plane's first and second axis (G17: X, Y; G18: Z, X;
@@ -32,8 +34,7 @@ class Arc:
     sweep: float
 
 
-@dataclass(frozen=True)
-class Motion:
+class Motion(NamedTuple):
     """A rapid, linear or arc move from ``start`` to ``end`` (machine coordinates).
 
     ``feed`` by ``feed_mode``: ``per_minute`` in mm/min (deg/min for a move of rotary axes
@@ -118,8 +119,7 @@ class End:
 Action = Motion | Dwell | Spindle | ToolChange | Event | Stop | End
 
 
-@dataclass(frozen=True)
-class CanonicalBlock:
+class CanonicalBlock(NamedTuple):
     """One executed block: ``index`` (0-based among executed blocks), 1-based ``line`` and
     ``column`` in ``source``, the ``n`` word, the block ``text`` and its ``actions``."""
 

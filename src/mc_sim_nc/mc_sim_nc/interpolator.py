@@ -28,7 +28,8 @@ import numpy as np
 
 from mc_sim_nc.canonical import CanonicalBlock, Dwell, End, Motion, Spindle, Stop
 from mc_sim_nc.path import AxisLimits, Segment, arc_segment, corner_arc, line_segment
-from mc_sim_nc.profile import Profile, profile_at
+from mc_sim_nc.profile import Profile, profile_at, profiles
+from mc_sim_nc.tokenizer import paused_gc
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,7 @@ def build_items(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig) ->
     """Segments, dwells and instant actions in execution order, G64 corners blended, the
     look-ahead end speeds set."""
     n = len(config.limits)
-    rotary = np.array(config.rotary or (False,) * n, dtype=bool)
+    rotary = tuple(config.rotary or (False,) * n)
     items: list[_Item] = []
     for block in blocks:
         for action in block.actions:
@@ -102,8 +103,7 @@ def build_items(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig) ->
                 if action.arc is not None:
                     seg = arc_segment(block.index, action, rotary, config.limits, config.chord_tolerance, config.period)
                 else:
-                    seg = line_segment(block.index, np.asarray(action.start, float), np.asarray(action.end, float),
-                                       rotary, config.limits, action)
+                    seg = line_segment(block.index, action, rotary, config.limits)
                 if seg is not None:
                     seg.blend = action.blend
                     items.append(_Item("seg", block.index, seg))
@@ -118,13 +118,14 @@ def build_items(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig) ->
     return items
 
 
-def _blendable(a: Segment, b: Segment, rotary: np.ndarray) -> bool:
+def _blendable(a: Segment, b: Segment, rotary: tuple[bool, ...]) -> bool:
     return (a.blend is not None and not a.is_arc and not b.is_arc and not a.tcp and not b.tcp
             and a.feed_mode == b.feed_mode and a.feed_mode in ("rapid", "per_minute", "per_rev")
-            and not np.any(a.u[rotary]) and not np.any(b.u[rotary]))
+            and not any(u for u, rot in zip(a.u, rotary) if rot)
+            and not any(u for u, rot in zip(b.u, rotary) if rot))
 
 
-def _blend(items: list[_Item], config: InterpolatorConfig, rotary: np.ndarray) -> list[_Item]:
+def _blend(items: list[_Item], config: InterpolatorConfig, rotary: tuple[bool, ...]) -> list[_Item]:
     out: list[_Item] = []
     for k, item in enumerate(items):
         out.append(item)
@@ -137,8 +138,8 @@ def _blend(items: list[_Item], config: InterpolatorConfig, rotary: np.ndarray) -
             continue
         d, arc = made
         a.length -= d
-        a.end = a.p0 + a.u * a.length
-        b.p0 = b.p0 + b.u * d
+        a.end = arc.p0
+        b.p0 = arc.end
         b.length -= d
         arc.blend = a.blend
         out.append(_Item("seg", a.block, arc))
@@ -154,10 +155,15 @@ def _look_ahead(items: list[_Item], config: InterpolatorConfig) -> None:
         seg = item.seg
         v = 0.0
         if following is not None and seg.blend is not None:
-            du = following.tangent(0.0) - seg.tangent(seg.length)
+            t_end = seg.u if not seg.is_arc else seg.end_tangent
+            if t_end is None:
+                t_end = tuple(seg.tangent(seg.length))
+            t_next = following.u if not following.is_arc else following.start_tangent
+            if t_next is None:
+                t_next = tuple(following.tangent(0.0))
             v = min(seg.v_lim, following.v_lim)
-            for i, lim in enumerate(config.limits):
-                c = abs(float(du[i]))
+            for x, y, lim in zip(t_end, t_next, config.limits):
+                c = abs(y - x)
                 if c > 1e-12:
                     v = min(v, lim.a_max * config.period / c)
             v = min(v, math.sqrt(following.v_end_max ** 2 + 2.0 * following.a_lim * following.length))
@@ -196,7 +202,7 @@ def _start_position(items: list[_Item], n: int, start) -> np.ndarray:
         return np.asarray(start, dtype=float).copy()
     for item in items:
         if item.kind == "seg":
-            return np.asarray(item.seg.p0 if not item.seg.is_arc else item.seg.point(0.0), dtype=float).copy()
+            return np.asarray(item.seg.point(0.0), dtype=float).copy()
     return np.zeros(n)
 
 
@@ -209,7 +215,8 @@ class Interpolator:
 
     def __init__(self, blocks: Sequence[CanonicalBlock], config: InterpolatorConfig, start=None) -> None:
         self.config = config
-        self.items = build_items(blocks, config)
+        with paused_gc():
+            self.items = build_items(blocks, config)
         self.n = len(config.limits)
         self.k = -1
         self.i = 0
@@ -280,7 +287,7 @@ class Interpolator:
                 if end > t_now:
                     break
                 self.v = self.plan.ve
-                self.hold = item.seg.end
+                self.hold = np.asarray(item.seg.end, dtype=float)
                 self.plan = None
                 self.t0 = end
             elif item.kind == "dwell":
@@ -346,74 +353,109 @@ def interpolate(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig, st
     Feed per revolution uses the constant ``spindle_rpm``; a pausing M0/M1 is a
     ValueError (offline there is no one to press cycle start).
     """
-    items = build_items(blocks, config)
+    with paused_gc():
+        items = build_items(blocks, config)
+        return _interpolate(items, config, start, spindle_rpm)
+
+
+def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_rpm: float) -> Trajectory:
     n = len(config.limits)
     period = config.period
     hold = _start_position(items, n, start)
-    timed: list[tuple] = []   # (t0, profile, seg or None, hold position, block)
-    events: list = []
-    t0, v = 0.0, 0.0
-    spindles: list[tuple[float, Spindle]] = [(-math.inf, Spindle(0, 0.0))]
+    inf = math.inf
+    zero = (0.0,) * n
+    # pass 1 (sequential, floats only): entry and end speeds along the chains
+    rows_p0, rows_u, arcs, blocks_of, kinds = [], [], [], [], []
+    lengths, v0s, vcs, ves, accs, dwells = [], [], [], [], [], []
+    scalar: list[int] = []             # rows whose profile starts above its cruise speed
+    instants: list[tuple[int, int, object]] = []   # (timed rows before it, block, action)
+    v = 0.0
+    count_items = len(items)
     for k, item in enumerate(items):
-        if item.kind == "seg":
+        kind = item.kind
+        if kind == "seg":
             seg = item.seg
             vc = cruise_speed(seg, 1.0, spindle_rpm)
-            ve = 0.0
-            if seg.v_end_max > 0.0 and k + 1 < len(items) and items[k + 1].kind == "seg":
-                ve = min(seg.v_end_max, vc, cruise_speed(items[k + 1].seg, 1.0, spindle_rpm))
-            prof = Profile(seg.length, v, vc, ve, seg.a_lim)
-            if not math.isfinite(prof.duration):
+            if vc <= 0.0:
                 raise ValueError(f"block {seg.block}: the move never ends (feed per revolution with the "
                                  "spindle at rest?)")
-            timed.append((t0, prof, seg, None, seg.block))
-            t0 += prof.duration
-            v = prof.ve
+            ve = 0.0
+            if seg.v_end_max > 0.0 and k + 1 < count_items and items[k + 1].kind == "seg":
+                ve = min(seg.v_end_max, vc, cruise_speed(items[k + 1].seg, 1.0, spindle_rpm))
+            length, acc = seg.length, seg.a_lim
+            if v > vc:
+                scalar.append(len(kinds))
+            lengths.append(length)
+            v0s.append(v)
+            vcs.append(vc)
+            accs.append(acc)
+            ves.append(ve)
+            dwells.append(0.0)
+            v = max(min(ve, vc), math.sqrt(max(v * v - 2.0 * acc * length, 0.0)))
+            if seg.is_arc:
+                arcs.append((len(kinds), seg))
+                rows_p0.append(zero)
+                rows_u.append(zero)
+            else:
+                rows_p0.append(seg.p0)
+                rows_u.append(seg.u)
+            blocks_of.append(seg.block)
+            kinds.append(True)
             hold = seg.end
-        elif item.kind == "dwell":
-            timed.append((t0, None, None, hold, item.block, item.seconds))
-            t0 += item.seconds
+        elif kind == "dwell":
+            lengths.append(0.0)
+            v0s.append(0.0)
+            vcs.append(1.0)
+            accs.append(1.0)
+            ves.append(0.0)
+            dwells.append(item.seconds)
+            rows_p0.append(tuple(hold))
+            rows_u.append(zero)
+            blocks_of.append(item.block)
+            kinds.append(False)
             v = 0.0
-        elif item.kind == "pause":
+        elif kind == "pause":
             raise ValueError(f"block {item.block}: a pausing {item.action.kind} cannot run offline; "
                              "set it to 'ignore' or use the online Interpolator")
         else:
-            events.append((t0, item.block, item.action))
-            if isinstance(item.action, Spindle):
-                spindles.append((t0, item.action))
-    duration = t0
+            instants.append((len(kinds), item.block, item.action))
+    # pass 2 (vectorised): the profiles, their start and end times
+    m = len(kinds)
+    is_seg = np.array(kinds, dtype=bool)
+    fields = profiles(np.array(lengths), np.array(v0s), np.array(vcs), np.array(ves), np.array(accs)) \
+        if m else np.zeros((0, 11))
+    for j in scalar:
+        prof = Profile(lengths[j], v0s[j], vcs[j], ves[j], accs[j])
+        fields[j] = (prof.t1, prof.t2, prof.t3, prof.s1, prof.s2, prof.v0, prof.v1, prof.a1, prof.a3,
+                     prof.length, prof.ve)
+    durations = np.where(is_seg, fields[:, 2], np.array(dwells)) if m else np.zeros(0)
+    fields[~is_seg] = (inf, inf, inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ends = np.cumsum(durations)
+    starts = np.concatenate(([0.0], ends[:-1])) if m else np.zeros(0)
+    duration = float(ends[-1]) if m else 0.0
+    events = tuple((float(ends[i - 1]) if i else 0.0, block, action) for i, block, action in instants)
+    spindles: list[tuple[float, Spindle]] = [(-math.inf, Spindle(0, 0.0))]
+    spindles += [(t_e, action) for t_e, _, action in events if isinstance(action, Spindle)]
+    hold = np.asarray(hold, dtype=float)
     count = int(math.ceil(duration / period - 1e-9)) + 1 if duration > 0 else 1
     t = np.arange(count) * period
-    m = len(timed)
-    starts = np.empty(m)
-    ends = np.empty(m)
-    fields = np.zeros((m, 11))   # t1 t2 t3 s1 s2 v0 v1 a1 a3 length ve
+    p0 = np.array(rows_p0, dtype=float).reshape(m, n)
+    u = np.array(rows_u, dtype=float).reshape(m, n)
     is_arc = np.zeros(m, dtype=bool)
-    p0 = np.zeros((m, n))
-    u = np.zeros((m, n))
+    is_arc[[j for j, _ in arcs]] = True
     center = np.zeros((m, n))
     e1 = np.zeros((m, n))
     e2 = np.zeros((m, n))
     h = np.zeros((m, n))
     geo = np.ones((m, 5))        # r0 dr a0 sweep length
-    blocks_of = np.zeros(m, dtype=np.int64)
-    for j, entry in enumerate(timed):
-        start_t, prof, seg = entry[0], entry[1], entry[2]
-        starts[j] = start_t
-        blocks_of[j] = entry[4]
-        if seg is None:
-            ends[j] = start_t + entry[5]
-            fields[j] = (math.inf, math.inf, math.inf, 0, 0, 0, 0, 0, 0, 0, 0)
-            p0[j] = entry[3]
-            continue
-        ends[j] = start_t + prof.duration
-        fields[j] = (prof.t1, prof.t2, prof.t3, prof.s1, prof.s2, prof.v0, prof.v1, prof.a1, prof.a3,
-                     prof.length, prof.ve)
-        if seg.is_arc:
-            is_arc[j] = True
-            center[j], e1[j], e2[j], h[j] = seg.center, seg.e1, seg.e2, seg.h
-            geo[j] = (seg.r0, seg.dr, seg.a0, seg.sweep, seg.length)
-        else:
-            p0[j], u[j] = seg.p0, seg.u
+    if arcs:
+        rows = [j for j, _ in arcs]
+        center[rows] = np.array([seg.center for _, seg in arcs])
+        e1[rows] = np.array([seg.e1 for _, seg in arcs])
+        e2[rows] = np.array([seg.e2 for _, seg in arcs])
+        h[rows] = np.array([seg.h for _, seg in arcs])
+        geo[rows] = np.array([(seg.r0, seg.dr, seg.a0, seg.sweep, seg.length) for _, seg in arcs])
+    blocks_of = np.array(blocks_of, dtype=np.int64)
     idx = np.searchsorted(ends, t, side="right") if m else np.zeros(count, dtype=np.int64)
     running = idx < m
     j = np.minimum(idx, max(m - 1, 0))
@@ -430,7 +472,10 @@ def interpolate(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig, st
         block[running] = blocks_of[jr]
         lin = ~is_arc[jr]
         rows = np.nonzero(running)[0]
-        if lin.any():
+        if not arcs and len(rows) == count:
+            position = p0[jr] + u[jr] * s[:, None]
+            velocity = u[jr] * vv[:, None]
+        elif lin.any():
             position[rows[lin]] = p0[jr[lin]] + u[jr[lin]] * s[lin, None]
             velocity[rows[lin]] = u[jr[lin]] * vv[lin, None]
         arc = is_arc[jr]
@@ -466,4 +511,4 @@ def interpolate(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig, st
             with np.errstate(divide="ignore"):
                 n_css = np.where(diameter > 0, 1000.0 * sp.surface_speed / (math.pi * diameter), clamp)
             rpm[sel] = np.minimum(np.minimum(n_css, clamp), config.max_spindle_rpm)
-    return Trajectory(t, position, velocity, speed, block, rpm, direction, duration, tuple(events))
+    return Trajectory(t, position, velocity, speed, block, rpm, direction, duration, events)

@@ -21,7 +21,7 @@ from mc_sim_nc.canonical import (Arc, CanonicalBlock, Dwell, End, Event, Motion,
 from mc_sim_nc.cycles import CycleWords, expand_cycle
 from mc_sim_nc.dialect import Code, Dialect, load_dialect
 from mc_sim_nc.errors import ProgramError
-from mc_sim_nc.tokenizer import Block, Word, read_program, tokenize
+from mc_sim_nc.tokenizer import Block, Word, paused_gc, read_program, tokenize
 
 INCH = 25.4
 #: plane -> (first, second, normal) axis letters; arcs are counter-clockwise from first to second
@@ -73,7 +73,9 @@ def interpret(text: str, dialect: Dialect | str, setup: NcSetup | None = None,
         dialect = load_dialect(dialect)
     setup = setup or NcSetup()
     interp = Interpreter(dialect, setup, source)
-    return interp.run(tokenize(text, source, setup.block_delete))
+    blocks = tokenize(text, source, setup.block_delete)
+    with paused_gc():
+        return interp.run(blocks)
 
 
 class Interpreter:
@@ -93,6 +95,9 @@ class Interpreter:
                 if axis not in self.index:
                     raise ProgramError(source, 0, 0, f"work offset {name} names axis {axis!r}, not one of {list(axes)}")
         self.pos = [float(setup.start.get(a, 0.0)) for a in axes]
+        self._offsets: dict[str, float] = {}
+        self._scales: dict[str, float] = {}
+        self._linear = [i for i, a in enumerate(axes) if a not in dialect.rotary_axes]
         self.check_travel_point = bool(setup.travel)
         self.modes: dict[str, str] = {"motion": "rapid", "plane": "xy", "distance": "absolute",
                                       "feed_mode": "per_minute", "units": "mm", "cutter_comp": "off",
@@ -120,6 +125,8 @@ class Interpreter:
         return ProgramError(self.source, where.line, where.column, message)
 
     def _set_mode(self, code: Code) -> None:
+        self._offsets.clear()
+        self._scales.clear()
         if code.group == "coordinate_system":
             self.modes["coordinate_system"] = code.name
         else:
@@ -128,15 +135,24 @@ class Interpreter:
             self.motion_code = code.name
 
     def _offset(self, axis: str) -> float:
-        work = self.setup.work_offsets.get(self.modes["coordinate_system"], {})
-        return float(work.get(axis, 0.0)) + float(self.tool_offset.get(axis, 0.0))
+        """Work offset plus tool offset of ``axis`` (mm, deg), cached until a mode changes."""
+        value = self._offsets.get(axis)
+        if value is None:
+            work = self.setup.work_offsets.get(self.modes["coordinate_system"], {})
+            value = self._offsets[axis] = float(work.get(axis, 0.0)) + float(self.tool_offset.get(axis, 0.0))
+        return value
 
     def _scale(self, axis: str) -> float:
-        """Program units of ``axis`` to machine mm (deg), diameter to radius."""
-        if axis in self.d.rotary_axes:
-            return 1.0
-        s = INCH if self.modes["units"] == "inch" else 1.0
-        return s * 0.5 if axis in self.d.diameter_axes else s
+        """Program units of ``axis`` to machine mm (deg), diameter to radius (cached)."""
+        value = self._scales.get(axis)
+        if value is None:
+            if axis in self.d.rotary_axes:
+                value = 1.0
+            else:
+                value = INCH if self.modes["units"] == "inch" else 1.0
+                value = value * 0.5 if axis in self.d.diameter_axes else value
+            self._scales[axis] = value
+        return value
 
     def _lin(self) -> float:
         return INCH if self.modes["units"] == "inch" else 1.0
@@ -258,7 +274,7 @@ class Interpreter:
                 self._apply_tool_offset(h or w, number)
             else:
                 self.tool_offset, self.tool_offset_number = {}, None
-            self._set_mode(code)
+            self._set_mode(code)  # also drops the cached offsets
         for group in ("coordinate_system", "path_control", "distance", "return_mode"):
             if group in gcodes:
                 self._set_mode(gcodes[group][0])
@@ -297,6 +313,7 @@ class Interpreter:
                                 f"{self.setup.max_spindle_rpm:g} rpm")
 
     def _apply_tool_offset(self, w: Word | Block, number: int | None) -> None:
+        self._offsets.clear()
         if number is None:
             self.tool_offset, self.tool_offset_number = {}, None
             return
@@ -347,7 +364,7 @@ class Interpreter:
         if self.feed is None or self.feed <= 0:
             raise self.error(where, f"{kind} without a feed: no F word in this block and no F in force")
         if mode == "per_minute":
-            linear = any(end[i] != start[i] for i, a in enumerate(self.axes) if a not in self.d.rotary_axes)
+            linear = any(end[i] != start[i] for i in self._linear)
             return mode, self.feed * (self._lin() if linear else 1.0)
         if mode == "per_rev":
             return mode, self.feed * self._lin()

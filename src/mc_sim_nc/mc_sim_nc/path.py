@@ -55,17 +55,19 @@ class Segment:
 
     __slots__ = ("block", "is_arc", "length", "p0", "u", "center", "e1", "e2", "r0", "dr", "a0", "sweep",
                  "h", "feed_mode", "feed", "v_lim", "a_lim", "blend", "end", "rotary_only", "tcp", "v_end_max",
-                 "item")
+                 "end_tangent", "start_tangent")
 
     def __init__(self, block: int) -> None:
         self.block = block
         self.v_end_max = 0.0
         self.blend = None
         self.tcp = False
+        self.end_tangent = None  # dp/ds at the end and the start, as tuples, where known (corner arcs)
+        self.start_tangent = None
 
     def point(self, s: float) -> np.ndarray:
         if not self.is_arc:
-            return self.p0 + self.u * s
+            return np.add(self.p0, np.multiply(self.u, s))
         f = s / self.length
         phi = self.a0 + self.sweep * f
         r = self.r0 + self.dr * f
@@ -74,7 +76,7 @@ class Segment:
     def tangent(self, s: float) -> np.ndarray:
         """dp/ds at ``s``."""
         if not self.is_arc:
-            return self.u
+            return np.asarray(self.u, dtype=float)
         f = s / self.length
         phi = self.a0 + self.sweep * f
         r = self.r0 + self.dr * f
@@ -83,30 +85,28 @@ class Segment:
                 + self.h) / self.length
 
 
-def _path_length(delta: np.ndarray, rotary: np.ndarray) -> tuple[float, bool]:
-    linear = float(np.sqrt(np.sum(delta[~rotary] ** 2)))
-    if linear > 1e-12:
-        return linear, False
-    return float(np.sqrt(np.sum(delta[rotary] ** 2))), True
-
-
 def _line_limits(seg: Segment, limits, rapid: bool) -> None:
     v, a = math.inf, math.inf
-    for i, lim in enumerate(limits):
-        c = abs(float(seg.u[i]))
+    for c, lim in zip(seg.u, limits):
+        c = abs(c)
         if c > 1e-15:
             v = min(v, (lim.rapid_rate if rapid else lim.v_max) / c)
             a = min(a, lim.a_max / c)
     seg.v_lim, seg.a_lim = v, a
 
 
-def line_segment(block: int, p0: np.ndarray, p1: np.ndarray, rotary: np.ndarray, limits, motion: Motion) -> Segment | None:
-    delta = p1 - p0
-    length, rot_only = _path_length(delta, rotary)
+def line_segment(block: int, motion: Motion, rotary: tuple[bool, ...], limits) -> Segment | None:
+    """The line of ``motion`` (start and end as tuples); positions stay tuples (cheap)."""
+    p0, p1 = motion.start, motion.end
+    delta = [b - a for a, b in zip(p0, p1)]
+    linear = math.sqrt(sum(d * d for d, rot in zip(delta, rotary) if not rot))
+    rot_only = linear <= 1e-12
+    length = math.sqrt(sum(d * d for d, rot in zip(delta, rotary) if rot)) if rot_only else linear
     if length <= 1e-12:
         return None
     seg = Segment(block)
-    seg.is_arc, seg.length, seg.p0, seg.u = False, length, p0, delta / length
+    seg.is_arc, seg.length, seg.p0 = False, length, p0
+    seg.u = tuple(d / length for d in delta)
     seg.rotary_only = rot_only
     seg.end = p1
     _line_limits(seg, limits, motion.kind == "rapid")
@@ -119,7 +119,7 @@ def _feed(seg: Segment, motion: Motion) -> None:
     seg.tcp = motion.tcp
 
 
-def arc_segment(block: int, motion: Motion, rotary: np.ndarray, limits, chord_tol: float, period: float) -> Segment | None:
+def arc_segment(block: int, motion: Motion, rotary: tuple[bool, ...], limits, chord_tol: float, period: float) -> Segment | None:
     arc = motion.arc
     p0 = np.asarray(motion.start, dtype=float)
     p1 = np.asarray(motion.end, dtype=float)
@@ -133,7 +133,7 @@ def arc_segment(block: int, motion: Motion, rotary: np.ndarray, limits, chord_to
     h[i1] = h[i2] = 0.0
     a0 = math.atan2(p0[i2] - arc.center[1], p0[i1] - arc.center[0])
     r_mean = 0.5 * (arc.radius + arc.radius_end)
-    lin_h = float(np.sqrt(np.sum(h[~rotary] ** 2)))
+    lin_h = math.sqrt(sum(float(x) ** 2 for x, rot in zip(h, rotary) if not rot))
     length = math.hypot(r_mean * abs(arc.sweep), lin_h)
     if length <= 1e-12:
         return None
@@ -141,8 +141,8 @@ def arc_segment(block: int, motion: Motion, rotary: np.ndarray, limits, chord_to
     seg.is_arc, seg.length, seg.center, seg.e1, seg.e2 = True, length, center, e1, e2
     seg.r0, seg.dr, seg.a0, seg.sweep, seg.h = arc.radius, arc.radius_end - arc.radius, a0, arc.sweep, h
     seg.rotary_only = False
-    seg.end = p1
-    seg.p0 = p0
+    seg.end = motion.end
+    seg.p0 = motion.start
     _arc_limits(seg, limits, [i1, i2], min(arc.radius, arc.radius_end), chord_tol, period, motion.kind == "rapid")
     _feed(seg, motion)
     return seg
@@ -172,42 +172,45 @@ def corner_arc(block: int, a: Segment, b: Segment, tol: float, limits, chord_tol
     """The G64 corner arc between lines ``a`` and ``b`` (which meet at a's end): the arc
     tangent to both whose midpoint lies ``tol`` (or less, on short lines) inside the
     corner; returns the distance d it cuts off both lines and the arc, or None (tangent or
-    reversing lines)."""
-    cos_t = float(np.dot(a.u, b.u))
+    reversing lines).  Small vectors as tuples (pure Python is faster than numpy here)."""
+    ua, ub = a.u, b.u
+    cos_t = sum(x * y for x, y in zip(ua, ub))
     theta = math.acos(max(-1.0, min(1.0, cos_t)))
-    if theta < 1e-9 or theta > math.pi - 1e-6:
+    if theta < 1e-6 or theta > math.pi - 1e-6:
         return None
     half = 0.5 * theta
-    radius = tol * math.cos(half) / (1.0 - math.cos(half))
+    radius = tol * math.cos(half) / (2.0 * math.sin(0.5 * half) ** 2)  # 1 - cos(half), without cancellation
     d = radius * math.tan(half)
     d_max = 0.5 * min(a.length, b.length)
     if d > d_max:
         d = d_max
         radius = d / math.tan(half)
-    corner = a.p0 + a.u * a.length
-    t1 = corner - a.u * d
-    normal = b.u - cos_t * a.u
-    normal /= np.linalg.norm(normal)
+    corner = a.end
+    t1 = tuple(c - x * d for c, x in zip(corner, ua))
+    normal = [y - cos_t * x for x, y in zip(ua, ub)]
+    norm = math.sqrt(sum(x * x for x in normal))
+    normal = [x / norm for x in normal]
     seg = Segment(block)
     seg.is_arc = True
-    seg.center = t1 + radius * normal
-    seg.e1, seg.e2 = -normal, a.u.copy()
+    seg.center = np.array([p + radius * x for p, x in zip(t1, normal)])
+    seg.e1, seg.e2 = -np.array(normal), np.array(ua, dtype=float)
     seg.r0, seg.dr, seg.a0, seg.sweep = radius, 0.0, 0.0, theta
-    seg.h = np.zeros_like(a.u)
+    seg.h = np.zeros(len(ua))
     seg.length = radius * theta
     seg.rotary_only = False
     seg.p0 = t1
-    seg.end = corner + b.u * d
-    plane = [i for i in range(len(a.u)) if abs(a.u[i]) > 1e-15 or abs(b.u[i]) > 1e-15]
+    seg.end = tuple(c + y * d for c, y in zip(corner, ub))
     # the corner plane is not an axis plane: bound |dp_i/ds| by 1 for the axes involved
-    v, acc, a_plane = math.inf, math.inf, math.inf
-    for i in plane:
-        v = min(v, limits[i].v_max)
-        a_plane = min(a_plane, limits[i].a_max)
-    acc = 0.5 * a_plane
+    v, a_plane = math.inf, math.inf
+    for x, y, lim in zip(ua, ub, limits):
+        if abs(x) > 1e-15 or abs(y) > 1e-15:
+            v = min(v, lim.v_max)
+            a_plane = min(a_plane, lim.a_max)
     v = min(v, math.sqrt(0.5 * a_plane * radius))
     if chord_tol < radius:
         v = min(v, 2.0 * radius * math.acos(1.0 - chord_tol / radius) / period)
-    seg.v_lim, seg.a_lim = v, acc
+    seg.v_lim, seg.a_lim = v, 0.5 * a_plane
     seg.feed_mode, seg.feed, seg.tcp = a.feed_mode, min(a.feed, b.feed), a.tcp
+    seg.start_tangent = ua
+    seg.end_tangent = tuple(-math.sin(theta) * n + math.cos(theta) * x for n, x in zip(normal, ua))
     return d, seg

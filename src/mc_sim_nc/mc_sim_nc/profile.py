@@ -102,3 +102,21 @@ def profile_at(tau: np.ndarray, t1, t2, t3, s1, s2, v0, v1, a1, a3, length, ve) 
                           np.where(tau < t3, s2 + v1 * u3 - 0.5 * a3 * u3 * u3, length)))
     v = np.where(tau < t1, v0 + a1 * tau, np.where(tau < t2, v1, np.where(tau < t3, v1 - a3 * u3, ve)))
     return s, v
+
+
+def profiles(length: np.ndarray, v0: np.ndarray, vc: np.ndarray, ve: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """:class:`Profile` for arrays of segments (all vc > 0, v0 <= vc and ve already within
+    reach, as the offline path guarantees); rows of t1 t2 t3 s1 s2 v0 v1 a1 a3 length ve."""
+    ve = np.minimum(ve, vc)
+    ve = np.maximum(ve, np.sqrt(np.maximum(v0 * v0 - 2.0 * a * length, 0.0)))
+    d1 = (vc * vc - v0 * v0) / (2.0 * a)
+    d3 = (vc * vc - ve * ve) / (2.0 * a)
+    short = d1 + d3 > length
+    vp = np.where(short, np.maximum(np.maximum(np.sqrt((2.0 * a * length + v0 * v0 + ve * ve) / 2.0), v0), ve), vc)
+    d1 = np.where(short, (vp * vp - v0 * v0) / (2.0 * a), d1)
+    d3 = np.where(short, (vp * vp - ve * ve) / (2.0 * a), d3)
+    d2 = np.maximum(length - d1 - d3, 0.0)
+    t1 = np.abs(vp - v0) / a
+    t2 = t1 + d2 / vp
+    t3 = t2 + (vp - ve) / a
+    return np.stack([t1, t2, t3, d1, d1 + vp * (d2 / vp), v0, vp, a, a, length, ve], axis=1)

@@ -12,10 +12,12 @@ line and column.  Every token carries its 1-based line and column.
 
 from __future__ import annotations
 
+import gc
 import math
 import re
-from dataclasses import dataclass
+from contextlib import contextmanager
 from pathlib import Path
+from typing import NamedTuple
 
 from mc_sim_nc.errors import ProgramError
 
@@ -24,10 +26,11 @@ MAX_PROGRAM_BYTES = 64 * 1024 * 1024
 
 _WORD = re.compile(r"([A-Za-z])[ \t]*([+-]?(?:\d+\.?\d*|\.\d+))")
 _SPACE = re.compile(r"[ \t\r\f\v]+")
+#: a block of words only (the common case), tokenized on a fast path
+_SIMPLE = re.compile(r"[ \t]*(?:[A-Za-z][ \t]*[+-]?(?:\d{1,20}\.?\d{0,20}|\.\d{1,20})[ \t]*)+\r?")
 
 
-@dataclass(frozen=True)
-class Word:
+class Word(NamedTuple):
     """One word: ``letter`` (upper case), its ``value`` and the number as written; 1-based
     ``line`` and ``column`` of the letter."""
 
@@ -43,8 +46,7 @@ class Word:
         return code_name(self.letter, self.value)
 
 
-@dataclass(frozen=True)
-class Block:
+class Block(NamedTuple):
     """One line of the program: its words in order, comments, N word and position."""
 
     line: int
@@ -54,6 +56,22 @@ class Block:
     comments: tuple[str, ...]
     n: int | None
     deleted: bool
+
+
+_new = tuple.__new__  # builds a NamedTuple without its Python-level __new__ (the fast path)
+
+
+@contextmanager
+def paused_gc():
+    """Pause the cyclic garbage collector while building many small objects (the program's
+    tokens and canonical blocks hold no cycles; the collector only costs time there)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def code_name(letter: str, value: float) -> str:
@@ -108,6 +126,11 @@ def tokenize(text: str, source: str = "<string>", block_delete: bool = True) -> 
         block_delete: the block-delete switch: on, a block starting with ``/`` is marked
             ``deleted`` (the interpreter skips it); off, the slash is ignored.
     """
+    with paused_gc():
+        return _tokenize(text, source, block_delete)
+
+
+def _tokenize(text: str, source: str, block_delete: bool) -> list[Block]:
     blocks: list[Block] = []
     percent = 0
     for number, raw in enumerate(text.split("\n"), start=1):
@@ -127,6 +150,17 @@ def tokenize(text: str, source: str = "<string>", block_delete: bool = True) -> 
 
 
 def _tokenize_line(line: str, number: int, source: str, block_delete: bool) -> Block | None:
+    if _SIMPLE.fullmatch(line):
+        words = [_new(Word, (m[1].upper(), float(m[2]), m[2], number, m.start() + 1)) for m in _WORD.finditer(line)]
+        first = words[0]
+        n = None
+        letters = [w[0] for w in words]
+        if "N" in letters:
+            if first[0] == "N" and letters.count("N") == 1 and first[1] >= 0 and first[1] == int(first[1]):
+                n = int(first[1])
+            else:
+                return _finish(words, [], number, source, line, False, len(line) - len(line.lstrip()))
+        return _new(Block, (number, first[4], line.strip(), tuple(words), (), n, False))
     words: list[Word] = []
     comments: list[str] = []
     pos, end = 0, len(line)
@@ -174,6 +208,11 @@ def _tokenize_line(line: str, number: int, source: str, block_delete: bool) -> B
         pos = m.end()
     if not words and not comments:
         return None
+    return _finish(words, comments, number, source, line, deleted, first)
+
+
+def _finish(words: list[Word], comments: list[str], number: int, source: str, line: str, deleted: bool,
+            first: int) -> Block:
     n = None
     for w in words:
         if w.letter == "N":
