@@ -27,7 +27,7 @@ MAX_PROGRAM_BYTES = 64 * 1024 * 1024
 _WORD = re.compile(r"([A-Za-z])[ \t]*([+-]?(?:\d+\.?\d*|\.\d+))")
 _SPACE = re.compile(r"[ \t\r\f\v]+")
 #: a block of words only (the common case), tokenized on a fast path
-_SIMPLE = re.compile(r"[ \t]*(?:[A-Za-z][ \t]*[+-]?(?:\d{1,20}\.?\d{0,20}|\.\d{1,20})[ \t]*)+\r?")
+_SIMPLE = re.compile(r"[ \t]*(?:[A-Za-z][ \t]*[+-]?(?:\d{1,20}(?:\.\d{0,20})?|\.\d{1,20})[ \t]*)+\r?")
 
 
 class Word(NamedTuple):
