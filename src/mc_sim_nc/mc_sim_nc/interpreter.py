@@ -183,7 +183,7 @@ class Interpreter:
                 code = d.lookup(name)
                 if code is None:
                     raise self.error(w, f"{name} is not supported by dialect {d.name} ({d.description})")
-                groups = gcodes if letter == "G" else mcodes
+                groups = gcodes if code.name[0] == "G" else mcodes   # M128 may stand for G43.4
                 key = code.group
                 if key in groups:
                     raise self.error(w, f"{name} and {groups[key][1].code} are both in modal group '{key}'; "
@@ -291,6 +291,8 @@ class Interpreter:
         elif axis_words or (motion_code is not None and motion_code[0].meaning.startswith("cycle")
                             and motion_code[0].meaning != "cycle_cancel"):
             machine = nonmodal is not None and nonmodal[0].meaning == "machine_coordinates"
+            if machine and (self.modes["motion"] not in ("rapid", "linear") or self.modes["distance"] == "incremental"):
+                raise self.error(nonmodal[1], "G53 works with G0 or G1 in absolute mode (G90) only")
             actions += self._motion(block, motion_code[1] if motion_code else block, axis_words, words, machine)
         elif nonmodal is not None and nonmodal[0].meaning == "machine_coordinates":
             raise self.error(nonmodal[1], f"{nonmodal[1].code} needs axis words and G0 or G1")
@@ -375,8 +377,6 @@ class Interpreter:
         if meaning == "cycle_cancel":
             first = next(iter(axis_words.values()))
             raise self.error(first, "axis words without a motion mode (G80 is in force; program G0 or G1)")
-        if machine and (meaning not in ("rapid", "linear") or self.modes["distance"] == "incremental"):
-            raise self.error(where, "G53 works with G0 or G1 in absolute mode (G90) only")
         tcp = self.modes["tool_length"] == "tcp"
         if meaning.startswith("cycle"):
             return self._cycle(block, where, axis_words, words)

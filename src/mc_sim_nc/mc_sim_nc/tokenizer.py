@@ -137,6 +137,12 @@ def _tokenize(text: str, source: str, block_delete: bool) -> list[Block]:
         line = raw.rstrip("\r")
         stripped = line.strip()
         if stripped.startswith("%"):
+            rest = stripped[1:].strip()
+            if rest and not (rest.startswith("(") and rest.endswith(")")):
+                column = line.index("%") + 2 + (len(stripped[1:]) - len(stripped[1:].lstrip()))
+                shown = rest[0] if rest[0].isprintable() else repr(rest[0])
+                raise ProgramError(source, number, column, f"unexpected character {shown!r} after '%' (a % line "
+                                                           "holds nothing but the %, or a comment)")
             percent += 1
             if percent >= 2:
                 break
