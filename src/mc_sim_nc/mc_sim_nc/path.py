@@ -212,5 +212,5 @@ def corner_arc(block: int, a: Segment, b: Segment, tol: float, limits, chord_tol
     seg.v_lim, seg.a_lim = v, 0.5 * a_plane
     seg.feed_mode, seg.feed, seg.tcp = a.feed_mode, min(a.feed, b.feed), a.tcp
     seg.start_tangent = ua
-    seg.end_tangent = tuple(-math.sin(theta) * n + math.cos(theta) * x for n, x in zip(normal, ua))
+    seg.end_tangent = tuple(math.sin(theta) * n + math.cos(theta) * x for n, x in zip(normal, ua))
     return d, seg

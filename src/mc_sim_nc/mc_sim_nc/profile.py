@@ -94,7 +94,13 @@ class Profile:
 
 
 def profile_at(tau: np.ndarray, t1, t2, t3, s1, s2, v0, v1, a1, a3, length, ve) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`Profile.at` for arrays (every argument broadcast per sample)."""
+    """:meth:`Profile.at` for arrays (every argument broadcast per sample; dwell rows have
+    infinite phase ends, whose unused branches may hold NaN)."""
+    with np.errstate(invalid="ignore"):
+        return _profile_at(tau, t1, t2, t3, s1, s2, v0, v1, a1, a3, length, ve)
+
+
+def _profile_at(tau, t1, t2, t3, s1, s2, v0, v1, a1, a3, length, ve):
     u2 = tau - t1
     u3 = tau - t2
     s = np.where(tau < t1, v0 * tau + 0.5 * a1 * tau * tau,
@@ -106,7 +112,13 @@ def profile_at(tau: np.ndarray, t1, t2, t3, s1, s2, v0, v1, a1, a3, length, ve) 
 
 def profiles(length: np.ndarray, v0: np.ndarray, vc: np.ndarray, ve: np.ndarray, a: np.ndarray) -> np.ndarray:
     """:class:`Profile` for arrays of segments (all vc > 0, v0 <= vc and ve already within
-    reach, as the offline path guarantees); rows of t1 t2 t3 s1 s2 v0 v1 a1 a3 length ve."""
+    reach, as the offline path guarantees); rows of t1 t2 t3 s1 s2 v0 v1 a1 a3 length ve.
+    Rows of zero length (placeholders for dwells) come out as NaN, for the caller to replace."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _profiles(length, v0, vc, ve, a)
+
+
+def _profiles(length, v0, vc, ve, a) -> np.ndarray:
     ve = np.minimum(ve, vc)
     ve = np.maximum(ve, np.sqrt(np.maximum(v0 * v0 - 2.0 * a * length, 0.0)))
     d1 = (vc * vc - v0 * v0) / (2.0 * a)
