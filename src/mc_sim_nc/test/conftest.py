@@ -39,7 +39,7 @@ def _machines() -> dict[str, Machine]:
                     program_stop="ignore")
     five_limits = mill_limits + (AxisLimits(v_max=30.0, a_max=300.0, rapid=60.0),
                                  AxisLimits(v_max=60.0, a_max=600.0, rapid=120.0))
-    five = NcSetup(tool_offsets={1: {"Z": 100.0}}, travel={"X": (-300, 300), "Y": (-300, 300), "Z": (-200, 400),
+    five = NcSetup(tool_offsets={1: {"Z": 100.0}, 2: {"Z": 150.0}}, travel={"X": (-300, 300), "Y": (-300, 300), "Z": (-200, 400),
                                                             "B": (-100, 100), "C": (-720, 720)},
                    max_spindle_rpm=12000.0, program_stop="ignore")
     return {
