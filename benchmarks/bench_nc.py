@@ -3,7 +3,8 @@
 The contour is a closed curve r(phi) = 40 + 5 sin(7 phi) mm in G17 traced by G1 blocks of
 about 0.2 mm at F 1200 mm/min (exact stop, G61, by default; ``--blend`` runs it in G64
 with 0.01 mm), on MC5-like limits.  Prints the wall time of tokenizing + interpreting
-and of the offline interpolation beside the program's simulated duration.  The target of
+and of the offline interpolation (and the CPU time of both, less affected by other load
+on a shared machine) beside the program's simulated duration.  The target of
 issue 23 is below 2 s for both together.
 
     .venv/bin/python benchmarks/bench_nc.py [--blocks 100000] [--blend]
@@ -40,14 +41,15 @@ def main() -> None:
     text = contour_program(args.blocks, args.blend)
     limits = (AxisLimits(v_max=100.0, a_max=2000.0, rapid=200.0),) * 3
     config = InterpolatorConfig(limits, period=1e-3)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     blocks = interpret(text, "fanuc_mill", NcSetup())
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     trajectory = interpolate(blocks, config)
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     print(f"{args.blocks} contour blocks ({'G64 P0.01' if args.blend else 'G61 exact stop'}): "
           f"interpret {t1 - t0:.3f} s + interpolate {t2 - t1:.3f} s = {t2 - t0:.3f} s wall "
-          f"for {trajectory.duration:.1f} s of program time ({len(trajectory.t)} set points of 1 ms)")
+          f"({c2 - c0:.3f} s CPU) for {trajectory.duration:.1f} s of program time "
+          f"({len(trajectory.t)} set points of 1 ms)")
 
 
 if __name__ == "__main__":

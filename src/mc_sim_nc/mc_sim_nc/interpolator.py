@@ -22,13 +22,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import chain
 from typing import Sequence
 
 import numpy as np
 
 from mc_sim_nc.canonical import CanonicalBlock, Dwell, End, Motion, Spindle, Stop
 from mc_sim_nc.path import AxisLimits, Segment, arc_segment, corner_arc, line_segment
-from mc_sim_nc.profile import Profile, profile_at, profiles
+from mc_sim_nc.profile import Profile, profiles
 from mc_sim_nc.tokenizer import paused_gc
 
 
@@ -89,9 +90,9 @@ class _Item:
         self.kind, self.block, self.seg, self.seconds, self.action = kind, block, seg, seconds, action
 
 
-def build_items(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig) -> list[_Item]:
-    """Segments, dwells and instant actions in execution order, G64 corners blended, the
-    look-ahead end speeds set."""
+def build_items(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig) -> list:
+    """Work items in execution order: segments (a :class:`Segment` is its own item), dwells,
+    pauses and instant actions; G64 corners blended, the look-ahead end speeds set."""
     n = len(config.limits)
     rotary = tuple(config.rotary or (False,) * n)
     items: list[_Item] = []
@@ -106,7 +107,7 @@ def build_items(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig) ->
                     seg = line_segment(block.index, action, rotary, config.limits)
                 if seg is not None:
                     seg.blend = action.blend
-                    items.append(_Item("seg", block.index, seg))
+                    items.append(seg)
             elif isinstance(action, Dwell):
                 items.append(_Item("dwell", block.index, seconds=action.seconds))
             elif isinstance(action, Stop) and action.pause:
@@ -142,7 +143,7 @@ def _blend(items: list[_Item], config: InterpolatorConfig, rotary: tuple[bool, .
         b.p0 = arc.end
         b.length -= d
         arc.blend = a.blend
-        out.append(_Item("seg", a.block, arc))
+        out.append(arc)
     return [i for i in out if i.kind != "seg" or i.seg.length > 1e-12]
 
 
@@ -439,8 +440,8 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
     hold = np.asarray(hold, dtype=float)
     count = int(math.ceil(duration / period - 1e-9)) + 1 if duration > 0 else 1
     t = np.arange(count) * period
-    p0 = np.array(rows_p0, dtype=float).reshape(m, n)
-    u = np.array(rows_u, dtype=float).reshape(m, n)
+    p0 = np.fromiter(chain.from_iterable(rows_p0), dtype=float, count=m * n).reshape(m, n)
+    u = np.fromiter(chain.from_iterable(rows_u), dtype=float, count=m * n).reshape(m, n)
     is_arc = np.zeros(m, dtype=bool)
     is_arc[[j for j, _ in arcs]] = True
     center = np.zeros((m, n))
@@ -456,30 +457,46 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
         h[rows] = np.array([seg.h for _, seg in arcs])
         geo[rows] = np.array([(seg.r0, seg.dr, seg.a0, seg.sweep, seg.length) for _, seg in arcs])
     blocks_of = np.array(blocks_of, dtype=np.int64)
-    idx = np.searchsorted(ends, t, side="right") if m else np.zeros(count, dtype=np.int64)
-    running = idx < m
-    j = np.minimum(idx, max(m - 1, 0))
-    position = np.tile(hold, (count, 1))
+    # every segment has three phases, each a quadratic s(tau) from its start time on; a dwell
+    # row is one phase of s = 0 over [start, end)
+    seg_rows = is_seg[:, None]
+    t1, t2 = fields[:, 0], fields[:, 1]
+    bounds = np.where(seg_rows, np.stack([starts + t1, starts + t2, ends], axis=1),
+                      np.stack([starts, starts, ends], axis=1)).ravel()
+    phase_t0 = np.where(seg_rows, np.stack([starts, starts + t1, starts + t2], axis=1),
+                        np.stack([starts, starts, starts], axis=1)).ravel()
+    zeros = np.zeros(m)
+    c0 = np.where(seg_rows, np.stack([zeros, fields[:, 3], fields[:, 4]], axis=1), 0.0).ravel()
+    c1 = np.where(seg_rows, np.stack([fields[:, 5], fields[:, 6], fields[:, 6]], axis=1), 0.0).ravel()
+    c2 = np.where(seg_rows, np.stack([0.5 * fields[:, 7], zeros, -0.5 * fields[:, 8]], axis=1), 0.0).ravel()
+    phase = np.searchsorted(bounds, t, side="right") if m else np.zeros(count, dtype=np.int64)
+    running = phase < 3 * m
+    position = np.empty((count, n))
+    position[:] = hold
     velocity = np.zeros((count, n))
     speed = np.zeros(count)
     block = np.full(count, items[-1].block if items else 0, dtype=np.int64)
     if m and running.any():
-        jr = j[running]
-        f = fields[jr]
-        tau = t[running] - starts[jr]
-        s, vv = profile_at(tau, *f.T)
-        speed[running] = vv
-        block[running] = blocks_of[jr]
-        lin = ~is_arc[jr]
-        rows = np.nonzero(running)[0]
-        if not arcs and len(rows) == count:
-            position = p0[jr] + u[jr] * s[:, None]
-            velocity = u[jr] * vv[:, None]
-        elif lin.any():
+        k_run = int(np.count_nonzero(running))   # running ticks come first: t is sorted
+        ph = phase[:k_run]
+        tau = t[:k_run] - phase_t0[ph]
+        q1, q2 = c1[ph], c2[ph]
+        s = c0[ph] + tau * (q1 + q2 * tau)
+        vv = q1 + 2.0 * q2 * tau
+        jr = ph // 3
+        speed[:k_run] = vv
+        block[:k_run] = blocks_of[jr]
+        if not arcs:
+            uj = u[jr]
+            np.multiply(uj, vv[:, None], out=velocity[:k_run])
+            np.multiply(uj, s[:, None], out=uj)
+            np.add(p0[jr], uj, out=position[:k_run])
+        else:
+            arc = is_arc[jr]
+            lin = ~arc
+            rows = np.arange(k_run)
             position[rows[lin]] = p0[jr[lin]] + u[jr[lin]] * s[lin, None]
             velocity[rows[lin]] = u[jr[lin]] * vv[lin, None]
-        arc = is_arc[jr]
-        if arc.any():
             ja = jr[arc]
             r0, dr, a0, sweep, length = geo[ja].T
             sa = s[arc]

@@ -206,7 +206,51 @@ class Interpreter:
                 values[letter] = w
         return gcodes, mcodes, values
 
+    def _plain_move(self, block: Block) -> list | None:
+        """The fast path of the commonest block, axis words (and N) only in G0/G1: its
+        motion, or None when the block needs the full order of execution."""
+        modes = self.modes
+        if modes["motion"] not in ("rapid", "linear") or modes["tool_length"] == "tcp":
+            return None
+        index = self.index
+        target = list(self.pos)
+        incremental = modes["distance"] == "incremental"
+        seen = set()
+        for w in block.words:
+            letter = w[0]
+            if letter == "N":
+                continue
+            i = index.get(letter)
+            if i is None or letter in seen:
+                return None
+            seen.add(letter)
+            rng = self.d.word_ranges.get(letter)
+            if rng is not None and not rng[0] <= w[1] <= rng[1]:
+                return None
+            if incremental:
+                target[i] += w[1] * self._scale(letter)
+            else:
+                target[i] = w[1] * self._scale(letter) + self._offset(letter)
+        if not seen:
+            return None
+        start = self.pos
+        if modes["motion"] == "rapid":
+            motion = Motion("rapid", tuple(start), tuple(target), "rapid", 0.0, None, False, 0.0, self._blend())
+        else:
+            mode, feed = self._feed(block, self.motion_code, start, target)
+            if mode == "inverse_time":
+                return None  # needs its F word: the full path says so
+            motion = Motion("linear", tuple(start), tuple(target), mode, feed, None, False, 0.0, self._blend())
+        if self.check_travel_point:
+            self._check_travel(block, target)
+        self.pos = target
+        return [motion]
+
     def execute(self, block: Block) -> list:
+        if self.cycle is None:
+            plain = self._plain_move(block)
+            if plain is not None:
+                return plain
         gcodes, mcodes, words = self._parse_words(block)
         actions: list = []
         d = self.d

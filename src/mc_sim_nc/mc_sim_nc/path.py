@@ -51,7 +51,14 @@ class AxisLimits:
 
 
 class Segment:
-    """One path segment (a line or an arc) of a canonical block."""
+    """One path segment (a line or an arc) of a canonical block; also the interpolator's
+    work item for it (``kind`` ``"seg"``)."""
+
+    kind = "seg"
+
+    @property
+    def seg(self) -> "Segment":
+        return self
 
     __slots__ = ("block", "is_arc", "length", "p0", "u", "center", "e1", "e2", "r0", "dr", "a0", "sweep",
                  "h", "feed_mode", "feed", "v_lim", "a_lim", "blend", "end", "rotary_only", "tcp", "v_end_max",
@@ -99,18 +106,25 @@ def line_segment(block: int, motion: Motion, rotary: tuple[bool, ...], limits) -
     """The line of ``motion`` (start and end as tuples); positions stay tuples (cheap)."""
     p0, p1 = motion.start, motion.end
     delta = [b - a for a, b in zip(p0, p1)]
-    linear = math.sqrt(sum(d * d for d, rot in zip(delta, rotary) if not rot))
+    linear = math.sqrt(sum([d * d for d, rot in zip(delta, rotary) if not rot]))
     rot_only = linear <= 1e-12
-    length = math.sqrt(sum(d * d for d, rot in zip(delta, rotary) if rot)) if rot_only else linear
+    length = math.sqrt(sum([d * d for d, rot in zip(delta, rotary) if rot])) if rot_only else linear
     if length <= 1e-12:
         return None
     seg = Segment(block)
     seg.is_arc, seg.length, seg.p0 = False, length, p0
-    seg.u = tuple(d / length for d in delta)
+    u = seg.u = tuple([d / length for d in delta])
     seg.rotary_only = rot_only
     seg.end = p1
-    _line_limits(seg, limits, motion.kind == "rapid")
-    _feed(seg, motion)
+    rapid = motion.kind == "rapid"
+    v, a = math.inf, math.inf
+    for c, lim in zip(u, limits):
+        if c:
+            c = abs(c)
+            v = min(v, (lim.rapid_rate if rapid else lim.v_max) / c)
+            a = min(a, lim.a_max / c)
+    seg.v_lim, seg.a_lim = v, a
+    seg.feed_mode, seg.feed, seg.tcp = motion.feed_mode, motion.feed, motion.tcp
     return seg
 
 

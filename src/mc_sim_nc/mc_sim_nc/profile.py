@@ -93,23 +93,6 @@ class Profile:
         return self.length, self.ve
 
 
-def profile_at(tau: np.ndarray, t1, t2, t3, s1, s2, v0, v1, a1, a3, length, ve) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`Profile.at` for arrays (every argument broadcast per sample; dwell rows have
-    infinite phase ends, whose unused branches may hold NaN)."""
-    with np.errstate(invalid="ignore"):
-        return _profile_at(tau, t1, t2, t3, s1, s2, v0, v1, a1, a3, length, ve)
-
-
-def _profile_at(tau, t1, t2, t3, s1, s2, v0, v1, a1, a3, length, ve):
-    u2 = tau - t1
-    u3 = tau - t2
-    s = np.where(tau < t1, v0 * tau + 0.5 * a1 * tau * tau,
-                 np.where(tau < t2, s1 + v1 * u2,
-                          np.where(tau < t3, s2 + v1 * u3 - 0.5 * a3 * u3 * u3, length)))
-    v = np.where(tau < t1, v0 + a1 * tau, np.where(tau < t2, v1, np.where(tau < t3, v1 - a3 * u3, ve)))
-    return s, v
-
-
 def profiles(length: np.ndarray, v0: np.ndarray, vc: np.ndarray, ve: np.ndarray, a: np.ndarray) -> np.ndarray:
     """:class:`Profile` for arrays of segments (all vc > 0, v0 <= vc and ve already within
     reach, as the offline path guarantees); rows of t1 t2 t3 s1 s2 v0 v1 a1 a3 length ve.

@@ -157,7 +157,8 @@ def _tokenize(text: str, source: str, block_delete: bool) -> list[Block]:
 
 def _tokenize_line(line: str, number: int, source: str, block_delete: bool) -> Block | None:
     if _SIMPLE.fullmatch(line):
-        words = [_new(Word, (m[1].upper(), float(m[2]), m[2], number, m.start() + 1)) for m in _WORD.finditer(line)]
+        words = [_new(Word, (a, float(b), b, number, c + 1))
+                 for a, b, c in [(m[1], m[2], m.start()) for m in _WORD.finditer(line.upper())]]
         first = words[0]
         n = None
         letters = [w[0] for w in words]
