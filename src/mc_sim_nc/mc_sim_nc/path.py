@@ -78,7 +78,8 @@ class Segment:
         f = s / self.length
         phi = self.a0 + self.sweep * f
         r = self.r0 + self.dr * f
-        return self.center + r * (math.cos(phi) * self.e1 + math.sin(phi) * self.e2) + self.h * f
+        e1, e2 = np.asarray(self.e1), np.asarray(self.e2)
+        return np.asarray(self.center) + r * (math.cos(phi) * e1 + math.sin(phi) * e2) + np.asarray(self.h) * f
 
     def tangent(self, s: float) -> np.ndarray:
         """dp/ds at ``s``."""
@@ -88,8 +89,9 @@ class Segment:
         phi = self.a0 + self.sweep * f
         r = self.r0 + self.dr * f
         c, sn = math.cos(phi), math.sin(phi)
-        return ((r * self.sweep * (-sn * self.e1 + c * self.e2) + self.dr * (c * self.e1 + sn * self.e2))
-                + self.h) / self.length
+        e1, e2 = np.asarray(self.e1), np.asarray(self.e2)
+        return ((r * self.sweep * (-sn * e1 + c * e2) + self.dr * (c * e1 + sn * e2))
+                + np.asarray(self.h)) / self.length
 
 
 def _line_limits(seg: Segment, limits, rapid: bool) -> None:
@@ -200,20 +202,20 @@ def corner_arc(block: int, a: Segment, b: Segment, tol: float, limits, chord_tol
         d = d_max
         radius = d / math.tan(half)
     corner = a.end
-    t1 = tuple(c - x * d for c, x in zip(corner, ua))
+    t1 = tuple([c - x * d for c, x in zip(corner, ua)])
     normal = [y - cos_t * x for x, y in zip(ua, ub)]
-    norm = math.sqrt(sum(x * x for x in normal))
+    norm = math.sqrt(sum([x * x for x in normal]))
     normal = [x / norm for x in normal]
     seg = Segment(block)
     seg.is_arc = True
-    seg.center = np.array([p + radius * x for p, x in zip(t1, normal)])
-    seg.e1, seg.e2 = -np.array(normal), np.array(ua, dtype=float)
+    seg.center = tuple([p + radius * x for p, x in zip(t1, normal)])   # tuples: point() converts
+    seg.e1, seg.e2 = tuple([-x for x in normal]), ua
     seg.r0, seg.dr, seg.a0, seg.sweep = radius, 0.0, 0.0, theta
-    seg.h = np.zeros(len(ua))
+    seg.h = (0.0,) * len(ua)
     seg.length = radius * theta
     seg.rotary_only = False
     seg.p0 = t1
-    seg.end = tuple(c + y * d for c, y in zip(corner, ub))
+    seg.end = tuple([c + y * d for c, y in zip(corner, ub)])
     # the corner plane is not an axis plane: bound |dp_i/ds| by 1 for the axes involved
     v, a_plane = math.inf, math.inf
     for x, y, lim in zip(ua, ub, limits):
@@ -226,5 +228,6 @@ def corner_arc(block: int, a: Segment, b: Segment, tol: float, limits, chord_tol
     seg.v_lim, seg.a_lim = v, 0.5 * a_plane
     seg.feed_mode, seg.feed, seg.tcp = a.feed_mode, min(a.feed, b.feed), a.tcp
     seg.start_tangent = ua
-    seg.end_tangent = tuple(math.sin(theta) * n + math.cos(theta) * x for n, x in zip(normal, ua))
+    st, ct = math.sin(theta), math.cos(theta)
+    seg.end_tangent = tuple([st * n + ct * x for n, x in zip(normal, ua)])
     return d, seg
