@@ -53,7 +53,7 @@ class InterpolatorConfig:
     max_spindle_rpm: float = math.inf
 
     def __post_init__(self) -> None:
-        if not self.limits:
+        if not self.limits or not all(isinstance(lim, AxisLimits) for lim in self.limits):
             raise ValueError("InterpolatorConfig.limits: one AxisLimits per axis")
         if self.rotary and len(self.rotary) != len(self.limits):
             raise ValueError("InterpolatorConfig.rotary: one flag per axis")

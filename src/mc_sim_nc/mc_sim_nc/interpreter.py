@@ -60,6 +60,20 @@ class NcSetup:
     arc_tolerance: float = 0.002
     blend_tolerance: float = 0.01
 
+    def __post_init__(self) -> None:
+        for key in ("program_stop", "optional_stop"):
+            if getattr(self, key) not in ("pause", "ignore"):
+                raise ValueError(f"NcSetup.{key} must be 'pause' or 'ignore', got {getattr(self, key)!r}")
+        for key in ("arc_tolerance", "blend_tolerance"):
+            value = getattr(self, key)
+            if not (isinstance(value, (int, float)) and 0 < value <= 10):
+                raise ValueError(f"NcSetup.{key} must lie in (0, 10] mm, got {value!r}")
+        if not self.max_spindle_rpm > 0:
+            raise ValueError(f"NcSetup.max_spindle_rpm must be > 0 rpm, got {self.max_spindle_rpm!r}")
+        for axis, rng in self.travel.items():
+            if len(rng) != 2 or not rng[0] <= rng[1]:
+                raise ValueError(f"NcSetup.travel[{axis!r}] must be (min, max) with min <= max, got {rng!r}")
+
 
 def interpret_file(path: str | Path, dialect: Dialect | str, setup: NcSetup | None = None) -> list[CanonicalBlock]:
     """Read and interpret the program file ``path``."""

@@ -265,3 +265,22 @@ def test_events_and_block_trace(machines):
     trace = [s.block for s in online]
     assert trace[0] == 1 and sorted(set(trace)) == [1, 3, 4]
     assert isinstance(blocks[1].actions[0], Motion)
+
+
+def test_g64_online_with_a_changing_override_stays_within_tolerance_and_limits(machines):
+    m = machines["fanuc_mill"]
+    blocks = blocks_of(machines, "fanuc_mill", "G64 P0.5\nG1 X50 F3000\nY50\nX0\nY0\nX50\nY50\n")
+    ip = Interpolator(blocks, m.config)
+    points = []
+    for k in range(20000):
+        sp = ip.step(feed_override=(0.3, 1.5, 0.8)[(k // 170) % 3])
+        points.append(sp.velocity)
+        p = sp.position
+        d = min(abs(p[1]), abs(p[0] - 50), abs(p[1] - 50), abs(p[0]))
+        assert d <= 0.5 + 1e-9, (k, p)
+        if sp.done:
+            break
+    assert sp.done and np.allclose(sp.position, [50.0, 50.0, 0.0])
+    acc = np.abs(np.diff(np.array(points), axis=0)) / DT
+    a_max = np.array([lim.a_max for lim in m.config.limits])
+    assert np.all(acc <= a_max * (1 + 1e-6)), acc.max(axis=0)
