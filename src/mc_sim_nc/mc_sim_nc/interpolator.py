@@ -69,7 +69,9 @@ class SetPoint:
     (mm, mm/s; deg, deg/s), ``path_speed`` (mm/s), commanded ``spindle_rpm`` (>= 0, with the
     override) and ``spindle_direction`` (+1, -1, 0), the executing canonical ``block`` index,
     the ``events`` that took effect since the previous tick, ``paused`` (waiting at M0/M1
-    for :meth:`Interpolator.resume`) and ``done`` (program finished)."""
+    for :meth:`Interpolator.resume`), ``done`` (program finished) and ``tcp`` (the
+    position is a G43.4 tool-tip position in the work frame with B/C, for the machine's
+    inverse kinematics, not a joint position)."""
 
     t: float
     position: np.ndarray
@@ -81,6 +83,7 @@ class SetPoint:
     events: tuple
     paused: bool
     done: bool
+    tcp: bool = False
 
 
 class _Item:
@@ -320,13 +323,15 @@ class Interpolator:
             pos = seg.point(s)
             vel = seg.tangent(s) * v
             block = seg.block
+            tcp = seg.tcp
         else:
+            tcp = False
             pos, vel, v = self.hold, np.zeros(self.n), 0.0
             block = items[self.i].block if self.i < len(items) else self.last_block
         sp = self.spindle
         rpm = css_rpm(sp, pos if position is None else position, self.config.max_spindle_rpm)
         rpm = min(rpm * spindle_override, self.config.max_spindle_rpm) if sp.direction else 0.0
-        return SetPoint(t_now, pos, vel, v, rpm, sp.direction, block, tuple(events), self.paused, self.done)
+        return SetPoint(t_now, pos, vel, v, rpm, sp.direction, block, tuple(events), self.paused, self.done, tcp)
 
 
 @dataclass(frozen=True)
@@ -334,7 +339,8 @@ class Trajectory:
     """Per-tick arrays of the offline path: ``t`` (K,), ``position``/``velocity`` (K, axes),
     ``path_speed`` (K,), ``block`` (K,) canonical block index, ``spindle_rpm`` and
     ``spindle_direction`` (K,); ``duration`` the program time (s); ``events``
-    (time, block, action) of the instant actions."""
+    (time, block, action) of the instant actions; ``tcp`` (K,) whether the tick's position is
+    a G43.4 tool-tip position (see :class:`SetPoint`)."""
 
     t: np.ndarray
     position: np.ndarray
@@ -345,6 +351,7 @@ class Trajectory:
     spindle_direction: np.ndarray
     duration: float
     events: tuple
+    tcp: np.ndarray | None = None
 
 
 def interpolate(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig, start=None,
@@ -366,7 +373,7 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
     inf = math.inf
     zero = (0.0,) * n
     # pass 1 (sequential, floats only): entry and end speeds along the chains
-    rows_p0, rows_u, arcs, blocks_of, kinds = [], [], [], [], []
+    rows_p0, rows_u, arcs, blocks_of, kinds, tcps = [], [], [], [], [], []
     lengths, v0s, vcs, ves, accs, dwells = [], [], [], [], [], []
     scalar: list[int] = []             # rows whose profile starts above its cruise speed
     instants: list[tuple[int, int, object]] = []   # (timed rows before it, block, action)
@@ -401,6 +408,7 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
                 rows_p0.append(seg.p0)
                 rows_u.append(seg.u)
             blocks_of.append(seg.block)
+            tcps.append(seg.tcp)
             kinds.append(True)
             hold = seg.end
         elif kind == "dwell":
@@ -413,6 +421,7 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
             rows_p0.append(tuple(hold))
             rows_u.append(zero)
             blocks_of.append(item.block)
+            tcps.append(False)
             kinds.append(False)
             v = 0.0
         elif kind == "pause":
@@ -476,6 +485,7 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
     velocity = np.zeros((count, n))
     speed = np.zeros(count)
     block = np.full(count, items[-1].block if items else 0, dtype=np.int64)
+    tcp = np.zeros(count, dtype=bool)
     if m and running.any():
         k_run = int(np.count_nonzero(running))   # running ticks come first: t is sorted
         ph = phase[:k_run]
@@ -486,6 +496,7 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
         jr = ph // 3
         speed[:k_run] = vv
         block[:k_run] = blocks_of[jr]
+        tcp[:k_run] = np.array(tcps, dtype=bool)[jr]
         if not arcs:
             uj = u[jr]
             np.multiply(uj, vv[:, None], out=velocity[:k_run])
@@ -528,4 +539,4 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
             with np.errstate(divide="ignore"):
                 n_css = np.where(diameter > 0, 1000.0 * sp.surface_speed / (math.pi * diameter), clamp)
             rpm[sel] = np.minimum(np.minimum(n_css, clamp), config.max_spindle_rpm)
-    return Trajectory(t, position, velocity, speed, block, rpm, direction, duration, events)
+    return Trajectory(t, position, velocity, speed, block, rpm, direction, duration, events, tcp)

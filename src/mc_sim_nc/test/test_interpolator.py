@@ -66,6 +66,14 @@ def test_online_equals_offline(machines, name):
     np.testing.assert_allclose(np.array([s.position for s in online]), tr.position, rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.array([s.velocity for s in online]), tr.velocity, rtol=0, atol=1e-9)
     assert [s.block for s in online] == tr.block.tolist()
+    assert [s.tcp for s in online] == tr.tcp.tolist()
+
+
+def test_tcp_moves_are_flagged_per_tick(machines):
+    m = machines["fanuc_5axis"]
+    blocks = blocks_of(machines, "fanuc_5axis", "T1 M6\nG1 X10 F600\nG43.4 H1\nG1 X20 B10\nG49\nG1 X30\n")
+    tr = interpolate(blocks, m.config)
+    assert sorted(set(tr.block[tr.tcp].tolist())) == [3] and tr.tcp.any() and not tr.tcp[-1]
 
 
 def test_online_equals_offline_for_the_example_programs(machines, programs):
