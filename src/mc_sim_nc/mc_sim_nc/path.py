@@ -94,16 +94,6 @@ class Segment:
                 + np.asarray(self.h)) / self.length
 
 
-def _line_limits(seg: Segment, limits, rapid: bool) -> None:
-    v, a = math.inf, math.inf
-    for c, lim in zip(seg.u, limits):
-        c = abs(c)
-        if c > 1e-15:
-            v = min(v, (lim.rapid_rate if rapid else lim.v_max) / c)
-            a = min(a, lim.a_max / c)
-    seg.v_lim, seg.a_lim = v, a
-
-
 def line_segment(block: int, motion: Motion, rotary: tuple[bool, ...], limits) -> Segment | None:
     """The line of ``motion`` (start and end as tuples); positions stay tuples (cheap)."""
     p0, p1 = motion.start, motion.end
