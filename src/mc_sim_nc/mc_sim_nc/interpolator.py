@@ -33,6 +33,10 @@ from mc_sim_nc.profile import Profile, profiles
 from mc_sim_nc.tokenizer import paused_gc
 
 
+#: most set points :func:`interpolate` computes (about 8 GB of arrays for five axes)
+MAX_OFFLINE_TICKS = 100_000_000
+
+
 @dataclass(frozen=True)
 class InterpolatorConfig:
     """Interpolation settings.
@@ -447,6 +451,9 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
     spindles: list[tuple[float, Spindle]] = [(-math.inf, Spindle(0, 0.0))]
     spindles += [(t_e, action) for t_e, _, action in events if isinstance(action, Spindle)]
     hold = np.asarray(hold, dtype=float)
+    if duration / period > MAX_OFFLINE_TICKS:
+        raise ValueError(f"the program lasts {duration:.6g} s, more than the {MAX_OFFLINE_TICKS} set points of "
+                         f"{period:g} s the offline path computes at once; use the online Interpolator")
     count = int(math.ceil(duration / period - 1e-9)) + 1 if duration > 0 else 1
     t = np.arange(count) * period
     p0 = np.fromiter(chain.from_iterable(rows_p0), dtype=float, count=m * n).reshape(m, n)

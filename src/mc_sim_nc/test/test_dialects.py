@@ -36,7 +36,7 @@ def test_a_new_dialect_is_a_file(tmp_path):
     """A plotter-like two-axis dialect with P in milliseconds and G12 as its linear move."""
     text = (dialect_path("fanuc_mill").read_text()
             .replace("name: fanuc_mill", "name: tiny_xy")
-            .replace("axes: [X, Y, Z]", "axes: [X, Y]")
+            .replace("axes: [X, Y, Z]", "axes: [X, Y]").replace("  Z: [-100000, 100000]\n", "")
             .replace("  G1: [motion, linear]", "  G12: [motion, linear]")
             .replace("cycle_clearance: 0.254", "cycle_clearance: 0.254\ndwell_p_scale: 0.001"))
     path = tmp_path / "tiny_xy.yaml"

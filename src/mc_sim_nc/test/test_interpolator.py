@@ -292,3 +292,11 @@ def test_g64_online_with_a_changing_override_stays_within_tolerance_and_limits(m
     acc = np.abs(np.diff(np.array(points), axis=0)) / DT
     a_max = np.array([lim.a_max for lim in m.config.limits])
     assert np.all(acc <= a_max * (1 + 1e-6)), acc.max(axis=0)
+
+
+def test_a_program_too_long_for_the_offline_path_is_refused(machines):
+    m = machines["fanuc_mill"]
+    blocks = interpret("G1 X90000 F0.001\n", m.dialect, NcSetup())       # 90 m at 1 um/min
+    with pytest.raises(ValueError, match="use the online Interpolator"):
+        interpolate(blocks, m.config)
+    assert Interpolator(blocks, m.config).step().position[0] == 0.0

@@ -164,6 +164,7 @@ def test_g73_g81_g82_and_g99(machines):
     ("fanuc_mill", "G0 G1 X1\n", 1, 4, "both in modal group 'motion'"),
     ("fanuc_mill", "G0 X1 X2\n", 1, 7, "a second X word"),
     ("fanuc_mill", "G0 U1\n", 1, 4, "word U is not accepted"),
+    ("fanuc_mill", "G0 Y1 X123456\n", 1, 7, "X123456 is out of range: allowed -100000 to 100000"),
     ("fanuc_mill", "G80 X1\n", 1, 5, "G80 is in force"),
     ("fanuc_mill", "G4\n", 1, 1, "needs a P word"),
     ("fanuc_mill", "G43 H7\n", 1, 5, "tool offset 7 is not in the tool table"),
