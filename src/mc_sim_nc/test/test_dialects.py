@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import pytest
 
 from mc_sim_core.errors import ConfigError
@@ -11,9 +14,11 @@ from mc_sim_nc.interpreter import NcSetup, interpret
 
 
 def test_builtin_dialects_load_from_the_installed_package():
+    """The YAML files are package data: installed beside the modules (not read from src/)."""
     for name in BUILTIN:
         d = load_dialect(name)
         assert d.name == name and dialect_path(name).is_file()
+        assert Path(sys.prefix).resolve() in dialect_path(name).resolve().parents
 
 
 def test_feed_mode_codes_differ_between_the_lathe_dialects_and_the_mill():

@@ -300,3 +300,16 @@ def test_a_program_too_long_for_the_offline_path_is_refused(machines):
     with pytest.raises(ValueError, match="use the online Interpolator"):
         interpolate(blocks, m.config)
     assert Interpolator(blocks, m.config).step().position[0] == 0.0
+
+
+def test_block_figures(machines):
+    from mc_sim_nc.summary import block_figures
+
+    m = machines["fanuc_mill"]
+    blocks = blocks_of(machines, "fanuc_mill", "S600 M3\nN5 G1 X30 F900\nN6 G4 P1\nN7 G1 X60 F1800\n")
+    tr = interpolate(blocks, m.config)
+    rows = block_figures(blocks, tr, DT)
+    assert [r.n for r in rows] == [5, 6, 7]
+    assert sum(r.duration for r in rows) == pytest.approx(len(tr.t) * DT)
+    assert rows[0].max_feed == pytest.approx(900.0) and rows[2].max_feed == pytest.approx(1800.0)
+    assert rows[1].duration == pytest.approx(1.0, abs=DT) and rows[1].max_spindle_rpm == 600.0
