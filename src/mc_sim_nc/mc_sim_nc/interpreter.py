@@ -133,6 +133,7 @@ class Interpreter:
         self.cycle_initial_z = 0.0
         self.blend_tolerance: float | None = None
         self.ended = False
+        self.spindle_state: Spindle | None = None
 
     # -- helpers -------------------------------------------------------------------------
     def error(self, where: Word | Block, message: str) -> ProgramError:
@@ -310,7 +311,8 @@ class Interpreter:
             self.direction = {"cw": 1, "ccw": -1, "stop": 0}[mcodes["spindle"][0].meaning]
             spindle_changed = True
         if spindle_changed:
-            actions.append(self._spindle())
+            self.spindle_state = self._spindle()
+            actions.append(self.spindle_state)
         if "coolant" in mcodes:
             code, w = mcodes["coolant"]
             actions.append(Event(w.code, code.meaning))
@@ -339,6 +341,12 @@ class Interpreter:
         if "path_control" in gcodes and gcodes["path_control"][0].meaning == "blend":
             p = words.get("P")
             self.blend_tolerance = p.value * self._lin() if p is not None else None
+        # a new work or tool offset moves the spindle axis in the CSS formula: state it again
+        if self.modes["spindle_mode"] == "css" and self.spindle_state is not None:
+            now = self._spindle()
+            if now != self.spindle_state:
+                self.spindle_state = now
+                actions.append(now)
         # G28, G53, motion
         axis_words = {k: w for k, w in words.items() if k in self.index or k in d.incremental_axes}
         motion_code = gcodes.get("motion")

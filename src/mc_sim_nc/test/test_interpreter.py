@@ -102,6 +102,11 @@ def test_css_spindle_and_clamp(machines):
     assert blocks[3].actions[0] == Spindle(1, 800.0, None, 2500.0)
 
 
+def test_css_follows_a_new_tool_offset(machines):
+    blocks = run(machines, "fanuc_lathe", "G96 S200 M3\nT0202\n")
+    assert [a for a in blocks[1].actions if isinstance(a, Spindle)] == [Spindle(1, 0.0, 200.0, 4000.0, 0, 1.5)]
+
+
 def test_five_axis_tcp_inverse_time_and_aliases(machines):
     blocks = run(machines, "fanuc_5axis", "T1 M6\nM128\nG1 X10 B30 C90 F500\nG93 G1 X20 F2\nG94\nG49\n"
                                            "G234 H1\nG43.4 H1\n")
