@@ -467,11 +467,15 @@ def _interpolate(items: list[_Item], config: InterpolatorConfig, start, spindle_
     geo = np.ones((m, 5))        # r0 dr a0 sweep length
     if arcs:
         rows = [j for j, _ in arcs]
-        center[rows] = np.array([seg.center for _, seg in arcs])
-        e1[rows] = np.array([seg.e1 for _, seg in arcs])
-        e2[rows] = np.array([seg.e2 for _, seg in arcs])
-        h[rows] = np.array([seg.h for _, seg in arcs])
-        geo[rows] = np.array([(seg.r0, seg.dr, seg.a0, seg.sweep, seg.length) for _, seg in arcs])
+        k = len(arcs)
+
+        def gather(name: str) -> np.ndarray:
+            values = chain.from_iterable([getattr(seg, name) for _, seg in arcs])
+            return np.fromiter(values, dtype=float, count=k * n).reshape(k, n)
+
+        center[rows], e1[rows], e2[rows], h[rows] = gather("center"), gather("e1"), gather("e2"), gather("h")
+        geo[rows] = np.fromiter(chain.from_iterable([(seg.r0, seg.dr, seg.a0, seg.sweep, seg.length)
+                                                     for _, seg in arcs]), dtype=float, count=5 * k).reshape(k, 5)
     blocks_of = np.array(blocks_of, dtype=np.int64)
     # every segment has three phases, each a quadratic s(tau) from its start time on; a dwell
     # row is one phase of s = 0 over [start, end)

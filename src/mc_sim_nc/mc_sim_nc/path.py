@@ -207,14 +207,16 @@ def corner_arc(block: int, a: Segment, b: Segment, tol: float, limits, chord_tol
     seg.p0 = t1
     seg.end = tuple([c + y * d for c, y in zip(corner, ub)])
     # the corner plane is not an axis plane: bound |dp_i/ds| by 1 for the axes involved
-    v, a_plane = math.inf, math.inf
-    for x, y, lim in zip(ua, ub, limits):
-        if abs(x) > 1e-15 or abs(y) > 1e-15:
-            v = min(v, lim.v_max)
-            a_plane = min(a_plane, lim.a_max)
-    v = min(v, math.sqrt(0.5 * a_plane * radius))
+    involved = [lim for x, y, lim in zip(ua, ub, limits) if x or y]
+    v = min([lim.v_max for lim in involved])
+    a_plane = min([lim.a_max for lim in involved])
+    v_arc = math.sqrt(0.5 * a_plane * radius)
+    if v_arc < v:
+        v = v_arc
     if chord_tol < radius:
-        v = min(v, 2.0 * radius * math.acos(1.0 - chord_tol / radius) / period)
+        v_chord = 2.0 * radius * math.acos(1.0 - chord_tol / radius) / period
+        if v_chord < v:
+            v = v_chord
     seg.v_lim, seg.a_lim = v, 0.5 * a_plane
     seg.feed_mode, seg.feed, seg.tcp = a.feed_mode, min(a.feed, b.feed), a.tcp
     seg.start_tangent = ua
