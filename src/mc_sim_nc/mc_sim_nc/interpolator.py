@@ -126,32 +126,35 @@ def build_items(blocks: Sequence[CanonicalBlock], config: InterpolatorConfig) ->
     return items
 
 
-def _blendable(a: Segment, b: Segment, rotary: tuple[bool, ...]) -> bool:
+def _blendable(a: Segment, b: Segment, rotary_idx: list[int]) -> bool:
     return (a.blend is not None and not a.is_arc and not b.is_arc and not a.tcp and not b.tcp
             and a.feed_mode == b.feed_mode and a.feed_mode in ("rapid", "per_minute", "per_rev")
-            and not any(u for u, rot in zip(a.u, rotary) if rot)
-            and not any(u for u, rot in zip(b.u, rotary) if rot))
+            and not any([a.u[i] or b.u[i] for i in rotary_idx]))
 
 
-def _blend(items: list[_Item], config: InterpolatorConfig, rotary: tuple[bool, ...]) -> list[_Item]:
-    out: list[_Item] = []
+def _blend(items: list, config: InterpolatorConfig, rotary: tuple[bool, ...]) -> list:
+    out: list = []
+    rotary_idx = [i for i, rot in enumerate(rotary) if rot]
+    count = len(items)
+    limits, chord, period = config.limits, config.chord_tolerance, config.period
     for k, item in enumerate(items):
         out.append(item)
-        nxt = items[k + 1] if k + 1 < len(items) else None
-        if item.kind != "seg" or nxt is None or nxt.kind != "seg" or not _blendable(item.seg, nxt.seg, rotary):
+        if item.kind != "seg" or item.blend is None or k + 1 == count:
             continue
-        a, b = item.seg, nxt.seg
-        made = corner_arc(a.block, a, b, a.blend, config.limits, config.chord_tolerance, config.period)
+        nxt = items[k + 1]
+        if nxt.kind != "seg" or not _blendable(item, nxt, rotary_idx):
+            continue
+        made = corner_arc(item.block, item, nxt, item.blend, limits, chord, period)
         if made is None:
             continue
         d, arc = made
-        a.length -= d
-        a.end = arc.p0
-        b.p0 = arc.end
-        b.length -= d
-        arc.blend = a.blend
+        item.length -= d
+        item.end = arc.p0
+        nxt.p0 = arc.end
+        nxt.length -= d
+        arc.blend = item.blend
         out.append(arc)
-    return [i for i in out if i.kind != "seg" or i.seg.length > 1e-12]
+    return [i for i in out if i.kind != "seg" or i.length > 1e-12]
 
 
 def _look_ahead(items: list[_Item], config: InterpolatorConfig) -> None:
