@@ -424,7 +424,8 @@ class Interpreter:
             v = point[self.index[axis]]
             if not lo - 1e-9 <= v <= hi + 1e-9:
                 unit = "deg" if axis in self.d.rotary_axes else "mm"
-                raise self.error(block, f"the move reaches {axis} = {v:.4f} {unit} (machine), beyond the travel "
+                what = f"block '{block.text}'" if isinstance(block, Block) else "the move"
+                raise self.error(block, f"{what} reaches {axis} = {v:.4f} {unit} (machine), beyond the travel "
                                         f"[{lo:g}, {hi:g}] {unit}")
 
     def _feed(self, where: Word | Block, kind: str, start: list[float], end: list[float]) -> tuple[str, float]:

@@ -162,7 +162,7 @@ def test_g73_g81_g82_and_g99(machines):
     ("fanuc_mill", "G0 X1\n  G12 X1\n", 2, 3, "G12 is not supported by dialect fanuc_mill"),
     ("fanuc_mill", "G1 X10 F100\nG2 X0 Y10 I-5 J0\n", 2, 1, "end point is off its circle"),
     ("fanuc_mill", "G1 X10 F100\nG2 X30 Y0 R5\n", 2, 11, "smaller than half the chord"),
-    ("fanuc_mill", "G0 X700\n", 1, 1, "beyond the travel [-200, 600]"),
+    ("fanuc_mill", "N7 G0 X700\n", 1, 1, "block 'N7 G0 X700' reaches X = 700.0000 mm (machine), beyond the travel [-200, 600]"),
     ("fanuc_mill", "G0 X10 Y10\nG2 X10 Y10 I0 J380 F100\n", 2, 1, "Y = 770.0000 mm"),
     ("fanuc_mill", "S5000 M3\n", 1, 1, "above the machine's n_max = 3000 rpm"),
     ("fanuc_mill", "G1 X1 F-5\n", 1, 7, "out of range: allowed 0 to 100000"),
