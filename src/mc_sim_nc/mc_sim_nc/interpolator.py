@@ -15,7 +15,8 @@ time) times the feed override, capped by the path limits.
 inputs (feed override, spindle override, actual spindle speed, actual axis positions) and
 re-plans the current segment from its present speed whenever the cruise speed or the end
 speed they imply changes.  :func:`interpolate` is the vectorised offline path for fixed
-inputs; both evaluate the same profiles, so they give the same set points.
+inputs; both evaluate the same profiles by the same floating-point operations, so with
+the same fixed inputs they give the same set points bit for bit (tested).
 """
 
 from __future__ import annotations
@@ -281,7 +282,7 @@ class Interpolator:
         if self.plan is not None and self.k > 0:
             vc, ve = self._targets(self.i, feed_override, spindle_rpm)
             if vc != self.plan.vc or ve != self.plan_ve:
-                s, v = self.plan.at(t_prev - self.t0)
+                s, v = self.plan.at_time(t_prev, self.t0)
                 seg = items[self.i].seg
                 self.plan_s0 += s
                 self.plan = Profile(seg.length - self.plan_s0, v, vc, ve, seg.a_lim)
@@ -325,7 +326,7 @@ class Interpolator:
             self.i += 1
         if self.i < len(items) and items[self.i].kind == "seg" and self.plan is not None:
             seg = items[self.i].seg
-            s, v = self.plan.at(t_now - self.t0)
+            s, v = self.plan.at_time(t_now, self.t0)
             s += self.plan_s0
             pos = seg.point(s)
             vel = seg.tangent(s) * v

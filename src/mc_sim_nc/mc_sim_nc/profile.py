@@ -80,6 +80,23 @@ class Profile:
     def duration(self) -> float:
         return self.t3
 
+    def at_time(self, t: float, t0: float) -> tuple[float, float]:
+        """Path position (mm) and speed (mm/s) at time ``t`` of a profile started at ``t0``
+        (s), by the very operations of the vectorised offline path (bit-identical to it):
+        in each phase a quadratic c0 + tau (c1 + c2 tau) from the phase's start time."""
+        b1 = t0 + self.t1
+        if t < b1:
+            tau, c0, c1, c2 = t - t0, 0.0, self.v0, 0.5 * self.a1
+        else:
+            b2 = t0 + self.t2
+            if t < b2:
+                tau, c0, c1, c2 = t - b1, self.s1, self.v1, 0.0
+            elif t < t0 + self.t3:
+                tau, c0, c1, c2 = t - b2, self.s2, self.v1, -0.5 * self.a3
+            else:
+                return self.length, self.ve
+        return c0 + tau * (c1 + c2 * tau), c1 + 2.0 * c2 * tau
+
     def at(self, tau: float) -> tuple[float, float]:
         """Path position (mm) and speed (mm/s) at ``tau`` s after the profile's start."""
         if tau < self.t1:

@@ -63,8 +63,10 @@ def test_online_equals_offline(machines, name):
     tr = interpolate(blocks, cfg)
     online = run_online(blocks, cfg)
     assert len(online) == len(tr.t)
-    np.testing.assert_allclose(np.array([s.position for s in online]), tr.position, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(np.array([s.velocity for s in online]), tr.velocity, rtol=0, atol=1e-9)
+    # the same operations on the same numbers: bit for bit
+    np.testing.assert_array_equal(np.array([s.position for s in online]), tr.position)
+    np.testing.assert_array_equal(np.array([s.velocity for s in online]), tr.velocity)
+    np.testing.assert_array_equal(np.array([s.path_speed for s in online]), tr.path_speed)
     assert [s.block for s in online] == tr.block.tolist()
     assert [s.tcp for s in online] == tr.tcp.tolist()
 
@@ -82,9 +84,18 @@ def test_online_equals_offline_for_the_example_programs(machines, programs):
         blocks = interpret_file(programs / file, m.dialect, m.setup)
         tr = interpolate(blocks, m.config, spindle_rpm=900.0)
         online = run_online(blocks, m.config, spindle_rpm=900.0)
-        np.testing.assert_allclose(np.array([s.position for s in online]), tr.position, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(np.array([s.spindle_rpm for s in online]), tr.spindle_rpm, rtol=1e-12)
+        np.testing.assert_array_equal(np.array([s.position for s in online]), tr.position)
+        np.testing.assert_array_equal(np.array([s.spindle_rpm for s in online]), tr.spindle_rpm)
         assert [s.block for s in online] == tr.block.tolist()
+
+
+def test_online_equals_offline_bit_for_bit_when_blending(machines):
+    m = machines["fanuc_mill"]
+    blocks = blocks_of(machines, "fanuc_mill", "G64 P0.2\nG1 X50 F3000\nY50\nG3 X0 Y50 R25\nG1 Y0 F1200\nX30 Y-5\n")
+    tr = interpolate(blocks, m.config)
+    online = run_online(blocks, m.config)
+    np.testing.assert_array_equal(np.array([s.position for s in online]), tr.position)
+    np.testing.assert_array_equal(np.array([s.velocity for s in online]), tr.velocity)
 
 
 def test_program_time_is_the_sum_of_the_trapezoid_block_times(machines):
