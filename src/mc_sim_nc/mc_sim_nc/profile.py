@@ -97,18 +97,6 @@ class Profile:
                 return self.length, self.ve
         return c0 + tau * (c1 + c2 * tau), c1 + 2.0 * c2 * tau
 
-    def at(self, tau: float) -> tuple[float, float]:
-        """Path position (mm) and speed (mm/s) at ``tau`` s after the profile's start."""
-        if tau < self.t1:
-            return self.v0 * tau + 0.5 * self.a1 * tau * tau, self.v0 + self.a1 * tau
-        if tau < self.t2:
-            u = tau - self.t1
-            return self.s1 + self.v1 * u, self.v1
-        if tau < self.t3:
-            u = tau - self.t2
-            return self.s2 + self.v2 * u - 0.5 * self.a3 * u * u, self.v2 - self.a3 * u
-        return self.length, self.ve
-
 
 def profiles(length: np.ndarray, v0: np.ndarray, vc: np.ndarray, ve: np.ndarray, a: np.ndarray) -> np.ndarray:
     """:class:`Profile` for arrays of segments (all vc > 0, v0 <= vc and ve already within
