@@ -267,7 +267,8 @@ class Interpolator:
             feed_override: factor on F (>= 0; rapids are not overridden).
             spindle_override: factor on the programmed spindle speed (>= 0).
             spindle_rpm: the actual (simulated) spindle speed (rpm), for feed per revolution.
-            position: the actual axis positions (mm, deg), for G96; default the set point.
+            position: the actual axis positions in machine coordinates (mm, deg; the
+                lathe's X as a radius), for G96; default the set point.
         """
         if not (feed_override >= 0 and spindle_override >= 0 and math.isfinite(feed_override)
                 and math.isfinite(spindle_override) and math.isfinite(spindle_rpm)):

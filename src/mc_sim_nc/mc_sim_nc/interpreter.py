@@ -430,8 +430,10 @@ class Interpreter:
 
     def _feed(self, where: Word | Block, kind: str, start: list[float], end: list[float]) -> tuple[str, float]:
         mode = self.modes["feed_mode"]
-        if self.feed is None or self.feed <= 0:
+        if self.feed is None:
             raise self.error(where, f"{kind} without a feed: no F word in this block and no F in force")
+        if self.feed <= 0:
+            raise self.error(where, f"{kind} with F0: the feed must be > 0")
         if mode == "per_minute":
             linear = any(end[i] != start[i] for i in self._linear)
             return mode, self.feed * (self._lin() if linear else 1.0)

@@ -158,6 +158,7 @@ def test_g73_g81_g82_and_g99(machines):
 
 @pytest.mark.parametrize("name, text, line, column, phrase", [
     ("fanuc_mill", "G0 X0\nG1 X10\n", 2, 1, "G1 without a feed"),
+    ("fanuc_mill", "G0 X0\nG1 X10 F0\n", 2, 1, "G1 with F0: the feed must be > 0"),
     ("fanuc_mill", "G1 X1 F10\nG41 D1\n", 2, 1, "cutter radius compensation is not supported"),
     ("fanuc_mill", "G0 X1\n  G12 X1\n", 2, 3, "G12 is not supported by dialect fanuc_mill"),
     ("fanuc_mill", "G1 X10 F100\nG2 X0 Y10 I-5 J0\n", 2, 1, "end point is off its circle"),
