@@ -595,18 +595,19 @@ class Interpreter:
         mode, feed = self._feed(where, self.motion_code, self.pos, self.pos)
         feed = self.feed * lin if mode == "per_minute" else feed
         out: list = []
+        # R and Z once per block (in G91 from the Z where the block starts), then L holes
+        if incremental:
+            r_m = self.pos[zi] + r * lin
+            bottom = r_m + z * lin
+        else:
+            r_m = r * lin + self._offset("Z")
+            bottom = z * lin + self._offset("Z")
+        if bottom > r_m:
+            raise self.error(where, f"the hole bottom Z is above the retract plane R ({self.motion_code})")
+        clear = max(self.cycle_initial_z, r_m) if self.modes["return_mode"] == "initial" else r_m
         for _ in range(repeats):
             plane_words = {k: w for k, w in axis_words.items() if k != "Z"}
             target = self._target(plane_words, False)
-            if incremental:
-                r_m = self.pos[zi] + r * lin
-                bottom = r_m + z * lin
-            else:
-                r_m = r * lin + self._offset("Z")
-                bottom = z * lin + self._offset("Z")
-            if bottom > r_m:
-                raise self.error(where, f"the hole bottom Z is above the retract plane R ({self.motion_code})")
-            clear = max(self.cycle_initial_z, r_m) if self.modes["return_mode"] == "initial" else r_m
             target[zi] = self.pos[zi]
             moves = expand_cycle(meaning, self.pos, target, zi, r_m, bottom, clear,
                                  q * lin if q else 0.0, p * self.d.dwell_p_scale, self.d.cycle_clearance,

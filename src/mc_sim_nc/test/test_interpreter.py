@@ -154,6 +154,9 @@ def test_g73_g81_g82_and_g99(machines):
     m = moves(run(machines, "fanuc_mill", "G0 Z20\nG91 G81 X5 Z-6 R-18 L3 F60\n"))[1:]
     holes = sorted({x.end[0] for x in m})
     assert holes == [5.0, 10.0, 15.0] and min(x.end[2] for x in m) == -4.0
+    m = moves(run(machines, "fanuc_mill", "G0 Z20\nG91 G99 G81 X5 Z-6 R-18 L3 F60\n"))[1:]
+    xy_moves = [x.end[2] for x in m if x.end[0] != x.start[0]]
+    assert xy_moves == [20.0, 2.0, 2.0] and min(x.end[2] for x in m) == -4.0   # every hole from R = 2
 
 
 @pytest.mark.parametrize("name, text, line, column, phrase", [
