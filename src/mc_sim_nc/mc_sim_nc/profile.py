@@ -31,11 +31,11 @@ class Profile:
         floor = math.sqrt(max(v0 * v0 - 2.0 * a * length, 0.0))
         ve = max(ve, floor)
         if vc <= 0.0:
-            # decelerate to rest within the length and hold there
             d = v0 * v0 / (2.0 * a)
-            t1 = v0 / a
-            self._set(v0, -a, t1, 0.0, 0.0, math.inf, d, 0.0, 0.0)
-            return
+            if d < length:  # decelerate to rest within the length and hold there
+                self._set(v0, -a, v0 / a, 0.0, 0.0, math.inf, d, 0.0, 0.0)
+                return
+            vc = v0  # no room to stop: brake along the whole length (the next segment stops)
         if v0 > vc:
             d1 = (v0 * v0 - vc * vc) / (2.0 * a)
             d3 = (vc * vc - ve * ve) / (2.0 * a)

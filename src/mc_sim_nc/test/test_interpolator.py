@@ -144,6 +144,20 @@ def test_cruise_feed_equals_f_per_revolution_of_the_actual_spindle(machines, nam
     assert speeds[2999] == pytest.approx(3.0, abs=1e-12) and speeds[8999] == pytest.approx(1.5, abs=1e-12)
 
 
+def test_a_spindle_that_stops_stops_the_feed_per_revolution_on_the_path(machines):
+    m = machines["iso_lathe"]
+    # G64: the collinear blocks run through at speed (no stop at their ends)
+    blocks = blocks_of(machines, "iso_lathe", "G64 G95 G1 Z-1 F0.5\nZ-1.1\nZ-10\n")     # 0.5 mm/rev
+    ip = Interpolator(blocks, m.config)
+    sps = [ip.step(spindle_rpm=6000.0 if k < 38 else 0.0) for k in range(3000)]   # 50 mm/s, then 0
+    z = np.array([s.position[1] for s in sps])
+    assert z.min() >= -10.0 and np.all(np.diff(z) <= 1e-15)      # never past an end point, never back
+    # from 38 mm/s the stop takes 0.72 mm: through the two short blocks, to rest in the third
+    assert sps[-1].path_speed == 0.0 and not sps[-1].done and -10.0 < z[-1] < -1.1 and sps[-1].block == 2
+    more = [ip.step(spindle_rpm=600.0) for _ in range(3000)]     # the spindle turns again
+    assert more[-1].position[1] == -10.0
+
+
 def test_cruise_feed_in_inverse_time(machines):
     m = machines["fanuc_5axis"]
     blocks = blocks_of(machines, "fanuc_5axis", "G93 G1 X30 Y40 F6\n")      # 50 mm in 1/6 min = 10 s
