@@ -151,7 +151,9 @@ def test_a_spindle_that_stops_stops_the_feed_per_revolution_on_the_path(machines
     ip = Interpolator(blocks, m.config)
     sps = [ip.step(spindle_rpm=6000.0 if k < 38 else 0.0) for k in range(3000)]   # 50 mm/s, then 0
     z = np.array([s.position[1] for s in sps])
-    assert z.min() >= -10.0 and np.all(np.diff(z) <= 1e-15)      # never past an end point, never back
+    block = np.array([s.block for s in sps])
+    assert z.min() >= -10.0 and np.all(np.diff(z) <= 1e-15)      # never past the end, never back
+    assert z[block == 0].min() >= -1.0 - 1e-12 and z[block == 1].min() >= -1.1 - 1e-12   # nor past a block's end
     # from 38 mm/s the stop takes 0.72 mm: through the two short blocks, to rest in the third
     assert sps[-1].path_speed == 0.0 and not sps[-1].done and -10.0 < z[-1] < -1.1 and sps[-1].block == 2
     more = [ip.step(spindle_rpm=600.0) for _ in range(3000)]     # the spindle turns again
