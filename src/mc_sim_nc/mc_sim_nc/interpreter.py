@@ -292,6 +292,11 @@ class Interpreter:
             spindle_changed = True
         elif nonmodal is not None and nonmodal[0].meaning == "spindle_clamp":
             raise self.error(nonmodal[1], f"{nonmodal[1].code} needs an S word (the highest spindle speed, rpm)")
+        if nonmodal is not None and nonmodal[0].meaning == "spindle_clamp":
+            axis = next((w for k, w in words.items() if k in self.index or k in d.incremental_axes), None)
+            if axis is not None:
+                raise self.error(axis, f"{nonmodal[1].code} with axis words (coordinate system setting) is not "
+                                       "supported; use G54-G59")
         if "T" in words:
             t = words["T"]
             if t.value != int(t.value):

@@ -185,6 +185,7 @@ def test_g73_g81_g82_and_g99(machines):
     ("fanuc_lathe", "G71 U1 R1\n", 1, 1, "the roughing cycle G71 is not supported"),
     ("fanuc_lathe", "G17\n", 1, 1, "a lathe works in the XZ plane"),
     ("fanuc_lathe", "G50\n", 1, 1, "G50 needs an S word"),
+    ("fanuc_lathe", "G50 S2000 X100\n", 1, 11, "G50 with axis words (coordinate system setting) is not supported"),
     ("fanuc_lathe", "T0109\n", 1, 1, "tool offset 9 is not in the tool table"),
     ("fanuc_lathe", "G0 X10 U2\n", 1, 8, "U and X both move axis X"),
     ("fanuc_5axis", "G0 B120\n", 1, 1, "B = 120.0000 deg (machine), beyond the travel"),
