@@ -1,6 +1,6 @@
 """The paper's contrast (spec C.11.8, paper C Figs. 9-11): S1 against S1-matched, whole runs.
 
-Run with ``.venv/bin/python benchmarks/five_axis_contrast.py [--figures DIR] [--cause]``
+Run with ``.venv/bin/python benchmarks/five_axis_contrast.py [--figures DIR] [--stick R]``
 (after ``make install``; about 10 s). Every run is simulated in full with the compiled
 five-axis engine (the node graph's numbers). Printed per run:
 
@@ -14,8 +14,9 @@ five-axis engine (the node graph's numbers). Printed per run:
 * C.11.7 on X: S3_x's reversal steps and their 63 % times, friction feed-forward on and off;
 * step-size convergence: the largest change of d_n over the whole S1 run when dt is halved.
 
-``--cause`` adds the same runs with peak stick = Coulomb friction (``stick_ratio`` 1.0 on
-every axis instead of the machine file's 1.3), to show what the stiction contributes.
+``--stick R`` adds the same runs with the peak stick ``R`` times the Coulomb friction on
+every axis (the machine file has 1.0, paper C's Coulomb friction; spec §0's default is 1.3),
+to show what a breakaway peak would contribute.
 ``--figures DIR`` writes side by side (paper Figs. 10 and 11): the ball-bar traces of S1 and
 S1-matched (polar, 5 um/div) and the machined surface's radial deviation and tool marks
 around every reversal, as ``five_axis_contrast_ball_bar.png`` and
@@ -109,7 +110,7 @@ def settling(tmp: Path, stick: float | None) -> None:
             before, after = dev[k - 100:k].mean(), dev[k + 300:k + 450].mean()
             frac = (dev[k:k + 450] - before) / (after - before)
             rows.append(f"{(after - before) * 1e6:+.2f} um, 63 % after {t[k + np.flatnonzero(frac >= 1 - math.exp(-1))[0]] - t_r:.3f} s")
-        tag = "" if stick is None else ", stick_ratio 1.0"
+        tag = "" if stick is None else f", stick_ratio {stick:g}"
         print(f"  S3_x X reversal steps ({label}{tag}; 1/K_pp = {1 / scn.machine.axes['x'].K_pp:.4f} s): " + "; ".join(rows))
 
 
@@ -193,15 +194,15 @@ def figures(out: Path, runs: dict[str, tuple]) -> None:
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--figures", type=Path, help="write the side-by-side figures into this folder")
-    ap.add_argument("--cause", action="store_true", help="also with peak stick = Coulomb friction (stick_ratio 1.0)")
+    ap.add_argument("--stick", type=float, help="also with this peak stick / Coulomb ratio on every axis (e.g. 1.3)")
     args = ap.parse_args(argv)
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         print("five-axis cone frustum, 35 s each, compiled engine; whole runs unless a line says otherwise")
-        for stick in (None, 1.0) if args.cause else (None,):
-            tag = "" if stick is None else " (stick_ratio 1.0)"
+        for stick in (None, args.stick) if args.stick else (None,):
+            tag = "" if stick is None else f" (stick_ratio {stick:g})"
             _, _, _, ideal = run(tmp, "five_axis_s1", IDEAL, stick)
             runs = {}
             for label, name in (("S1", "five_axis_s1"), ("S1-matched", "five_axis_s1_matched")):

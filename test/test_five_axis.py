@@ -284,15 +284,12 @@ def test_attribution_a_glitch_settles_to_a_step_after_each_reversal(tmp_path, ax
 def test_a_compensator_on_c_alone_makes_no_step(tmp_path):
     """C never reverses (monotonic at 34 deg/s): with its friction, matched feed-forward and
     compensator, C differs from the nominal run by the constant half offset B_c/2 of the
-    symmetric start (spec C.6) within 0.2 urad in the evaluation window: no step. Over the
-    whole run the only other difference is the breakaway from rest at the start (stiction
-    1.3 f against the feed-forward's f), below 10 urad (0.5 um at the TCP radius)."""
+    symmetric start (spec C.6) within 0.2 urad over the whole run, start and stop
+    included: no step."""
     scn, res, q = full(tmp_path, "five_axis_s3_c")
     nom, res0, q0 = full(tmp_path, "five_axis_s1", NO_FRICTION)
     c = scn.machine.axes["c"]
-    d = q[:, 4] - q0[:, 4] - c.B_c / 2
-    assert np.max(np.abs(d[window(scn, res)])) < 0.2e-6
-    assert np.max(np.abs(d)) < 10e-6
+    assert np.max(np.abs(q[:, 4] - q0[:, 4] - c.B_c / 2)) < 0.2e-6
 
 
 def test_z_errors_leave_no_trace_on_the_surface(tmp_path):
@@ -465,9 +462,8 @@ def test_disturbed_marks_lie_just_after_that_axis_reversals(tmp_path, axis):
 
 def test_halving_dt(tmp_path):
     """Step-size convergence: without friction halving dt changes dL by less than 0.05 um in
-    the evaluation window; with S1's friction and compensators the change of d_n over the
-    whole run is first order too (it halves again; the largest, at X's stick-slip reversal,
-    is 0.114 um from 0.1 ms to 0.05 ms: docs/five_axis.md)."""
+    the evaluation window; with S1's friction and compensators it changes d_n by less than
+    0.1 um over the whole run, and the change halves again (first order)."""
     out = {}
     for label, axes in (("ideal", NO_FRICTION), ("s1", None)):
         bbs = []
@@ -481,8 +477,7 @@ def test_halving_dt(tmp_path):
     assert d1.max() < 0.05e-6 and d2.max() < 0.6 * d1.max()
     (_, s1), (_, s2), (_, s3) = out["s1"]
     e1, e2 = np.max(np.abs(s1.d_n - s2.d_n)), np.max(np.abs(s2.d_n - s3.d_n))
-    assert e2 < 0.6 * e1, (e1, e2)
-    assert np.sqrt(np.mean((s1.d_n - s2.d_n) ** 2)) < 0.01e-6
+    assert e1 < 0.1e-6 and e2 < 0.6 * e1, (e1, e2)
 
 
 def test_summary_reversal_steps_are_the_lost_motion(tmp_path):

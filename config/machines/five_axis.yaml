@@ -26,9 +26,12 @@
 #   by T_bc; the original setting matches it: f_b + k f_t = 0.5 + 0.012/(2 pi) * 250 = 0.97747
 #   N·m (X), f_bj + k f_tj = 0.5 + 0.012/(2 pi) * 150 = 0.78648 N·m per twin motor (Y, Z),
 #   f on B (15) and C (8). 0 switches it off.
-# Friction windows and stick ratio: spec §0 (stick_ratio 1.3; 1e-3 rad/s on the motors,
-#   1e-6 m/s on tables and guides; 1e-5 rad/s on the direct drives B and C, about 1 um/s at
-#   the TCP radius like the linear axes).
+# Friction windows: spec §0 (1e-3 rad/s on the motors, 1e-6 m/s on tables and guides;
+#   1e-5 rad/s on the direct drives B and C, about 1 um/s at the TCP radius like the linear
+#   axes). Stick ratio 1.0 (peak stick = Coulomb) [P]: paper C's feed-drive model (its
+#   Table 2 and Fig. 6) has Coulomb and viscous friction only, identified from measured
+#   motor torques; spec §0's default breakaway of 1.3 F_C [PROP] is not part of it (with it
+#   every reversal of the original setting sticks about 60 ms: docs/five_axis.md).
 
 machine: five_axis_trt
 description: table-tilting B/C five-axis machining center of paper C (Sato et al. 2014), twin-driven Y and Z
@@ -54,7 +57,7 @@ axes:
     T_i: 0.02            # s, speed PI integral time [PROP]
     tau_max: 0.0         # N·m, torque limit (0: none) [PROP]
     T_bc: 2.0e-3         # s, compensator filter time constant [PROP]
-    stick_ratio: 1.3     # -, peak stick / Coulomb ratio (spec §0) [PROP]
+    stick_ratio: 1.0     # -, peak stick / Coulomb ratio: paper C models Coulomb friction only (see the header)
     omega_eps: 1.0e-3    # rad/s, Karnopp stick window, motor (spec §0) [PROP]
 
   y:
@@ -91,7 +94,7 @@ axes:
     T_i: 0.02            # s [PROP]
     tau_max: 0.0         # N·m, per motor (0: none) [PROP]
     T_bc: 2.0e-3         # s [PROP]
-    stick_ratio: 1.3     # - [PROP]
+    stick_ratio: 1.0     # - (paper C: Coulomb friction only)
     omega_eps: 1.0e-3    # rad/s [PROP]
 
   z:
@@ -128,7 +131,7 @@ axes:
     T_i: 0.02            # s [PROP]
     tau_max: 0.0         # N·m [PROP]
     T_bc: 2.0e-3         # s [PROP]
-    stick_ratio: 1.3     # - [PROP]
+    stick_ratio: 1.0     # - (paper C: Coulomb friction only)
     omega_eps: 1.0e-3    # rad/s [PROP]
 
   b:
@@ -144,7 +147,7 @@ axes:
     T_i: 0.02            # s [PROP]
     tau_max: 0.0         # N·m [PROP]
     T_bc: 2.0e-3         # s [PROP]
-    stick_ratio: 1.3     # - [PROP]
+    stick_ratio: 1.0     # - (paper C: Coulomb friction only)
     omega_eps: 1.0e-5    # rad/s, direct drive: table stick window (spec §0, revised) [PROP]
 
   c:
@@ -160,5 +163,5 @@ axes:
     T_i: 0.02            # s [PROP]
     tau_max: 0.0         # N·m [PROP]
     T_bc: 2.0e-3         # s [PROP]
-    stick_ratio: 1.3     # - [PROP]
+    stick_ratio: 1.0     # - (paper C: Coulomb friction only)
     omega_eps: 1.0e-5    # rad/s, direct drive: table stick window (spec §0, revised) [PROP]
