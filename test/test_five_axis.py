@@ -350,11 +350,10 @@ def _reversal_steps(scn, res, q, q0, j: int) -> list[tuple[float, float, float]]
 def test_reversal_step_is_the_lost_motion_on_the_normal(tmp_path):
     """C.11.7 on X: the TCP step at each X reversal is (B_c - b_m - 2 f_t / K_a) projected
     on the surface normal within 15 %, with the friction feed-forward on (S3_x: the
-    machine's matched one) and off. The feed-forward settles it at least three times faster
-    than the speed integrator's wind-up does without it (measured 57-59 ms against 0.20-0.21
-    s; spec C.11.7 asks 1 / K_pp = 33 ms within 50 %: docs/five_axis.md says why not). With
-    the compensator alone (no friction) the step is B_c projected and settles with
-    tau = 1 / K_pp within 20 %."""
+    machine's matched one) and off. With it on, the step settles with a 63 % time (from the
+    commanded reversal) within 50 % of 1 / K_pp; without it the speed integrator's wind-up
+    makes it more than three times as slow (about 0.2 s). With the compensator alone (no
+    friction) the step is B_c projected and settles within 50 % of 1 / K_pp too."""
     nom, res0, q0 = full(tmp_path, "five_axis_s1", NO_FRICTION)
     scn, res, q = full(tmp_path, "five_axis_s3_x")
     x = scn.machine.axes["x"]
@@ -372,13 +371,13 @@ def test_reversal_step_is_the_lost_motion_on_the_normal(tmp_path):
         row = q0[m0][int(np.searchsorted(t, t_r))]
         pred = _normal_step(scn.process.path, row, 0, s_dir * (x.B_c - x.b_m - 2 * x.f_t / x.K_a))
         assert step == pytest.approx(pred, rel=0.15) and step_off == pytest.approx(pred, rel=0.15)
-        assert 3 * t63 < t63_off, (t63, t63_off)
+        assert t63 == pytest.approx(1.0 / x.K_pp, rel=0.5) and 3 * t63 < t63_off, (t63, t63_off)
     comp_only = {**NO_FRICTION, "x": {"f_b": 0.0, "f_t": 0.0, "tau_fc": 0.0}}
     scn_c, res_c, q_c = full(tmp_path, "five_axis_s1", comp_only)
     for (step, s_dir, t63), t_r in zip(_reversal_steps(scn_c, res_c, q_c, q0, 0), times):
         row = q0[m0][int(np.searchsorted(t, t_r))]
         assert step == pytest.approx(_normal_step(scn.process.path, row, 0, s_dir * x.B_c), rel=0.15)
-        assert t63 == pytest.approx(1.0 / x.K_pp, rel=0.2)
+        assert t63 == pytest.approx(1.0 / x.K_pp, rel=0.5), t63
 
 
 def referenced(scn, q: np.ndarray) -> np.ndarray:

@@ -46,7 +46,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
-from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, dead_zone, direction_update, first_order, \
+from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, dead_zone, first_order, motion_direction, \
     in_contact, omega_vc, signal_value, speed_pi
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
@@ -83,8 +83,8 @@ STATE_NAMES: tuple[str, ...] = (
     "int_e",  # speed PI integrator (integral of the speed error), rad
     "delta_bc",  # backlash compensator offset, motor angle, rad
     "tau_ff",  # friction compensation feed-forward, N·m
-    "s_ff",  # direction of the last non-zero speed command omega_ref (-1, +1; 0 before any motion)
-    "s_dir",  # direction of the last non-zero commanded velocity (-1, +1; 0 before any motion)
+    "v_m",  # the compensators' motion model: commanded velocity through 1/(1 + s/K_pp), m/s
+    "s_dir",  # expected motion direction, sign of the last non-zero v_m (-1, +1; 0 before any motion)
     "F_a",  # screw-nut force on the table, N
     "tau_f_m",  # friction torque on the motor, N·m
     "F_f_t",  # friction force on the table, N
@@ -103,7 +103,7 @@ STATE_NAMES: tuple[str, ...] = (
     INT_E,
     DELTA_BC,
     TAU_FF,
-    S_FF,
+    V_M,
     S_DIR,
     F_A,
     TAU_F_M,
@@ -128,13 +128,13 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     vt = s[V_T]
 
     # servo: direction memory, compensator, P position loop, PI speed loop
-    direction_update(s, S_DIR, v)
-    d = first_order(s[DELTA_BC], s[S_DIR] * (0.5 * p.B_c * (TWO_PI / p.lead)), p.T_bc, dt)
+    motion_direction(s, V_M, S_DIR, v, p.K_pp, dt)
+    d_old = s[DELTA_BC]
+    d = first_order(d_old, s[S_DIR] * (0.5 * p.B_c * (TWO_PI / p.lead)), p.T_bc, dt)
     s[DELTA_BC] = d
-    w_ref = p.K_pp * (q_ref * (TWO_PI / p.lead) + d - theta)
+    w_ref = p.K_pp * (q_ref * (TWO_PI / p.lead) + d - theta) + (d - d_old) * (1.0 / dt)
     s[OMEGA_REF] = w_ref
-    direction_update(s, S_FF, w_ref)
-    ff = first_order(s[TAU_FF], s[S_FF] * p.tau_fc, p.T_bc, dt)
+    ff = first_order(s[TAU_FF], s[S_DIR] * p.tau_fc, p.T_bc, dt)
     s[TAU_FF] = ff
     K_vp = (p.J_m + p.M_t * k * k) * (TWO_PI * p.f_vc)
     tau = speed_pi(s, INT_E, w_ref, omega, K_vp, p.T_i, ff, p.tau_max, dt)
@@ -217,7 +217,7 @@ def initial_state(params: BallscrewAxisParams, q0: float, s0: float) -> np.ndarr
     p = params
     k = lead_ratio(p)
     s = np.zeros(N_STATES)
-    s[S_DIR] = s[S_FF] = s0
+    s[S_DIR] = s0
     s[DELTA_BC] = s0 * 0.5 * p.B_c / k
     s[TAU_FF] = s0 * p.tau_fc
     s[THETA_M] = q0 / k + s[DELTA_BC]

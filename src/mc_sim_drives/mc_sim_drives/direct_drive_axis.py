@@ -35,7 +35,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
-from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, direction_update, first_order, omega_vc, \
+from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, first_order, motion_direction, omega_vc, \
     signal_value, speed_pi
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
@@ -64,8 +64,8 @@ STATE_NAMES: tuple[str, ...] = (
     "int_e",  # speed PI integrator (integral of the speed error), rad
     "delta_bc",  # backlash compensator offset, rad
     "tau_ff",  # friction compensation feed-forward, N·m
-    "s_ff",  # direction of the last non-zero speed command omega_ref (0 before any motion)
-    "s_dir",  # direction of the last non-zero commanded velocity (0 before any motion)
+    "v_m",  # the compensators' motion model: commanded velocity through 1/(1 + s/K_pp), rad/s
+    "s_dir",  # expected motion direction, sign of the last non-zero v_m (0 before any motion)
     "tau_g",  # gravity torque M_g sin(theta), N·m
     "tau_f",  # friction torque, N·m
     "q_ref",  # last axis command, rad
@@ -81,7 +81,7 @@ STATE_NAMES: tuple[str, ...] = (
     INT_E,
     DELTA_BC,
     TAU_FF,
-    S_FF,
+    V_M,
     S_DIR,
     TAU_G,
     TAU_F,
@@ -101,13 +101,13 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     theta = s[THETA]
     omega = s[OMEGA]
 
-    direction_update(s, S_DIR, v)
-    d = first_order(s[DELTA_BC], s[S_DIR] * (0.5 * p.B_c), p.T_bc, dt)
+    motion_direction(s, V_M, S_DIR, v, p.K_pp, dt)
+    d_old = s[DELTA_BC]
+    d = first_order(d_old, s[S_DIR] * (0.5 * p.B_c), p.T_bc, dt)
     s[DELTA_BC] = d
-    w_ref = p.K_pp * (q_ref + d - theta)
+    w_ref = p.K_pp * (q_ref + d - theta) + (d - d_old) * (1.0 / dt)
     s[OMEGA_REF] = w_ref
-    direction_update(s, S_FF, w_ref)
-    ff = first_order(s[TAU_FF], s[S_FF] * p.tau_fc, p.T_bc, dt)
+    ff = first_order(s[TAU_FF], s[S_DIR] * p.tau_fc, p.T_bc, dt)
     s[TAU_FF] = ff
     tau = speed_pi(s, INT_E, w_ref, omega, p.J * (TWO_PI * p.f_vc), p.T_i, ff, p.tau_max, dt)
     s[TAU] = tau
@@ -172,7 +172,7 @@ def initial_state(params: DirectDriveAxisParams, q0: float, s0: float) -> np.nda
     +1) at the command ``q0`` (rad), the gravity torque pre-charged in the PI integrator."""
     p = params
     s = np.zeros(N_STATES)
-    s[S_DIR] = s[S_FF] = s0
+    s[S_DIR] = s0
     s[DELTA_BC] = s0 * 0.5 * p.B_c
     s[TAU_FF] = s0 * p.tau_fc
     s[THETA] = q0 + s[DELTA_BC]

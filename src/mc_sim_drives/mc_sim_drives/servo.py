@@ -2,27 +2,42 @@
 
 Per motor, in motor-angle units (rad), evaluated in this order every step ``dt``:
 
-1. **Direction memory** (:func:`direction_update`). ``s_dir`` is the direction (-1 or +1)
-   of the last non-zero commanded axis velocity ``v``; a zero ``v`` keeps it. It starts at
-   the axis's first commanded direction ``s0``, known from the path (spec C.6, revised
-   start state); ``s0 = 0`` (an axis that never moves) leaves it 0 until the first motion.
-2. **Backlash compensator** and **friction compensation** (:func:`first_order`). The
-   offset ``Delta_bc`` follows the target ``s_dir B_c/2`` and the friction feed-forward
-   ``tau_ff`` the target ``s_dir tau_fc`` through ``T_bc x' + x = target`` (implicit Euler,
-   ``x += dt/(T_bc + dt) (target - x)``; ``T_bc = 0`` is a pure step). Every commanded
-   reversal steps the position command by ``+-B_c`` and the feed-forward by ``+-2 tau_fc``.
-   ``B_c`` is configured at the table (m for linear axes, rad for rotary axes); a linear
-   axis converts it to motor angle with ``theta = x/k``, ``k = lead/(2 pi)``. ``tau_fc``
-   is the NC's estimate of the Coulomb friction torque the motor sees (``f_b + k f_t`` on a
-   ball screw, per motor of a twin drive, ``f`` on a direct drive); 0 switches it off.
+1. **Expected motion direction** (:func:`motion_direction`). The NC's model of the axis
+   motion: ``v_m`` follows the commanded axis velocity ``v`` through the position loop's
+   first-order lag, ``v_m' = K_pp (v - v_m)``, and ``s_dir`` (-1 or +1) is the sign of the
+   last non-zero ``v_m``: it reverses about ``1/K_pp`` after the commanded reversal, when
+   the axis itself reverses. It starts at the axis's first commanded direction ``s0``,
+   known from the path (spec C.6, revised start state); ``s0 = 0`` (an axis that never
+   moves) leaves it 0 until the first motion.
+2. **Backlash compensator** with its acceleration, and **friction compensation**
+   (:func:`first_order`). The offset ``Delta_bc`` follows the target ``s_dir B_c/2`` and
+   the friction feed-forward ``tau_ff`` the target ``s_dir tau_fc`` through
+   ``T_bc x' + x = target`` (implicit Euler, ``x += dt/(T_bc + dt) (target - x)``;
+   ``T_bc = 0`` is a pure step). Every reversal steps the position command by ``+-B_c``
+   and the feed-forward by ``+-2 tau_fc``. The offset's rate ``Delta_bc'`` is also fed
+   forward into the speed command ("backlash acceleration"), so that the motor takes up
+   the offset at the speed loop's pace, in the few ms in which the screw's friction lost
+   motion flips, instead of over the position loop's ``1/K_pp``. ``B_c`` is configured at
+   the table (m for linear axes, rad for rotary axes); a linear axis converts it to motor
+   angle with ``theta = x/k``, ``k = lead/(2 pi)``. ``tau_fc`` is the NC's estimate of the
+   Coulomb friction torque the motor sees (``f_b + k f_t`` on a ball screw, per motor of a
+   twin drive, ``f`` on a direct drive); 0 switches it off.
+
+   *Decisions (spec C.6 switches both at the commanded reversal, the offset through the
+   position loop only):* switched there, both lead the friction's own reversal by about
+   ``1/K_pp``; the offset then reaches the table over ``1/K_pp`` while the lost motion
+   ``2 f_t/K_a`` flips at once when the table reverses. At the original setting that left
+   0.9-1.3 um glitches at the X reversals and a 63 % settling time of 1.6/K_pp
+   (docs/five_axis.md gives the numbers of both designs). Timing both by the expected
+   motion and accelerating the offset is what NCs offer for it (backlash acceleration,
+   quadrant-glitch compensation).
 
    *Start state (spec C.6, revised):* both start at their level for ``s0``
    (``Delta_bc = s0 B_c/2``, ``tau_ff = s0 tau_fc``), the axis at rest in static
-   equilibrium at the offset command with the PI integrator holding the load minus the
-   feed-forward (so the motor torque is the holding torque): no step at the start, and the
-   symmetric levels ``+-B_c/2`` from the first tick. (A real NC's one-sided offset, 0 or
-   ``B_c`` relative to its homing direction, is this with the machine zero shifted by
-   ``B_c/2``; it is not offered.)
+   equilibrium at the offset command, as after coming to rest moving in ``s0``: no step at
+   the start, and the symmetric levels ``+-B_c/2`` from the first tick. (A real NC's
+   one-sided offset, 0 or ``B_c`` relative to its homing direction, is this with the
+   machine zero shifted by ``B_c/2``; it is not offered.)
 3. **Position P loop**: ``omega_ref = K_pp (theta_ref + Delta_bc - theta_fb)``, with
    ``theta_ref = q_ref/k`` for linear axes and the table angle for rotary axes.
 4. **Speed PI loop** (:func:`speed_pi`) plus the friction feed-forward:
@@ -93,16 +108,20 @@ def omega_vc(params: Any) -> float:
 # --------------------------------------------------------------------------------------
 
 
-def _direction_impl(s, i_dir, v):  # type: ignore[no-untyped-def]
-    """Direction memory: ``s[i_dir]`` = sign of the last non-zero ``v`` (kept through zero)."""
-    if v > 0.0:
+def _motion_direction_impl(s, i_v, i_dir, v, K_pp, dt):  # type: ignore[no-untyped-def]
+    """The NC's motion model: ``s[i_v]`` follows the commanded velocity ``v`` through
+    ``v_m' = K_pp (v - v_m)`` (implicit Euler); ``s[i_dir]`` = sign of the last non-zero
+    ``v_m`` (kept through zero)."""
+    vm = s[i_v] + (dt * K_pp / (1.0 + dt * K_pp)) * (v - s[i_v])
+    s[i_v] = vm
+    if vm > 0.0:
         s[i_dir] = 1.0
-    elif v < 0.0:
+    elif vm < 0.0:
         s[i_dir] = -1.0
 
 
-#: Direction memory update, for inlining.
-direction_update = inline_kernel(_direction_impl)
+#: Expected motion direction of the compensators, for inlining.
+motion_direction = inline_kernel(_motion_direction_impl)
 
 
 def _first_order_impl(x, target, T, dt):  # type: ignore[no-untyped-def]

@@ -69,7 +69,7 @@ from mc_sim_core.jit import kernel
 from mc_sim_core.params import param
 from mc_sim_drives.friction import body_velocity_update
 from mc_sim_drives.inline import inline_kernel
-from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, dead_zone, direction_update, first_order, \
+from mc_sim_drives.servo import TWO_PI, AxisModel, ServoParams, dead_zone, first_order, motion_direction, \
     in_contact, omega_vc, signal_value, speed_pi
 from mc_sim_drives.stability import MAX_DT_RATE, MIN_STEPS_PER_LAG, fastest_rate, refuse_coarse_step
 
@@ -135,9 +135,8 @@ STATE_NAMES: tuple[str, ...] = (
     "delta_bc2",  # compensator offset, motor 2 angle, rad
     "tau_ff1",  # friction compensation feed-forward, motor 1, N·m
     "tau_ff2",  # friction compensation feed-forward, motor 2, N·m
-    "s_ff1",  # direction of the last non-zero speed command omega_ref_1 (0 before any motion)
-    "s_ff2",  # direction of the last non-zero speed command omega_ref_2 (0 before any motion)
-    "s_dir",  # direction of the last non-zero commanded velocity (0 before any motion)
+    "v_m",  # the compensators' motion model: commanded velocity through 1/(1 + s/K_pp), m/s
+    "s_dir",  # expected motion direction, sign of the last non-zero v_m (0 before any motion)
     "F_a1",  # screw-nut force 1 on the driven part, N
     "F_a2",  # screw-nut force 2 on the driven part, N
     "tau_f_m1",  # friction torque on motor 1, N·m
@@ -167,8 +166,7 @@ STATE_NAMES: tuple[str, ...] = (
     DELTA_BC2,
     TAU_FF1,
     TAU_FF2,
-    S_FF1,
-    S_FF2,
+    V_M,
     S_DIR,
     F_A1,
     F_A2,
@@ -199,24 +197,24 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     wpsi = s[OMEGA_PSI]
 
     # servo: direction memory, one compensator + P + PI per motor, same axis command
-    direction_update(s, S_DIR, v)
+    motion_direction(s, V_M, S_DIR, v, p.K_pp, dt)
     sd = s[S_DIR]
-    d1 = first_order(s[DELTA_BC1], sd * (0.5 * p.B_c1 * (TWO_PI / p.lead)), p.T_bc, dt)
-    d2 = first_order(s[DELTA_BC2], sd * (0.5 * p.B_c2 * (TWO_PI / p.lead)), p.T_bc, dt)
+    d1o = s[DELTA_BC1]
+    d2o = s[DELTA_BC2]
+    d1 = first_order(d1o, sd * (0.5 * p.B_c1 * (TWO_PI / p.lead)), p.T_bc, dt)
+    d2 = first_order(d2o, sd * (0.5 * p.B_c2 * (TWO_PI / p.lead)), p.T_bc, dt)
     s[DELTA_BC1] = d1
     s[DELTA_BC2] = d2
 
     th_ref = q_ref * (TWO_PI / p.lead)
     kp1 = p.K_pp1 if p.K_pp1 > 0.0 else p.K_pp
     kp2 = p.K_pp2 if p.K_pp2 > 0.0 else p.K_pp
-    wr1 = kp1 * (th_ref + d1 - th1)
-    wr2 = kp2 * (th_ref + d2 - th2)
+    wr1 = kp1 * (th_ref + d1 - th1) + (d1 - d1o) * (1.0 / dt)
+    wr2 = kp2 * (th_ref + d2 - th2) + (d2 - d2o) * (1.0 / dt)
     s[OMEGA_REF_1] = wr1
     s[OMEGA_REF_2] = wr2
-    direction_update(s, S_FF1, wr1)
-    direction_update(s, S_FF2, wr2)
-    ff1 = first_order(s[TAU_FF1], s[S_FF1] * p.tau_fc1, p.T_bc, dt)
-    ff2 = first_order(s[TAU_FF2], s[S_FF2] * p.tau_fc2, p.T_bc, dt)
+    ff1 = first_order(s[TAU_FF1], sd * p.tau_fc1, p.T_bc, dt)
+    ff2 = first_order(s[TAU_FF2], sd * p.tau_fc2, p.T_bc, dt)
     s[TAU_FF1] = ff1
     s[TAU_FF2] = ff2
     Mk2 = 0.5 * p.M_t * k * k
@@ -349,7 +347,7 @@ def initial_state(params: TwinDriveAxisParams, q0: float, s0: float) -> np.ndarr
     F_f, F1, F2 = _screw_forces(p, s0)
     delta1, delta2 = _screw_deflections(p, F1, F2)
     s = np.zeros(N_STATES)
-    s[S_DIR] = s[S_FF1] = s[S_FF2] = s0
+    s[S_DIR] = s0
     s[DELTA_BC1] = s0 * 0.5 * p.B_c1 / k
     s[DELTA_BC2] = s0 * 0.5 * p.B_c2 / k
     s[TAU_FF1] = s0 * p.tau_fc1

@@ -304,9 +304,10 @@ def test_rotary_reversal_step_is_Bc(axes: dict[str, Any], axis: str) -> None:
 def test_compensator_pure_step_and_direction_memory(axes: dict[str, Any], first: float) -> None:
     """Spec C.6 (revised start state), T_bc = 0: an axis started in its first direction has
     the offset +-B_c/2 in place at rest and sits on the offset command (no step at the
-    first motion); a stop keeps the direction; each commanded reversal is a pure step of
-    B_c, in one step. An axis whose first direction is not known (s0 = 0) has no offset
-    until it first moves, then half a step."""
+    first motion); a stop keeps the direction; each reversal is a pure step of B_c, in one
+    step, when the NC's motion model reverses (ln 2 / K_pp after an abrupt commanded
+    reversal). An axis whose first direction is not known (s0 = 0) has no offset until it
+    first moves, then half a step."""
     p = linear(axes["x"], B_c=10e-6, T_bc=0.0)
     m = bx.BallscrewAxis(p, DT, q0=0.0, s0=first)
     assert m.value("s_dir") == first
@@ -319,17 +320,22 @@ def test_compensator_pure_step_and_direction_memory(axes: dict[str, Any], first:
     assert m.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2, rel=1e-12)
     m.advance(100, v * 0.3)  # a stop (zero velocity) keeps the direction
     assert m.value("s_dir") == first and m.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2)
-    m.advance_ramp(1, v * 0.3, -v)  # commanded reversal: a pure step of B_c, in one step
+    m.advance_ramp(3000, v * 0.3, v)  # moving on: the motion model is at +v again
+    # an abrupt commanded reversal: the motion model v_m = v (2 exp(-K_pp t) - 1) reverses
+    # after ln(2) / K_pp, and there the offset steps by B_c, in one step
+    q_rev = v * 0.3 + v * 0.3
+    k_switch = math.log(2.0) / p.K_pp / DT
+    m.advance_ramp(int(k_switch) - 1, q_rev, -v)
+    assert m.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2, rel=1e-12)
+    m.advance_ramp(2, q_rev - v * (int(k_switch) - 1) * DT, -v)
     assert m.signals("x")["x.comp_offset"] == pytest.approx(-first * p.B_c / 2, rel=1e-12)
-    m.advance_ramp(4999, v * 0.3 - v * DT, -v)
-    # the table follows the stepped command: settled (time constant 1/K_pp) it is B_c/2 further
-    # along the new direction than the ramp alone (following error -v/K_pp + v dt, and the
-    # screw's deflection under the guides' viscous force c_t v / K_a) puts it
-    q_ref = v * 0.3 - v * 0.5
+    m.advance_ramp(5000, q_rev - v * (int(k_switch) + 1) * DT, -v)
+    # the table follows the stepped command: settled it is B_c/2 further along the new
+    # direction than the ramp alone (following error -v/K_pp + v dt, and the screw's
+    # deflection under the guides' viscous force c_t v / K_a) puts it
+    q_ref = q_rev - v * (int(k_switch) + 5001) * DT
     ramp_alone = q_ref + v / p.K_pp - v * DT + p.c_t * v / p.K_a
     assert m.position - ramp_alone == pytest.approx(-first * p.B_c / 2, rel=1e-3)
-    m.advance_ramp(1, v * 0.3 - v * 0.5, v)  # second reversal: back
-    assert m.signals("x")["x.comp_offset"] == pytest.approx(first * p.B_c / 2, rel=1e-12)
     unknown = bx.BallscrewAxis(p, DT)
     unknown.advance(500, 0.0)
     assert unknown.value("s_dir") == 0.0 and unknown.signals("x")["x.comp_offset"] == 0.0
@@ -371,35 +377,47 @@ def test_friction_feed_forward_carries_the_coulomb_friction(axes: dict[str, Any]
 
 
 @pytest.mark.parametrize("axis", AXIS_NAMES)
-def test_compensator_step_settles_with_1_over_Kpp(axes: dict[str, Any], axis: str) -> None:
-    """Spec C.11.7: the table-side step of a pure compensator step settles with a time
-    constant of about 1/K_pp (33 ms), without overshoot (linear axis otherwise; C at B's
-    2 deg/s, since at 34 deg/s the abrupt reversal's zero-crossing rule of the velocity
-    update, see mc_sim_drives.friction, is no longer negligible against a 52 urad step)."""
+def test_compensator_step_switches_with_the_motion_and_is_taken_up_at_the_speed_loop(axes: dict[str, Any],
+                                                                                     axis: str) -> None:
+    """The table-side step of a compensator step (the machine's T_bc = 2 ms) at an abrupt
+    reversal comes when the motion model reverses (ln 2 / K_pp = 23 ms after the command)
+    and is taken up by the backlash acceleration within 2 / omega_vc (8 ms) of it; the
+    speed PI's integrator, charged during the acceleration pulse, overshoots it by 17-23 %
+    before it settles on B_c (linear axis otherwise; C at B's 2 deg/s, since at 34 deg/s
+    the abrupt reversal's zero-crossing rule of the velocity update, see
+    mc_sim_drives.friction, is no longer negligible against a 52 urad step)."""
     p = axes[axis]
     B_c = p.B_c if hasattr(p, "B_c") else p.B_c1
     on = {"B_c": B_c} if hasattr(p, "B_c") else {"B_c1": B_c, "B_c2": B_c}
     v = SPEED["b"] if axis == "c" else SPEED[axis]
-    _, r = triangle(linear(p, T_bc=0.0, **on), v, 0.3)
+    _, r = triangle(linear(p, **on), v, 0.3)
     _, r_lin = triangle(linear(p), v, 0.3)
     d = r - r_lin
     n = len(d) // 2
     x = -(d[n - 1:] - d[n - 1]) / B_c  # normalised step response, one sample per ms from the reversal
     t63 = np.argmax(x >= 1.0 - math.exp(-1.0)) * 1e-3
-    assert t63 == pytest.approx(1.0 / p.K_pp, rel=0.1)
-    assert x.max() < 1.0 + 1e-3 and x[-1] == pytest.approx(1.0, abs=1e-3)
+    assert 0.0 < t63 - math.log(2.0) / p.K_pp < 2.0 / (2 * math.pi * p.f_vc), t63
+    assert 1.15 < x.max() < 1.25 and x[-1] == pytest.approx(1.0, abs=1e-3), x.max()
 
 
 def test_compensator_filter(axes: dict[str, Any]) -> None:
-    """T_bc = 2 ms: first-order approach of the B_c step (implicit Euler)."""
+    """T_bc = 2 ms: first-order approach of the B_c step (implicit Euler), from the step at
+    which the motion model reverses."""
     p = linear(axes["x"], B_c=10e-6)
     m = bx.BallscrewAxis(p, DT, s0=1)
     m.advance_ramp(1000, 0.0, 0.01)
     assert m.signals("x")["x.comp_offset"] == pytest.approx(p.B_c / 2, rel=1e-12)
-    m.advance_ramp(1, 0.01 * 0.1, -0.01)
+    q = 0.01 * 0.1
+    vm0 = m.value("v_m")  # the motion model after 0.1 s from rest: 0.95 v
+    k = 0
+    while m.value("s_dir") > 0:
+        m.advance_ramp(1, q - 0.01 * k * DT, -0.01)
+        k += 1
+    # v_m = -v + (vm0 + v) exp(-K_pp t) crosses zero at ln(1 + vm0 / v) / K_pp
+    assert abs(k - math.log(1.0 + vm0 / 0.01) / (p.K_pp * DT)) <= 2.0, k
     a = DT / (p.T_bc + DT)
     assert m.signals("x")["x.comp_offset"] == pytest.approx(p.B_c / 2 - p.B_c * a, rel=1e-9)
-    m.advance_ramp(19, 0.01 * 0.1 - 0.01 * DT, -0.01)  # t = T_bc after the reversal
+    m.advance_ramp(19, q - 0.01 * k * DT, -0.01)  # t = T_bc after the switch
     assert m.signals("x")["x.comp_offset"] == pytest.approx(p.B_c / 2 - p.B_c * (1 - (1 - a) ** 20), rel=1e-9)
     assert (p.B_c / 2 - m.signals("x")["x.comp_offset"]) / p.B_c == pytest.approx(1 - math.exp(-1), abs=0.01)
 
@@ -444,16 +462,17 @@ def _ramp_response(p: Any, dt: float, v: float) -> np.ndarray:
 @pytest.mark.parametrize("axis", ["x", "z", "b"])
 @pytest.mark.parametrize("friction", [False, True])
 def test_halving_dt_converges_first_order(axes: dict[str, Any], axis: str, friction: bool) -> None:
-    """Ramp + reversal response at dt = 0.1, 0.05, 0.025 ms: the change from halving dt
-    halves again (first order), and at 0.1 ms it is below one set-point sample ``v dt``
-    (1 um on X at 10 mm/s; most of it is the set-point sampling offset v dt/2)."""
+    """Ramp + reversal response at dt = 0.1, 0.05, 0.025, 0.0125 ms: the change from halving
+    dt shrinks first order, over two halvings to a quarter within 10 % (one halving alone
+    is irregular where discrete events, the compensators' switch and a stick, move by a
+    step: Z with friction 0.81 then 0.30), and at 0.1 ms it is below one set-point sample
+    ``v dt`` (1 um on X at 10 mm/s; most of it is the set-point sampling offset v dt/2)."""
     p = axes[axis] if friction else linear(axes[axis])
     v = SPEED[axis]
-    r1, r2, r3 = (_ramp_response(p, dt, v) for dt in (1e-4, 5e-5, 2.5e-5))
-    e1 = np.max(np.abs(r1 - r2))
-    e2 = np.max(np.abs(r2 - r3))
+    r1, r2, r3, r4 = (_ramp_response(p, dt, v) for dt in (1e-4, 5e-5, 2.5e-5, 1.25e-5))
+    e1, e2, e3 = (np.max(np.abs(a - b)) for a, b in ((r1, r2), (r2, r3), (r3, r4)))
     assert e1 < v * DT
-    assert 0.4 < e2 / e1 < 0.6
+    assert e2 < e1 and e3 < e2 and 0.225 < e3 / e1 < 0.275, (e1, e2, e3)
 
 
 def test_check_step_refuses_a_too_coarse_step(axes: dict[str, Any]) -> None:
@@ -509,7 +528,7 @@ def test_axis_signals_names_and_units(axes: dict[str, Any]) -> None:
     common = {"command", "command_velocity", "position", "velocity", "following_error", "comp_offset"}
     for a in AXIS_NAMES:
         p = axes[a]
-        m, _ = triangle(p, SPEED[a], 0.05)
+        m, _ = triangle(p, SPEED[a], 0.1)
         sig = m.signals(a)
         names = {k.split(".", 1)[1] for k in sig}
         assert common <= names and all(k.startswith(f"{a}.") for k in sig)
