@@ -14,6 +14,11 @@ Frames (spec C.3):
 * table rotation ``p_M = R_y(b) R_z(c) p_T``; ``b``, ``c`` are the *physical* right-hand
   table rotations (rad).
 
+The frame changes are public (:func:`work_to_table`, :func:`table_to_work`,
+:func:`table_to_machine`, :func:`machine_to_table`, :func:`tool_axis_table`,
+:func:`table_offset`): the IK and FK here and the NC's tool-centre-point control
+(``mc_sim_nc.kinematics``) use the same functions.
+
 NC sign convention: every array of this module holds the physical ``b``, and so does
 ``nc/setpoints`` (the axis commands the NC sends its drives, in the drives' convention). A
 part program's B word is ``B' = -b`` (ISO 841 primed table axis); :func:`to_nc` /
@@ -156,7 +161,7 @@ class FiveAxisParams:
     @property
     def duration(self) -> float:
         """Time to travel :attr:`path_length` from rest (ramp included) (s)."""
-        return _time_at_length(self, self.path_length)
+        return time_at_length(self, self.path_length)
 
     @property
     def steps_per_tick(self) -> int:
@@ -265,8 +270,41 @@ def _rot_z(a: Any, v: np.ndarray) -> np.ndarray:
     return np.stack([ca * x - sa * y, sa * x + ca * y, z], axis=-1)
 
 
-def _d_T(p: FiveAxisParams) -> np.ndarray:
+def table_offset(p: FiveAxisParams) -> np.ndarray:
+    """``d_T = (0, d_y, d_z)`` (m): the origin of W in the table frame T."""
     return np.array([0.0, p.d_y, p.d_z])
+
+
+# The four frame changes (spec C.3), vectorised over the leading axis of ``v`` (N, 3) and
+# of the angles (scalar or (N,), rad): the one definition the IK, the FK and the NC's
+# tool-centre-point control (mc_sim_nc.kinematics) share.
+def work_to_table(v: np.ndarray, alpha: Any, d_T: Any = None) -> np.ndarray:
+    """W to T: ``p_T = R_y(alpha) p_W + d_T`` (a direction: ``d_T`` None, rotation only)."""
+    out = _rot_y(alpha, v)
+    return out if d_T is None else out + d_T
+
+
+def table_to_work(v: np.ndarray, alpha: Any, d_T: Any = None) -> np.ndarray:
+    """T to W: ``p_W = R_y(alpha)^T (p_T - d_T)`` (a direction: ``d_T`` None)."""
+    return _rot_y(-alpha, v if d_T is None else v - d_T)
+
+
+def table_to_machine(b: Any, c: Any, v: np.ndarray) -> np.ndarray:
+    """T to M by the table rotation: ``p_M = R_y(b) R_z(c) p_T`` (b, c physical, rad)."""
+    return _rot_y(b, _rot_z(c, v))
+
+
+def machine_to_table(b: Any, c: Any, v: np.ndarray) -> np.ndarray:
+    """M to T: ``p_T = R_z(c)^T R_y(b)^T p_M`` (b, c physical, rad)."""
+    return _rot_z(-c, _rot_y(-b, v))
+
+
+def tool_axis_table(b: Any, c: Any) -> np.ndarray:
+    """The tool axis e_z of M seen in T at table angles b, c (rad):
+    ``t_T = R_z(c)^T R_y(b)^T e_z = (-sin b cos c, sin b sin c, cos b)`` (N, 3)."""
+    b, c = np.broadcast_arrays(np.atleast_1d(np.asarray(b, dtype=float)), np.atleast_1d(np.asarray(c, dtype=float)))
+    sb = np.sin(b)
+    return np.stack([-sb * np.cos(c), sb * np.sin(c), np.cos(b)], axis=-1)
 
 
 # --------------------------------------------------------------------------------------
@@ -320,8 +358,8 @@ def inverse_kinematics(p: FiveAxisParams, pose: Pose, check_range: bool = True) 
     """
     P_W = np.atleast_2d(np.asarray(pose.P_W, dtype=float))
     t_W = np.atleast_2d(np.asarray(pose.t_W, dtype=float))
-    p_T = _rot_y(p.alpha, P_W) + _d_T(p)
-    t_T = _rot_y(p.alpha, t_W)
+    p_T = work_to_table(P_W, p.alpha, table_offset(p))
+    t_T = work_to_table(t_W, p.alpha)
     t_T = t_T / np.linalg.norm(t_T, axis=-1, keepdims=True)
     b = np.arccos(np.clip(t_T[:, 2], -1.0, 1.0))
     c = np.unwrap(np.arctan2(t_T[:, 1], -t_T[:, 0]))
@@ -329,7 +367,7 @@ def inverse_kinematics(p: FiveAxisParams, pose: Pose, check_range: bool = True) 
         lo, hi = p.b_limits
         if b.size and (b.min() < lo or b.max() > hi):
             raise AxisRangeError(float(b.min()), float(b.max()), (lo, hi))
-    M = _rot_y(b, _rot_z(c, p_T))
+    M = table_to_machine(b, c, p_T)
     return AxisPositions(M[:, 0], M[:, 1], M[:, 2], b, c)
 
 
@@ -347,20 +385,19 @@ def forward_kinematics(p: FiveAxisParams, X: Any, Y: Any, Z: Any, b: Any, c: Any
     """
     X, Y, Z, b, c = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (X, Y, Z, b, c))
     M = np.stack(np.broadcast_arrays(X, Y, Z), axis=-1)
-    p_T = _rot_z(-c, _rot_y(-b, M))
-    sb = np.sin(b)
-    t_T = np.stack([-sb * np.cos(c), sb * np.sin(c), np.cos(b)], axis=-1)
-    return Pose(_rot_y(-p.alpha, p_T - _d_T(p)), _rot_y(-p.alpha, t_T))
+    p_T = machine_to_table(b, c, M)
+    t_T = tool_axis_table(b, c)
+    return Pose(table_to_work(p_T, p.alpha, table_offset(p)), table_to_work(t_T, p.alpha))
 
 
 def tool_axis_in_machine(b: Any, c: Any, t_T: np.ndarray) -> np.ndarray:
     """``R_y(b) R_z(c) t_T`` (N, 3): equals e_z when (b, c) is the IK of ``t_T`` (spec C.3 check)."""
-    return _rot_y(np.asarray(b, dtype=float), _rot_z(np.asarray(c, dtype=float), np.atleast_2d(t_T)))
+    return table_to_machine(np.asarray(b, dtype=float), np.asarray(c, dtype=float), np.atleast_2d(t_T))
 
 
 def tool_axis_in_table(p: FiveAxisParams, t_W: np.ndarray) -> np.ndarray:
     """``t_T = R_y(alpha) t_W`` (N, 3)."""
-    return _rot_y(p.alpha, np.atleast_2d(np.asarray(t_W, dtype=float)))
+    return work_to_table(np.atleast_2d(np.asarray(t_W, dtype=float)), p.alpha)
 
 
 def reversal_angles(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -382,8 +419,9 @@ def reversal_angles(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------
 # Command generation (spec C.4)
 # --------------------------------------------------------------------------------------
-def _time_at_length(p: FiveAxisParams, s: float) -> float:
-    """Time (s) at which the ramped path parameter reaches arc length ``s`` (m)."""
+def time_at_length(p: FiveAxisParams, s: float) -> float:
+    """Time (s) at which the ramped path parameter reaches arc length ``s`` (m, >= 0): the
+    inverse of :func:`path_parameter`."""
     s_ramp = 0.5 * p.F * p.T_ramp
     if s <= s_ramp:
         return math.sqrt(2.0 * s * p.T_ramp / p.F)
@@ -449,6 +487,16 @@ class HoldSegments(NamedTuple):
     dt: float  #: servo step (s)
 
 
+def secant_rates(q: np.ndarray, period: float) -> np.ndarray:
+    """Secant rates of points one ``period`` (s) apart along the first axis:
+    ``v_i = (q_{i+1} - q_i) / period``, the last row 0 (the last point held); same shape as
+    ``q``. The rate the NC sends with each point (:func:`linear_hold`)."""
+    q = np.asarray(q, dtype=float)
+    v = np.zeros_like(q)
+    v[:-1] = (q[1:] - q[:-1]) / period
+    return v
+
+
 def linear_hold(p: FiveAxisParams, cmd: Commands | None = None, dt: float | None = None) -> HoldSegments:
     """Per-axis ``(q0, v)`` segments of the linear hold between the 1 ms IK points.
 
@@ -474,9 +522,7 @@ def linear_hold(p: FiveAxisParams, cmd: Commands | None = None, dt: float | None
     if m < 1 or abs(ratio - m) > 1e-6 * ratio:
         raise ValueError(f"servo step dt = {dt!r} s does not divide T_ipo = {p.T_ipo!r} s into whole steps")
     q = np.asarray(cmd.q, dtype=float)
-    v = np.zeros_like(q)
-    v[:-1] = (q[1:] - q[:-1]) / p.T_ipo
-    return HoldSegments(np.asarray(cmd.t, dtype=float), JOINTS, q, v, m, dt)
+    return HoldSegments(np.asarray(cmd.t, dtype=float), JOINTS, q, secant_rates(q, p.T_ipo), m, dt)
 
 
 def hold_reference(seg: HoldSegments, k: Any) -> np.ndarray:
