@@ -150,11 +150,14 @@ class Interpreter:
             self.motion_code = code.name
 
     def _offset(self, axis: str) -> float:
-        """Work offset plus tool offset of ``axis`` (mm, deg), cached until a mode changes."""
+        """Work offset plus tool offset of ``axis`` (mm, deg), cached until a mode changes.
+        With G43.4 the work offset only: the position is the tool tip in the work frame and
+        the tool length goes to the kinematics along the tool axis (``Motion.tool_length``)."""
         value = self._offsets.get(axis)
         if value is None:
             work = self.setup.work_offsets.get(self.modes["coordinate_system"], {})
-            value = self._offsets[axis] = float(work.get(axis, 0.0)) + float(self.tool_offset.get(axis, 0.0))
+            tool = 0.0 if self.modes["tool_length"] == "tcp" else float(self.tool_offset.get(axis, 0.0))
+            value = self._offsets[axis] = float(work.get(axis, 0.0)) + tool
         return value
 
     def _scale(self, axis: str) -> float:

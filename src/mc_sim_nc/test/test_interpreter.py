@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -117,6 +118,17 @@ def test_five_axis_tcp_inverse_time_and_aliases(machines):
         run(machines, "fanuc_5axis", "T1 M6\nG43.4 H1\nG2 X10 Y0 I5 F100")
     with pytest.raises(ProgramError, match=r"line 2, column 1: inverse-time feed \(G93\) needs an F word"):
         run(machines, "fanuc_5axis", "G93 G1 X1 F2\nX3\n")
+
+
+def test_tcp_positions_are_the_tool_tip_in_the_work_frame(machines):
+    """G43.4: the work offset applies, the tool length does not (it is Motion.tool_length,
+    for the kinematics); G43 adds it to Z as before."""
+    m = machines["fanuc_5axis"]
+    setup = dataclasses.replace(m.setup, work_offsets={"G54": {"X": 1.0, "Y": 2.0, "Z": 3.0}})
+    blocks = interpret("T1 M6\nG43.4 H1\nG1 X10 Y20 Z30 B5 C6 F500\nG49\nG43 H1\nG1 Z30\n", m.dialect, setup)
+    tcp, plain = moves(blocks)
+    assert tcp.tcp and tcp.end == (11.0, 22.0, 33.0, 5.0, 6.0) and tcp.tool_length == 100.0
+    assert not plain.tcp and plain.end[2] == 133.0
 
 
 def test_rotary_only_feed_is_in_degrees_per_minute(machines):
