@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>mc_sim_core</exec_depend>
+  <exec_depend>mc_sim_process</exec_depend>  <!-- five_axis_path: the frames of the TCP kinematics -->
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -7,6 +7,9 @@
 * :mod:`mc_sim_nc.interpolator` - canonical blocks to set points at the NC period, online
   (:class:`~mc_sim_nc.interpolator.Interpolator`) and offline
   (:func:`~mc_sim_nc.interpolator.interpolate`);
+* :mod:`mc_sim_nc.kinematics` - tool-centre-point control (G43.4) of the five-axis
+  machine: program positions to joints;
+* :mod:`mc_sim_nc.cone_frustum` - the cone-frustum test of paper C as a G-code program;
 * :mod:`mc_sim_nc.docs` - the supported-subset table of docs/programs.md.
 
 Every refused program raises :class:`~mc_sim_nc.errors.ProgramError` (a
