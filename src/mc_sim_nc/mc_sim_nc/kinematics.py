@@ -30,7 +30,9 @@ every array of ``five_axis_path`` and ``nc/setpoints`` do; a part program's B wo
 Units: program positions in mm and deg, joints in m and rad, in the order
 ``five_axis_path.JOINTS`` = x, y, z, b, c. Ticks without G43.4 (``tcp`` False) are
 machine coordinates already (X, Y, Z of the TCP relative to O_R in mm, B', C in deg): only
-the units and the sign of B change.
+the units and the sign of B change. (With G43 the interpreter adds the tool length to Z, a
+spindle gauge-point coordinate; how the machine file references its linear axes is for the
+integration to settle. The cone program runs every move under G43.4.)
 
 Joint velocities (:func:`joint_commands`): the secant of consecutive points,
 ``v_i = (q_{i+1} - q_i) / period`` (``five_axis_path.secant_rates``), the rate the NC sends

@@ -184,3 +184,20 @@ def test_difference_bound_shrinks_with_the_block(p):
     coarse, fine = difference_bound(p, 1.0, 8), difference_bound(p, 0.5, 8)
     assert fine.tcp == pytest.approx(coarse.tcp / 4, rel=1e-3)              # sagitta ~ h^2
     assert np.all(fine.joints[3:] < coarse.joints[3:] / 3.9)
+
+
+def test_online_interpolator_gives_the_same_joints(p, machines):
+    """The online Interpolator (what the nc_program node will step) and the offline path
+    give the same G43.4 set points, hence the same joints, bit for bit."""
+    from mc_sim_nc.interpolator import Interpolator, interpolate
+
+    cfg = machines["fanuc_5axis"].config
+    setup = dataclasses.replace(machines["fanuc_5axis"].setup, start=program_start(p, 5.0))
+    blocks = interpret(cone_frustum_program(p, 5.0), "fanuc_5axis", setup)
+    tr = interpolate(blocks, cfg)
+    ip = Interpolator(blocks, cfg)
+    online = [ip.step() for _ in range(len(tr.t))]
+    assert online[-1].done
+    kin = TcpKinematics.from_params(p)
+    np.testing.assert_array_equal(kin.joints(np.array([s.position for s in online]), [s.tcp for s in online]),
+                                  kin.joints(tr.position, tr.tcp))
