@@ -52,10 +52,13 @@ IDEAL = {
 }
 
 
-def run(tmp: Path, name: str, axes: dict | None = None, stick: float | None = None) -> tuple[Any, Any, Any, np.ndarray]:
+def run(tmp: Path, name: str, axes: dict | None = None, stick: float | None = None,
+        dt: float | None = None) -> tuple[Any, Any, Any, np.ndarray]:
     """A whole built-in run: (scenario, result, evaluation, d_n over the whole run)."""
     data = yaml.safe_load((ROOT / "config" / "scenarios" / f"{name}.yaml").read_text())
     data["machine"] = str(ROOT / "config" / "machines" / "five_axis.yaml")
+    if dt is not None:
+        data["dt"] = dt
     data["process"]["path"] = str(ROOT / "config" / "five_axis" / "cone_frustum.yaml")
     over = dict(data.get("axes") or {}) if axes is None else dict(axes)
     if stick is not None:
@@ -118,16 +121,8 @@ def dt_halving(tmp: Path) -> None:
     """The largest change of d_n over the whole S1 run when dt is halved, twice."""
     out = []
     for dt in (1e-4, 5e-5, 2.5e-5):
-        data = yaml.safe_load((ROOT / "config" / "scenarios" / "five_axis_s1.yaml").read_text())
-        data.update(dt=dt, machine=str(ROOT / "config" / "machines" / "five_axis.yaml"))
-        data["process"]["path"] = str(ROOT / "config" / "five_axis" / "cone_frustum.yaml")
-        path = tmp / f"dt_{dt:g}.yaml"
-        path.write_text(yaml.safe_dump(data))
-        scn = load_scenario(path)
-        res = FiveAxisEngine(scn, compiled=True).run(bag=False)
-        ref = static_deflections(scn.machine.axes)
-        q = np.column_stack([res.signals[f"feed_{a}.position"] - ref[a] for a in AXES])
-        out.append((res.t, ball_bar(scn.process.path, *q.T).d_n))
+        _, res, _, d_n = run(tmp, "five_axis_s1", None, None, dt)
+        out.append((res.t, d_n))
     for (t, a), (_, b), step in ((out[0], out[1], "0.1 -> 0.05 ms"), (out[1], out[2], "0.05 -> 0.025 ms")):
         i = int(np.argmax(np.abs(a - b)))
         print(f"  S1 whole run, dt {step}: largest change of d_n {np.abs(a - b)[i] * 1e6:.3f} um at t = {t[i]:.2f} s, "
