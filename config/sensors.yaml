@@ -45,3 +45,21 @@ profiles:
       lsb: 0.0244140625      # A  [PROP] 12 bit over +-50 A
       full_scale: 50.0       # A  [PROP] ~2 x the 25 A class rating
       sample_rate: 1000.0    # Hz
+  five_axis:                 # paper C five-axis machine, the NC's own signals [PROP]
+    # Feed motor torques = K_T x the drive's current feedback (ideal current loop): the
+    # current chain in N·m. X, Y, Z servo motors: 12 bit over +-10 N·m (about 3 x the
+    # largest torque of the cone frustum) -> lsb 4.88 mN·m, ~2 lsb noise; B, C torque
+    # motors: 12 bit over +-400 N·m -> lsb 0.195 N·m, ~2 lsb noise.
+    feed_x.tau: {cutoff_hz: 300.0, noise_rms: 0.01, lsb: 0.0048828125, full_scale: 10.0, sample_rate: 1000.0}
+    feed_y.tau_1: {cutoff_hz: 300.0, noise_rms: 0.01, lsb: 0.0048828125, full_scale: 10.0, sample_rate: 1000.0}
+    feed_y.tau_2: {cutoff_hz: 300.0, noise_rms: 0.01, lsb: 0.0048828125, full_scale: 10.0, sample_rate: 1000.0}
+    feed_z.tau_1: {cutoff_hz: 300.0, noise_rms: 0.01, lsb: 0.0048828125, full_scale: 10.0, sample_rate: 1000.0}
+    feed_z.tau_2: {cutoff_hz: 300.0, noise_rms: 0.01, lsb: 0.0048828125, full_scale: 10.0, sample_rate: 1000.0}
+    feed_b.tau: {cutoff_hz: 300.0, noise_rms: 0.4, lsb: 0.1953125, full_scale: 400.0, sample_rate: 1000.0}
+    feed_c.tau: {cutoff_hz: 300.0, noise_rms: 0.4, lsb: 0.1953125, full_scale: 400.0, sample_rate: 1000.0}
+    # Motor encoders of the screw axes: 2^20 counts per revolution, quantisation only.
+    feed_x.theta_m: {lsb: 5.992112452678286e-06, sample_rate: 1000.0}
+    feed_y.theta_m1: {lsb: 5.992112452678286e-06, sample_rate: 1000.0}
+    feed_y.theta_m2: {lsb: 5.992112452678286e-06, sample_rate: 1000.0}
+    feed_z.theta_m1: {lsb: 5.992112452678286e-06, sample_rate: 1000.0}
+    feed_z.theta_m2: {lsb: 5.992112452678286e-06, sample_rate: 1000.0}

@@ -176,6 +176,7 @@ register(MachineKind(
         "motor_per_spindle": "mc_sim_bringup.machines.five_axis:no_spindle_ratio",
         "describe": "mc_sim_bringup.machines.five_axis:describe_five_axis",
         "figures": "mc_sim_diag.five_axis_plots:build_five_axis_figures",
+        "dataset": "mc_sim_bringup.dataset.fiveaxis:FIVE_AXIS",
     },
     scenario_keys=("axes",)))
 

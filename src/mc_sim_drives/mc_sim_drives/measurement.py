@@ -52,8 +52,15 @@ from mc_sim_core.params import from_mapping, param
 
 # Channels with a sensor model, in seed order (channel c uses seed + c).
 CHANNELS: tuple[str, ...] = ("spindle.I_A", "feed_x.I_MF")
-#: Every channel that can carry a sensor model, in seed order (the MC5's two first).
-SEED_ORDER: tuple[str, ...] = (*CHANNELS, "feed_y.I_MF", "feed_z.I_MF", "spindle.I_S")
+#: The five-axis machine's measured channels (paper C): the feed motors' torques (an ideal
+#: current loop: torque = K_T times the measured current, so the current sensor's chain in
+#: N·m) and the screw axes' motor encoders (quantisation only: ``lsb`` in rad)
+FIVE_AXIS_CHANNELS: tuple[str, ...] = ("feed_x.tau", "feed_y.tau_1", "feed_y.tau_2", "feed_z.tau_1", "feed_z.tau_2",
+                                       "feed_b.tau", "feed_c.tau", "feed_x.theta_m", "feed_y.theta_m1",
+                                       "feed_y.theta_m2", "feed_z.theta_m1", "feed_z.theta_m2")
+#: Every channel that can carry a sensor model, in seed order (the MC5's two first; new
+#: channels are appended, so that the seeds of the others stay).
+SEED_ORDER: tuple[str, ...] = (*CHANNELS, "feed_y.I_MF", "feed_z.I_MF", "spindle.I_S", *FIVE_AXIS_CHANNELS)
 
 
 @dataclass(frozen=True)

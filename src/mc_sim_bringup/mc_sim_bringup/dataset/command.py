@@ -18,8 +18,8 @@ from mc_sim_bringup.dataset.running import generate
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     """The options of ``mc-sim dataset`` / ``python -m mc_sim_bringup.dataset``."""
     ap.add_argument("--machine", default="mc5", help="machine kind whose generator draws the runs: mc5 (milling, "
-                    "tool breakage; the default) or lathe (turning, insert fracture); any registered kind with a "
-                    "data-set generator")
+                    "tool breakage; the default), lathe (turning, insert fracture) or five_axis (feed-drive axis "
+                    "faults); any registered kind with a data-set generator")
     ap.add_argument("--n", type=int, default=20, help="number of runs (default 20; half healthy, half broken)")
     ap.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     ap.add_argument("--out", type=Path, default=Path("runs/dataset"), help="output directory (default runs/dataset)")
@@ -30,12 +30,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="run on Dask distributed, one task per run: a running scheduler, or a LocalCluster of N "
                     "worker processes on loopback; --out must be shared by every worker (same absolute path)")
     ap.add_argument("--config", type=Path, help="YAML with the generator's section: 'dataset:' (mc5, e.g. "
-                    "config/diagnosis.yaml) or 'lathe_dataset:' (lathe)")
+                    "config/diagnosis.yaml), 'lathe_dataset:' (lathe) or 'five_axis_dataset:' (five_axis)")
     ap.add_argument("--base", type=Path, help="base scenario (default config/scenarios/example2.yaml; lathe: "
-                    "lathe_b8.yaml)")
+                    "lathe_b8.yaml; five_axis: five_axis_s1_matched.yaml)")
     ap.add_argument("--sensors", type=Path, help="sensor file (default config/sensors.yaml)")
-    ap.add_argument("--profile", help="sensor profile in the sensor file (default: 'default', lathe: 'lathe'; "
-                    "'noise-free' for none)")
+    ap.add_argument("--profile", help="sensor profile in the sensor file (default: 'default', lathe: 'lathe', "
+                    "five_axis: 'five_axis'; 'noise-free' for none)")
     ap.add_argument("--overwrite", action="store_true", help="start over: forget the runs in --out (also one made "
                     "with other options) and replace their bags; without it the same command resumes an "
                     "interrupted data set, skipping its complete runs")
@@ -88,7 +88,7 @@ def with_test_fraction(cfg: DatasetConfig, value: float, source: str = "--test-f
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``dataset`` to an ``argparse`` sub-parser set (as ``mc-sim dataset``)."""
     p = subparsers.add_parser("dataset", help="generate a labelled fault data set (runs, labels, bags): MC5 tool breakage, "
-                              "or --machine lathe: insert fracture",
+                              "--machine lathe: insert fracture, --machine five_axis: axis faults",
                               description=_package_doc())
     add_arguments(p)
     p.set_defaults(fn=cmd_dataset)

@@ -48,8 +48,11 @@ from mc_sim_process.timeline import Timeline, to_parameter
 from mc_sim_bringup.graph import add_recorder, fields_of
 from mc_sim_bringup.scenario import Machine, Scenario, finish_scenario, resolve_ref
 
-#: the machine measures no motor current (ideal current loops): no current sensors
-MEASURED: tuple[str, ...] = ()
+#: the channels a scenario's ``sensors`` profile may model (the engines apply it; the node
+#: graph has no sensor model and refuses a noisy profile): the feed motors' torques (ideal
+#: current loops, so the torque is the measured current times K_T) and the screw axes'
+#: motor encoders; without ``sensors`` they are the true values, bit for bit
+from mc_sim_drives.measurement import FIVE_AXIS_CHANNELS as MEASURED  # noqa: E402
 #: path parameters a scenario may not set: they are its comm_step and dt
 RUN_KEYS = ("T_ipo", "dt_servo")
 #: participant -> the topic it publishes last in every tick (watched by sim_clock)
@@ -155,8 +158,11 @@ def no_spindle_ratio(params: Any) -> float:
 def five_axis_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | None, timeout: float,
                          real_time_factor: float, autostart: bool, diagnosis: bool) -> dict[str, dict[str, Any]]:
     """The five-axis graph: nc_program (the path), feed_axes (x, y, z, b, c), sim_clock."""
-    if diagnosis:
-        raise ConfigError(scn.source, "diagnosis", "the five-axis machine has no tool diagnosis (no cutting process)")
+    noisy = [ch for ch, sp in scn.sensors.items() if not sp.is_noise_free]
+    if noisy:
+        raise ConfigError(scn.source, "sensors", f"the five-axis node graph has no sensor model (channels "
+                          f"{', '.join(noisy)}): run this scenario with --engine direct or lockstep, or without "
+                          "sensors")
     p = scn.process.path
     program = PathProgram(p)
     feed: dict[str, Any] = {**common, "axes": list(FIVE_AXIS_JOINTS),
