@@ -88,6 +88,25 @@ CHANNELS: dict[str, Channel] = {c.name: c for c in (
     Channel("spindle.omega_S", "rad/s", "spindle/joint_states", "velocity[1]", "lathe spindle speed from the encoder"),
     Channel("nc.d", "m", "nc/cut", "vector.x", "NC depth-of-cut set point (<= 0: tool out of the workpiece)"),
     Channel("nc.f", "m/rev", "nc/cut", "vector.y", "NC feed set point per revolution"),
+    # five-axis machine (paper C): commands, motor torques (current feedback), motor encoders
+    *(Channel(f"nc.{a}_set", "rad" if a in "bc" else "m", "nc/setpoints", f"position[{i}]",
+              f"NC {a} position set point (IK of the path)") for i, a in enumerate("xyzbc")),
+    *(Channel(f"nc.{a}_rate", "rad/s" if a in "bc" else "m/s", "nc/setpoints", f"velocity[{i}]",
+              f"NC {a} set-point rate (secant to the next IK point)") for i, a in enumerate("xyzbc")),
+    Channel("feed_x.tau", "N·m", "feed/x/joint_states", "effort[0]", "X motor torque (current feedback)"),
+    Channel("feed_x.theta_m", "rad", "feed/x/joint_states", "position[0]", "X motor encoder angle"),
+    *(Channel(f"feed_{a}.tau_{j}", "N·m", f"feed/{a}/joint_states", f"effort[{j - 1}]",
+              f"{a.upper()} twin motor {j} torque (current feedback)") for a in "yz" for j in (1, 2)),
+    *(Channel(f"feed_{a}.theta_m{j}", "rad", f"feed/{a}/joint_states", f"position[{j - 1}]",
+              f"{a.upper()} twin motor {j} encoder angle") for a in "yz" for j in (1, 2)),
+    *(Channel(f"feed_{a}.tau", "N·m", f"feed/{a}/joint_states", "effort[0]", f"{a.upper()} torque motor torque")
+      for a in "bc"),
+    *(Channel(f"feed_{a}.position", "rad", f"feed/{a}/joint_states", "position[0]",
+              f"{a.upper()} table angle (direct-drive encoder)") for a in "bc"),
+    # the table's linear scales: a declared option (a semi-closed loop has none on its servo)
+    Channel("feed_x.position", "m", "feed/x/joint_states", "position[1]", "X table position (linear scale, option)"),
+    *(Channel(f"feed_{a}.position", "m", f"feed/{a}/joint_states", "position[2]",
+              f"{a.upper()} driven part's centre (linear scale, option)") for a in "yz"),
 )}
 
 #: built-in detectors by their ``detector_kind`` names
@@ -95,6 +114,10 @@ BUILTIN: dict[str, str] = {
     "tooth_breakage": "mc_sim_diag.breakage:BreakageDetector",
     "insert_fracture": "mc_sim_diag.fracture:FractureDetector",
     "revolution_step": "mc_sim_diag.baseline:RevolutionStepDetector",
+    "lost_motion": "mc_sim_diag.feed_drives:LostMotionDetector",
+    "lost_motion_threshold": "mc_sim_diag.feed_drives:LostMotionThreshold",
+    "twin_asymmetry": "mc_sim_diag.feed_drives:TwinAsymmetryDetector",
+    "twin_torque_threshold": "mc_sim_diag.feed_drives:TwinTorqueThreshold",
 }
 
 
@@ -122,6 +145,8 @@ class Alarm:
             1), None if the detector names none.
         channel: signal or check that decided (e.g. ``spindle.I_A``, ``step``).
         t_onset: the detector's own estimate of the fault onset, s, or None.
+        axis: suspected feed axis (five-axis machine: ``x`` .. ``c``), or None.
+        side: suspected side of a twin drive (1 or 2), or None.
     """
 
     t: float
@@ -129,6 +154,8 @@ class Alarm:
     tooth: int | None = None
     channel: str = ""
     t_onset: float | None = None
+    axis: str | None = None
+    side: int | None = None
 
 
 @dataclass(frozen=True)

@@ -88,15 +88,16 @@ class FiveAxisDatasetConfig:
     fault_fraction: float = param("-", "fraction of runs with an axis fault", ge=0, le=1, default=0.5)
     cone_share: float = param("-", "share of the runs that are the cone-frustum test itself (the rest: random "
                               "cones)", ge=0, le=1, default=0.25)
-    R_min_mm: float = param("mm", "smallest TCP radius of a random cone", ge=10, le=200, default=30.0)
-    R_max_mm: float = param("mm", "largest TCP radius of a random cone", ge=10, le=200, default=70.0)
+    R_min_mm: float = param("mm", "smallest TCP radius of a random cone", ge=10, le=200, default=20.0)
+    R_max_mm: float = param("mm", "largest TCP radius of a random cone", ge=10, le=200, default=60.0)
     alpha_min_deg: float = param("deg", "smallest inclination of a random cone (beta = 15 deg: kept away from it, "
                                  "the IK's b = 0 singularity)", ge=0, le=14, default=2.0)
     alpha_max_deg: float = param("deg", "largest inclination of a random cone", ge=0, le=14, default=12.0)
-    F_min_mm_min: float = param("mm/min", "lowest feed of a random cone", ge=60, le=6000, default=300.0)
-    F_max_mm_min: float = param("mm/min", "highest feed of a random cone", ge=60, le=6000, default=1200.0)
-    n_rev_min: float = param("-", "fewest revolutions of a random cone", gt=0, le=20, default=1.0)
-    n_rev_max: float = param("-", "most revolutions of a random cone", gt=0, le=20, default=1.5)
+    F_min_mm_min: float = param("mm/min", "lowest feed of a random cone", ge=60, le=6000, default=600.0)
+    F_max_mm_min: float = param("mm/min", "highest feed of a random cone", ge=60, le=6000, default=2400.0)
+    n_rev_min: float = param("-", "fewest revolutions of a random cone (two or more: every reversal repeats, which the "
+                        "learned references need)", gt=0, le=20, default=2.0)
+    n_rev_max: float = param("-", "most revolutions of a random cone", gt=0, le=20, default=3.0)
     tail_s: float = param("s", "simulated time after the path's end", ge=0, le=10, default=0.5)
     onset_min_s: float = param("s", "earliest fault onset", ge=0, le=600, default=2.0)
     onset_margin_s: float = param("s", "no onset in the last this of a run", ge=0, le=600, default=3.0)
