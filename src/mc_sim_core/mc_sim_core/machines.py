@@ -45,7 +45,10 @@ class MachineKind:
     - ``describe(scn) -> str``: one phrase for ``mc-sim check``;
     - ``figures(data, window, zoom) -> {key: Figure}``, with ``figure_signals`` required;
     - optional, ``dataset``: a :class:`mc_sim_bringup.dataset.kinds.DatasetKind`, the
-      kind's generator of ``mc-sim dataset --machine`` (a kind without one has no data set).
+      kind's generator of ``mc-sim dataset --machine`` (a kind without one has no data set);
+    - optional, ``score(root, doc, rows, cls, params, detector, dest, *, figs, split, quiet)
+      -> report``: the kind's own scoring of ``mc-sim score`` (without it: the milling /
+      turning scoring of :mod:`mc_sim_diag.scoring`).
     """
 
     name: str  #: the kind: ``Machine.kind``, the bag's ``mc_sim.kind``
@@ -177,6 +180,7 @@ register(MachineKind(
         "describe": "mc_sim_bringup.machines.five_axis:describe_five_axis",
         "figures": "mc_sim_diag.five_axis_plots:build_five_axis_figures",
         "dataset": "mc_sim_bringup.dataset.fiveaxis:FIVE_AXIS",
+        "score": "mc_sim_diag.axis_scoring:score_dataset",
     },
     scenario_keys=("axes",)))
 

@@ -782,6 +782,8 @@ def score_dataset(dataset: str | Path, detector: str | None = None, config: str 
     params = without_latch(params_from_file(cls, config))
     dest = Path(out) if out is not None else default_out(root, detector, split)
     check_out(dest, overwrite)
+    if "score" in kind.hooks:  # a kind with its own scoring (five-axis feed drives)
+        return kind.hook("score")(root, doc, rows, cls, params, detector, dest, figs=figs, split=split, quiet=quiet)
     results = [score_run(cls, params, root, row, detector, snr=kind.truth_teeth)
                for row in progress(rows, desc="score", unit="run", quiet=quiet)]
     name = detector if detector.rpartition(":")[0].endswith(".py") else class_name(cls)
@@ -812,6 +814,9 @@ def cmd_score(args: argparse.Namespace) -> int:
                         split=args.split, quiet=args.quiet, overwrite=args.overwrite)
     s = rep["summary"]
     dest = args.out if args.out is not None else default_out(args.dataset, detector, args.split)
+    if "headline" in rep:  # a kind's own report (five-axis)
+        print(f"{rep['headline']}; report in {dest}/report.md ({time.perf_counter() - t0:.1f} s)")
+        return 0
     which = "" if args.split == "all" else f" (split {args.split}: {s['runs']} runs)"
     print(f"{rep['detector']}{which}: {s['detected_within_1_rev']}/{s['broken']} detected within 1 revolution, "
           f"{s['false_alarms']} false alarms in {s['cutting_h']:.4f} h of cutting "
@@ -827,7 +832,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--dataset", type=Path, required=True, help="data set directory (labels.json, bags/)")
     p.add_argument("--detector",
                    help="default: the data set's own (labels.json: tooth_breakage for mc5 sets, insert_fracture for "
-                   "lathe sets); module:Class, path/to/file.py:Class or a built-in name: "
+                   "lathe sets, lost_motion for five_axis sets); module:Class, path/to/file.py:Class or a built-in name: "
                    + "; ".join(f"{k} ({v})" for k, v in BUILTIN.items()))
     p.add_argument("--config", type=Path, help="YAML file with the detector's section (e.g. config/diagnosis.yaml; "
                    "default: the detector's defaults)")
