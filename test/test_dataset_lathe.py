@@ -159,10 +159,17 @@ def test_score_uses_the_lathe_detector_and_export_reads_the_set(lathe_set, tmp_p
 
 
 def test_unknown_or_datasetless_machine_kinds_are_refused(tmp_path, capsys):
+    import toy_machine
+    from mc_sim_core.machines import register, unregister
+
     base = ["dataset", "--n", "1", "--out", str(tmp_path / "x"), "--quiet"]
-    assert cli_main([*base, "--machine", "five_axis"]) == 2
+    register(toy_machine.KIND)  # a plugin kind without a data-set generator
+    try:
+        assert cli_main([*base, "--machine", "toy"]) == 2
+    finally:
+        unregister("toy")
     err = capsys.readouterr().err
-    assert "--machine: machine kind 'five_axis' has no data-set generator; kinds with one: mc5, lathe" in err, err
+    assert "--machine: machine kind 'toy' has no data-set generator; kinds with one: mc5, lathe, five_axis" in err, err
     assert cli_main([*base, "--machine", "shaper"]) == 2
     assert "unknown machine kind 'shaper'" in capsys.readouterr().err
     cfg = tmp_path / "bad.yaml"

@@ -10,7 +10,8 @@ channels the detector asks for (:data:`mc_sim_diag.detector.CHANNELS`: currents,
 set points; never forces or ground truth), joins the samples of one stamp and feeds them to
 the detector (the same code as offline). Publishes ``/diagnostics``
 (diagnostic_msgs/DiagnosticArray, one status per monitored tool: OK / WARN / ERROR with
-key-values) on every change and once per ``status_period`` s of sim time, and
+key-values; a feed-drive detector with per-axis ``statuses``: one status per axis,
+``mc_sim/axis/<a>``) on every change and once per ``status_period`` s of sim time, and
 ``diagnosis/events`` (diagnostic_msgs/DiagnosticStatus) once per detection. Parameters:
 ``detector_class``, ``detector_kind``, ``z`` and ``gear_ratio`` (for detectors that need them:
 required, no default), ``tool_name``, ``status_period``, ``detector.*`` (the detector's
@@ -45,7 +46,9 @@ class ToolDiagnosisNode(Node):
         super().__init__(kwargs.pop("node_name", "tool_diagnosis"), parameter_overrides=overrides, **kwargs)
         pin_use_sim_time(self)
         declare(self, "detector_kind", "tooth_breakage", "built-in detector when `detector_class` is empty: "
-                "tooth_breakage (milling), insert_fracture (turning) or revolution_step (milling baseline)")
+                "tooth_breakage (milling), insert_fracture (turning), revolution_step (milling baseline), "
+                "lost_motion, twin_asymmetry (five-axis feed drives; one status per axis) or their baselines "
+                "lost_motion_threshold, twin_torque_threshold")
         declare(self, "detector_class", "", "detector class, module:Class (importable) or path/to/file.py:Class, "
                 "implementing mc_sim_diag.detector.Detector; empty: detector_kind")
         self.kind = self.get_parameter("detector_kind").value
@@ -182,15 +185,28 @@ class ToolDiagnosisNode(Node):
         msg.values = [KeyValue(key=k, value=v) for k, v in st.key_values()]
         return msg
 
+    def _axis_statuses(self) -> list[DiagnosticStatus]:
+        """One status per monitored axis (``mc_sim/axis/<a>``) of a detector with ``statuses``."""
+        hw = self.get_namespace().strip("/") or "machine"
+        out = []
+        for axis, st in self.detector.statuses.items():
+            msg = DiagnosticStatus(level=LEVELS[st.level], name=f"mc_sim/axis/{axis}", message=st.message,
+                                   hardware_id=hw)
+            msg.values = [KeyValue(key=k, value=v) for k, v in st.key_values()]
+            out.append(msg)
+        return out
+
     def _publish_status(self, t_ns: int) -> None:
-        level = self.detector.status.level
+        per_axis = hasattr(self.detector, "statuses")
+        level = (tuple(st.level for st in self.detector.statuses.values()) if per_axis
+                 else self.detector.status.level)
         if level == self._last_level and t_ns < self._next_status:
             return
         self._last_level = level
         self._next_status = t_ns + self.period_ns
         arr = DiagnosticArray()
         set_stamp(arr, t_ns)
-        arr.status = [self._status(t_ns)]
+        arr.status = self._axis_statuses() if per_axis else [self._status(t_ns)]
         self.pub_diag.publish(arr)
 
 

@@ -16,7 +16,8 @@ models (:mod:`mc_sim_drives.ballscrew_axis`, ``twin_drive_axis``, ``direct_drive
 * the node graph: ``nc_program`` playing the path (``program: cone_frustum``),
   ``feed_axes`` hosting the five axes, each with its model and starting in static
   equilibrium at the first IK point, with the scenario's faults (its ``timeline``
-  parameter) and their ground-truth events, sim_clock and the recorder; no spindle drive (the
+  parameter) and their ground-truth events, sim_clock and the recorder; with diagnosis
+  the ``tool_diagnosis`` node running the feed drives' ``lost_motion`` detector; no spindle drive (the
   spindle turns at its nominal speed, spec C.8) and no cutting process (forces are
   negligible in paper C and not coupled, spec C.2);
 * the evaluation of a run (:func:`evaluate`): forward kinematics of the actual axis
@@ -180,9 +181,11 @@ def five_axis_parameters(scn: Scenario, common: dict[str, Any], *, bag: Path | N
                       "timeout": timeout, "real_time_factor": real_time_factor, "autostart": autostart,
                       "lockstep_qos": common["lockstep_qos"]},
     }
+    if diagnosis:  # the feed drives' lost-motion detector (detector_kind twin_asymmetry: the twin drives)
+        out["tool_diagnosis"] = {"use_sim_time": True, "detector_kind": "lost_motion"}
     if bag is not None:
-        add_recorder(scn, out, bag, [tp.name for tp in FIVE_AXIS_TOPICS] + [EVENTS_TOPIC, "/clock"],
-                     common["share_clock"])
+        add_recorder(scn, out, bag, [tp.name for tp in FIVE_AXIS_TOPICS] + [EVENTS_TOPIC, "/clock"]
+                     + (["/diagnostics"] if diagnosis else []), common["share_clock"])
     return out
 
 
