@@ -205,9 +205,9 @@ def test_feed_detectors_see_what_they_are_for():
     from 15 s): the twin detector names Y side 2 within one block of steady motion after the
     damage and nothing before; on the healthy original setting (five_axis_s1_matched) no
     detector but the fixed-threshold lost-motion baseline alarms. The lost-motion detector sees
-    X and Y reverse only once in each direction on this 1.1-revolution path, so it learns
-    them and decides only on Z's third reversal (no alarm): its reference needs a repeated
-    path (the data set's random cones run 2-3 revolutions)."""
+    each axis reverse only once in each direction on this 1.1-revolution path (Z's first, at
+    0.72 s, is inside the start's min_hold_s), so it learns them all and decides nothing:
+    its reference needs a repeated path (the data set's random cones run 2-3 revolutions)."""
     from mc_sim_bringup.engines.five_axis import FiveAxisEngine
     from mc_sim_bringup.scenario import load_scenario
     from mc_sim_diag.detector import MachineInfo, load_detector_class
@@ -228,7 +228,7 @@ def test_feed_detectors_see_what_they_are_for():
     d = load_detector_class("lost_motion").create(None, MachineInfo())
     d.update_block(t, {k: sig[k] for k in d.requires})
     decided = [e for e in d.events if not np.isnan(e["score"])]
-    assert [e["axis"] for e in decided] == ["z"] and d.alarms() == []
+    assert decided == [] and len(d.events) >= 5 and d.alarms() == []
     d = load_detector_class("twin_asymmetry").create(None, MachineInfo())
     d.update_block(t, {k: sig[k] for k in d.requires})
     first = d.alarms()[0]

@@ -49,9 +49,12 @@ def run(faults=None):
 
 
 def lathe_sample(i: int) -> dict:
+    """A steady sample of every machine's channels (the five-axis axes moving at constant
+    rates with equal twin torques: nothing for a feed-drive detector to flag)."""
     return {"spindle.I_S": 5.0, "spindle.omega_S": 50.0, "nc.omega_M_set": 100.0, "nc.d": 1e-3, "nc.f": 2e-4,
             "spindle.phi_SH": 0.05 * i, "spindle.I_A": 5.0, "feed_x.I_MF": 1.0, "nc.v_set": 0.01,
-            "spindle.omega_SH": 50.0}
+            "spindle.omega_SH": 50.0, **{f"nc.{a}_rate": 0.01 for a in "xyz"}, "feed_x.tau": 1.0,
+            **{f"feed_{a}.tau_{j}": 0.8 for a in "yz" for j in (1, 2)}}
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=lambda s: s.rpartition(":")[2])
