@@ -5,20 +5,27 @@ servo) and never ground truth. Pure numpy / Python, no rclpy; detectors of the i
 of :mod:`mc_sim_diag.detector`, one status per monitored axis (:attr:`statuses`).
 
 **Lost motion at reversals** (:class:`LostMotionDetector`, built-in ``lost_motion``). At a
-commanded reversal of a screw axis (the sign of the set-point rate ``nc.<a>_rate`` flips)
-the motor torque switches from the friction of one direction to the other's. With
-mechanical backlash the motor first turns through the gap against its own friction only
-and takes up the table later (docs/five_axis.md, Faults: 1.1 N·m of difference after an X
-reversal with 20 um while the encoder barely moves), so the switch is late. Per reversal
-the detector takes the sign-normalised torque change ``d(s) = sgn(v_new) (tau(t_r + s) -
-tau_pre)`` (``tau_pre``: the mean over the ``pre_s`` before the reversal; on a twin drive
-the sum of both motors' torques) over ``window_s``, its settled value ``d_inf`` (the mean
-over the window's last ``settle_s``) and the **switch lag** ``L = sum over s < window_s -
-settle_s of (1 - d(s) / d_inf) dt`` (s): the area the switch is missing against an
-instantaneous one. The first ``learn`` reversals of each axis and direction are the
-healthy **reference** (learned online, their mean ``L_ref``); every later reversal decides
-with the score ``|L - L_ref| / lag_threshold_s``. A decision is made at the end of the
-window (``window_s`` after the reversal); the alarm names the axis (and no side).
+commanded reversal of a screw axis (the sign of the set-point rate ``nc.<a>_rate`` flips,
+after at least ``min_hold_s`` in the other direction) the motor torque switches from the
+friction of one direction to the other's. With mechanical backlash the motor first turns
+through the gap against its own friction only and takes up the table later
+(docs/five_axis.md, Faults: 1.1 N·m of difference after an X reversal with 20 um while the
+encoder barely moves), so the switch is late. Per reversal the detector takes the
+sign-normalised torque change ``d(s) = sgn(v_new) (tau(t_r + s) - tau_pre)`` (``tau_pre``:
+the mean over the ``pre_s`` before the reversal; on a twin drive the sum of both motors'
+torques) over ``window_s``, its settled value ``d_inf`` (the mean over the window's last
+``settle_s``) and the **lost motion** ``L = sum over s < window_s - settle_s of (1 - d(s) /
+d_inf) |v_set(s)| dt`` (m): the commanded travel the torque switch is missing against an
+instantaneous one. The first ``learn`` reversals of each axis and direction are the healthy
+**reference**, learned online: their torque traces ``d`` in means over bins of ``bin_s`` (a
+path repeated, as a part program is, reverses each axis with the same speed profile every
+revolution, while different reversals of one path differ by far more than a fault changes
+one). Every later reversal of that axis and direction decides with the score ``max
+|d_bin - d_ref,bin| / trace_threshold``: lost motion delays the switch (``L`` grows), a
+friction or compensator change shifts its levels, a damaged twin side changes both; ``L``
+and the reference's are reported with each decision. A decision is made at the end of the
+window (``window_s`` after the reversal; none when the path stops inside it); the alarm
+names the axis (and no side).
 
 **Twin-drive asymmetry** (:class:`TwinAsymmetryDetector`, built-in ``twin_asymmetry``).
 In steady motion the twin motors of a healthy Y or Z share the load equally, so ``r =
@@ -129,8 +136,7 @@ class _AxisDetector(DetectorMixin):
 
     def _decide(self, t: float, axis: str, score: float, side: int | None, channel: str, what: str,
                 values: dict) -> Alarm | None:
-        self._score = score if not math.isnan(self._score) else score
-        self._score = max(self._score, score)
+        self._score = score if math.isnan(self._score) else max(self._score, score)  # the sample's largest
         level = ERROR if score >= 1.0 else WARN if score >= WARN_SHARE else OK
         self._axis_status[axis] = DetectorStatus(level, what, {"score": score, **values})
         if score >= 1.0:
@@ -159,10 +165,10 @@ class LostMotionParams:
                               "path's start)", ge=0, le=60, default=1.0)
     learn: int = param("-", "reversals per axis and direction learned as the healthy reference", ge=1, le=20,
                        default=1, kind=int)
-    lag_threshold: float = param("m", "alarm when the lost motion departs this far from the reference (plus "
-                                 "rel_tol of it)", gt=0, le=1e-3, default=5e-6)
-    rel_tol: float = param("-", "share of the reference's magnitude added to lag_threshold", ge=0, le=1,
-                           default=0.1)
+    bin_s: float = param("s", "the torque trace is compared in means over bins of this", gt=0, le=0.1,
+                         default=0.01)
+    trace_threshold: float = param("N·m", "alarm when a bin of the torque trace departs this far from the "
+                                   "reference trace", gt=0, le=100, default=0.3)
     input_noise: float = _noise_fields()["input_noise"]
     noise_seed: int = _noise_fields()["noise_seed"]
 
@@ -200,7 +206,8 @@ class LostMotionDetector(_AxisDetector):
         self._since = {a: math.inf for a in self.axes}  # time of the last direction change
         self._hist = {a: deque(maxlen=self._n_pre) for a in self.axes}
         self._open: dict[str, _Reversal | None] = {a: None for a in self.axes}
-        self._ref: dict[tuple[str, float], list[float]] = {}
+        self._n_bin = max(1, int(round(p.bin_s * self.rate))) if hasattr(p, "bin_s") else 1
+        self._ref: dict[tuple[str, float], list[tuple[float, np.ndarray]]] = {}
         self.events: list[dict] = []
 
     def lag(self, d: list[float], v: list[float]) -> tuple[float, float]:
@@ -214,19 +221,22 @@ class LostMotionDetector(_AxisDetector):
         n = arr.size - self._n_set
         return float(np.sum((1.0 - arr[:n] / settled) * np.abs(np.asarray(v[:n])))) / self.rate, settled
 
-    def _reference(self, axis: str, sign: float, lag: float) -> float | None:
-        """The reference lag once learned (else learn this one and return None)."""
-        refs = self._ref.setdefault((axis, sign), [])
-        if len(refs) < self.p.learn:
-            refs.append(lag)
-            return None
-        return float(np.mean(refs))
+    def trace(self, d: list[float]) -> np.ndarray:
+        """The window's sign-normalised torque change in means over bins of ``bin_s``."""
+        arr = np.asarray(d)
+        nb = arr.size // self._n_bin
+        return arr[:nb * self._n_bin].reshape(nb, self._n_bin).mean(axis=1)
 
-    def _score_of(self, axis: str, sign: float, lag: float) -> tuple[float, float | None]:
-        ref = self._reference(axis, sign, lag)
-        if ref is None:
-            return math.nan, None
-        return abs(lag - ref) / (self.p.lag_threshold + self.p.rel_tol * abs(ref)), ref
+    def _score_of(self, axis: str, sign: float, lag: float, d: list[float]) -> tuple[float, float | None, float]:
+        """(score, reference lost motion, largest departure of the trace N·m); NaN score
+        while the reference of this axis and direction is being learned."""
+        refs = self._ref.setdefault((axis, sign), [])
+        tr = self.trace(d)
+        if len(refs) < self.p.learn:
+            refs.append((lag, tr))
+            return math.nan, None, math.nan
+        dev = float(np.max(np.abs(tr - np.mean([r[1] for r in refs], axis=0))))
+        return dev / self.p.trace_threshold, float(np.mean([r[0] for r in refs])), dev
 
     def update(self, t: float, sample: Mapping[str, float]) -> Alarm | None:
         sample = self._noise.apply(sample)
@@ -261,15 +271,16 @@ class LostMotionDetector(_AxisDetector):
         lag, settled = self.lag(rev.d, rev.v)
         if rev.stopped or not abs(settled) >= self.p.min_switch or math.isnan(lag):
             return None
-        score, ref = self._score_of(axis, rev.sign, lag)
+        score, ref, dev = self._score_of(axis, rev.sign, lag, rev.d)
         self.events.append({"t": t, "t_reversal": rev.t, "axis": axis, "sign": rev.sign, "lost_m": lag,
-                            "settled": settled, "reference_m": ref, "score": score})
+                            "settled": settled, "reference_m": ref, "deviation": dev, "score": score})
         if math.isnan(score):
             self._axis_status[axis] = DetectorStatus(OK, f"learned the reversal at {rev.t:.3f} s", {"lost_m": lag})
             return None
-        return self._decide(t, axis, score, None, SCREW_AXES[axis][0], f"reversal at {rev.t:.3f} s: lost motion "
-                            f"{lag * 1e6:.2f} um (reference {ref * 1e6:.2f} um)",
-                            {"lost_m": lag, "reference_m": ref, "t_reversal": rev.t})
+        what = (f"reversal at {rev.t:.3f} s: lost motion {lag * 1e6:.2f} um (reference {ref * 1e6:.2f} um)"
+                + ("" if math.isnan(dev) else f", torque trace {dev:.3f} N·m off the reference"))
+        return self._decide(t, axis, score, None, SCREW_AXES[axis][0], what,
+                            {"lost_m": lag, "reference_m": ref, "deviation": dev, "t_reversal": rev.t})
 
 
 @dataclass(frozen=True)
@@ -302,8 +313,8 @@ class LostMotionThreshold(LostMotionDetector):
         self._init(params or LostMotionThresholdParams(), tuple(SCREW_AXES),
                    tuple(c for cs in SCREW_AXES.values() for c in cs))
 
-    def _score_of(self, axis: str, sign: float, lag: float) -> tuple[float, float | None]:
-        return abs(lag) / self.p.lag_limit, self.p.lag_limit
+    def _score_of(self, axis: str, sign: float, lag: float, d: list[float]) -> tuple[float, float | None, float]:
+        return abs(lag) / self.p.lag_limit, self.p.lag_limit, math.nan
 
 
 # ---------------------------------------------------------------------------------------
