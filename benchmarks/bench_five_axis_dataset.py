@@ -100,7 +100,7 @@ def main() -> int:
             print(f"  {k['fault']} | {k['runs']} | {k['detected']} | {'n/a' if d is None else f'{d:.2f}'} | "
                   f"{k['axis_correct']}/{k['axis_named']} | {k['side_correct']}/{k['side_named']} | "
                   f"{k['magnitude_range'][0]:.3g}-{k['magnitude_range'][1]:.3g} {k['unit']} | "
-                  f"{'not reached' if m90 is None else format(m90, '.3g') + ' ' + k['unit']}")
+                  f"{'not reached' if m90 is None else format(m90, '.3g') + ' ' + k['unit'] + ' (' + str(k['magnitude_90_runs']) + ' runs)'}")
         roc = ", ".join(f"λ={x['lambda']:g}: TPR {x['tpr']:.2f} FPR {x['fpr']:.2f}" for x in rep["roc"]
                         if x["lambda"] in (0.5, 1.0, 2.0) and x["tpr"] is not None and x["fpr"] is not None)
         print(f"  ROC {roc}")

@@ -174,7 +174,7 @@ def format_summary(res: RunResult, engine: str = "direct engine") -> str:
 def alarm_lines(detector, end_s: float) -> list[str]:
     """What the tool_diagnosis node's detector found (``mc-sim run --diagnosis`` in one
     process): its first alarm (time, tooth, or the insert of a turning tool, when it names
-    one; deciding channel)
+    one; the axis and side of a feed-drive detector; deciding channel)
     and the number of alarms, or "no alarm" up to ``end_s``."""
     name = type(detector).__name__
     alarms = list(detector.alarms())
@@ -183,6 +183,8 @@ def alarm_lines(detector, end_s: float) -> list[str]:
     a = alarms[0]
     what = "tooth" if getattr(detector, "tool_kind", "cutter") == "cutter" else getattr(detector, "tool_kind")
     tooth = f", {what} {a.tooth}" if a.tooth is not None else ""
+    if getattr(a, "axis", None) is not None:  # a feed-drive detector: the axis (and a twin drive's side)
+        tooth += f", axis {a.axis}" + (f" side {a.side}" if getattr(a, "side", None) is not None else "")
     channel = f", decided by {a.channel}" if a.channel else ""
     more = f" ({len(alarms)} alarms)" if len(alarms) > 1 else ""
     return [f"diagnosis ({name}): first alarm at t = {a.t:.4f} s{tooth}{channel}{more}"]

@@ -172,12 +172,14 @@ def per_kind(results: Sequence[AxisRunResult]) -> list[dict]:
         det = [r for r in rs if r.detected is not None]
         named = [r for r in det if r.detected["axis_ok"] is not None]
         sided = [r for r in det if r.detected["side_ok"] is not None]
+        m90 = magnitude_90([r.truth.magnitude for r in rs], [r.detected is not None for r in rs])
         rows.append({"fault": kind, "unit": rs[0].truth.unit, "runs": len(rs), "detected": len(det),
                      "detection_rate": _ratio(len(det), len(rs)),
                      "delay_s": stats([r.detected["delay_s"] for r in det]),
                      "axis_named": len(named), "axis_correct": sum(bool(r.detected["axis_ok"]) for r in named),
                      "side_named": len(sided), "side_correct": sum(bool(r.detected["side_ok"]) for r in sided),
-                     "magnitude_90": magnitude_90([r.truth.magnitude for r in rs], [r.detected is not None for r in rs]),
+                     "magnitude_90": m90,
+                     "magnitude_90_runs": None if m90 is None else sum(r.truth.magnitude >= m90 for r in rs),
                      "magnitude_range": [min(r.truth.magnitude for r in rs), max(r.truth.magnitude for r in rs)],
                      "curve": curve(rs)})
     return rows
@@ -275,7 +277,8 @@ def markdown(rep: dict) -> str:
         lines.append(f"| {k['fault']} | {k['runs']} | {k['detected']} | {_f(k['delay_s']['median'], '.3f')} | "
                      f"{k['axis_correct']}/{k['axis_named']} | {k['side_correct']}/{k['side_named']} | "
                      f"{_f(k['magnitude_range'][0], '.3g')}-{_f(k['magnitude_range'][1], '.3g')} {u} | "
-                     f"{_f(k['magnitude_90'], '.3g')} {u if k['magnitude_90'] is not None else ''} | {bins} |")
+                     + (f"{_f(k['magnitude_90'], '.3g')} {u} ({k['magnitude_90_runs']} runs at or above) |"
+                        if k["magnitude_90"] is not None else "not reached |") + f" {bins} |")
     lines += ["", "## ROC over the threshold (score >= lambda, one pass)", "", "![ROC](roc.png)", "",
               "| lambda | detected | TPR | healthy runs alarmed | FPR | false decisions | per h (95 % upper) |",
               "|---|---|---|---|---|---|---|"]
