@@ -171,7 +171,10 @@ def test_score_uses_the_five_axis_scoring_twice_the_same(five_set, tmp_path, cap
     assert s["false_alarms_per_h_upper95"] == pytest.approx(poisson_upper(s["false_alarms"]) / s["healthy_motion_h"],
                                                             rel=1e-5)
     faults = [r["fault"] for r in doc["runs"] if r["broken"]]
-    assert {k["fault"]: k["runs"] for k in rep["by_fault"]} == {f: faults.count(f) for f in faults}
+    per: dict = {}
+    for k in rep["by_fault"]:  # a kind with magnitudes in two units has a row per unit
+        per[k["fault"].split(" ")[0]] = per.get(k["fault"].split(" ")[0], 0) + k["runs"]
+    assert per == {f: faults.count(f) for f in faults}
     assert len(rep["roc"]) > 5 and "## By fault kind" in (out / "report.md").read_text()
     assert cli_main(["score", "--dataset", str(five_set), "--no-figures", "--quiet", "--out", str(tmp_path / "b")]) == 0
     for name in ("report.json", "report.md"):

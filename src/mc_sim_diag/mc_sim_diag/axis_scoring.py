@@ -161,19 +161,21 @@ def curve(results: Sequence[AxisRunResult], bins: int = 4) -> list[dict]:
 
 def per_kind(results: Sequence[AxisRunResult]) -> list[dict]:
     """The figures per fault kind (the kinds of the set's faulty runs, in the order of
-    :data:`mc_sim_process.axis_faults.KINDS`)."""
+    :data:`mc_sim_process.axis_faults.KINDS`; a kind whose magnitudes come in two units, a
+    compensator error in um on X, Y, Z and in urad on B, C, has a row per unit)."""
     from mc_sim_process.axis_faults import KINDS
 
     rows = []
-    for kind in KINDS:
-        rs = [r for r in results if r.truth.fault == kind]
-        if not rs:
-            continue
+    groups = [(kind, unit) for kind in KINDS for unit in dict.fromkeys(r.truth.unit for r in results
+                                                                         if r.truth.fault == kind)]
+    for kind, unit in groups:
+        rs = [r for r in results if r.truth.fault == kind and r.truth.unit == unit]
+        many = sum(1 for k, _ in groups if k == kind) > 1  # one row per unit (a compensator's um and urad)
         det = [r for r in rs if r.detected is not None]
         named = [r for r in det if r.detected["axis_ok"] is not None]
         sided = [r for r in det if r.detected["side_ok"] is not None]
         m90 = magnitude_90([r.truth.magnitude for r in rs], [r.detected is not None for r in rs])
-        rows.append({"fault": kind, "unit": rs[0].truth.unit, "runs": len(rs), "detected": len(det),
+        rows.append({"fault": f"{kind} ({unit})" if many else kind, "unit": unit, "runs": len(rs), "detected": len(det),
                      "detection_rate": _ratio(len(det), len(rs)),
                      "delay_s": stats([r.detected["delay_s"] for r in det]),
                      "axis_named": len(named), "axis_correct": sum(bool(r.detected["axis_ok"]) for r in named),
