@@ -109,6 +109,16 @@ def test_a_five_axis_set_is_a_function_of_its_seed(space, five_set):
     assert_same_set(five_set, made(space, "two", "--n", "6", "--workers", "2"))
 
 
+def test_a_compressed_five_axis_set_holds_the_same_messages(space, five_set):
+    """`--compression zstd`: the same messages (rosbags decompresses) in smaller bags."""
+    z = made(space, "zstd", "--n", "6", "--workers", "2", "--compression", "zstd")
+    for i in range(6):
+        bag = f"run_{i:04d}"
+        assert messages(z / "bags" / bag) == messages(five_set / "bags" / bag), bag
+        assert "compression: zstd" in (z / "scenarios" / f"{bag}.yaml").read_text()
+        assert (z / "bags" / bag / f"{bag}.mcap").stat().st_size < (five_set / "bags" / bag / f"{bag}.mcap").stat().st_size
+
+
 def _markers(out: Path) -> list[int]:
     return sorted(int(p.stem[4:]) for p in (out / "complete").glob("run_*.json"))
 
