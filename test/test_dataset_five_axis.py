@@ -119,6 +119,24 @@ def test_a_compressed_five_axis_set_holds_the_same_messages(space, five_set):
         assert (z / "bags" / bag / f"{bag}.mcap").stat().st_size < (five_set / "bags" / bag / f"{bag}.mcap").stat().st_size
 
 
+def test_the_bulk_reader_gives_the_per_message_readers_numbers(five_set, monkeypatch):
+    """read_bag reads the table topics of an MCAP bag in bulk (mcap_columns: numpy at the
+    first message's offsets); the same arrays and times, signal for signal, as the
+    per-message reader it falls back to, and the events still decoded."""
+    from mc_sim_diag import bagio, mcap_columns
+
+    bag = five_set / "bags" / "run_0001"
+    fast = bagio.read_bag(bag)
+    assert mcap_columns.read_columns(bag, {"/five_axis/feed/x/joint_states": (
+        "sensor_msgs/msg/JointState", ["effort[0]"])}) is not None  # the bulk path is taken
+    monkeypatch.setattr(mcap_columns, "read_columns", lambda *a, **k: None)
+    slow = bagio.read_bag(bag)
+    assert len(fast._values) > 60 and set(fast._values) == set(slow._values)
+    for k in fast._values:
+        assert np.array_equal(fast._values[k], slow._values[k]) and np.array_equal(fast.t(k), slow.t(k)), k
+    assert fast.fault_events() == slow.fault_events() and len(fast.fault_events()) == 1
+
+
 def _markers(out: Path) -> list[int]:
     return sorted(int(p.stem[4:]) for p in (out / "complete").glob("run_*.json"))
 

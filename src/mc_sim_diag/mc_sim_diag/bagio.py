@@ -528,15 +528,28 @@ def read_bag(path: str | Path, topics: Sequence[str] | None = None, *, namespace
         stamps: dict[str, list[int]] = {}
         columns: dict[str, list[list[float]]] = {}
         getters: dict[str, list[tuple[str, Any]]] = {}
+        paths: dict[str, tuple[str, list[str]]] = {}
         for tp_name, (_, tp) in matches.items():
             if tp_name in wanted:
                 sel = [f for f in tp.fields if f.signal]
                 getters[tp_name] = [(f.signal, _getter(f.path)) for f in sel]
+                paths[tp_name] = (all_topics[tp_name], [f.path for f in sel])
                 stamps[tp_name] = []
                 columns[tp_name] = [[] for _ in sel]
                 for f in sel:
                     data._topic_of[f.signal] = tp_name
                     data._units[f.signal] = f.unit
+        # the table topics in bulk where their layout allows (mcap_columns), the rest one by one
+        from mc_sim_diag.mcap_columns import read_columns
+
+        counts = {tp: sum(int(getattr(c, "msgcount", -1)) for c in reader.connections if c.topic == tp)
+                  for tp in paths}
+        bulk = read_columns(bag, paths, counts) if paths else None
+        if bulk is not None:
+            for tp_name, (st, cols) in bulk.items():
+                stamps[tp_name] = st
+                columns[tp_name] = cols
+            conns = [c for c in conns if c.topic not in bulk]
         for conn, bag_ns, raw in reader.messages(connections=conns) if conns else ():
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
