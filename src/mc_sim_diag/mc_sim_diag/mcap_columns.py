@@ -86,6 +86,16 @@ def _decompress(kind: str, data: bytes, size: int) -> bytes | None:
 
 def read_columns(bag: Path, wanted: Mapping[str, tuple[str, Sequence[str]]],
                  counts: Mapping[str, int] | None = None) -> dict | None:
+    """:func:`_read_columns`, None on anything unexpected (a truncated file: the caller's
+    per-message reader, which recovers what it can, decides)."""
+    try:
+        return _read_columns(bag, wanted, counts)
+    except Exception:  # noqa: BLE001 - any malformed or unusual file: the ordinary reader
+        return None
+
+
+def _read_columns(bag: Path, wanted: Mapping[str, tuple[str, Sequence[str]]],
+                  counts: Mapping[str, int] | None = None) -> dict | None:
     """``{topic: (stamps ns int64 in file order, [column float64 per path])}`` of the topics
     ``wanted`` (topic -> (message type, field paths)) of the bag directory ``bag``; None when
     this reader cannot (module docstring), or when a topic's message count differs from
@@ -101,6 +111,8 @@ def read_columns(bag: Path, wanted: Mapping[str, tuple[str, Sequence[str]]],
     while pos < len(raw) - 9:
         op = raw[pos]
         (n,) = _U64.unpack_from(raw, pos + 1)
+        if pos + 9 + n > len(raw):  # truncated (a recorder killed mid-write)
+            return None
         top.append((op, pos + 9, n))
         if op == 0x02:  # footer
             break
