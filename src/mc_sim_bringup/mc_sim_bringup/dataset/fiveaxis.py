@@ -306,7 +306,7 @@ def base_files(base: Path) -> dict[str, Path]:
     scn = load_scenario(base)
     ref = (load_yaml_shared(base).get("process") or {}).get("path", "cone_frustum")
     return {"base": Path(base), "machine": Path(scn.machine.source),
-            "path_preset": resolve_ref(ref, Path(base).parent, "five_axis")}
+            "path_preset": resolve_ref(ref, Path(base).parent, "five_axis", str(base), "process.path")}
 
 
 def prepare_dir(root: Path, base: Path) -> Path:
