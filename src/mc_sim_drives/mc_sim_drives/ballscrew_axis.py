@@ -127,7 +127,8 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     x = s[X_T]
     vt = s[V_T]
 
-    # servo: direction memory, compensator, P position loop, PI speed loop
+    # servo: expected motion direction, compensator with backlash acceleration, friction
+    # feed-forward, P position loop, PI speed loop
     motion_direction(s, V_M, S_DIR, v, p.K_pp, dt)
     d_old = s[DELTA_BC]
     d = first_order(d_old, s[S_DIR] * (0.5 * p.B_c * (TWO_PI / p.lead)), p.T_bc, dt)

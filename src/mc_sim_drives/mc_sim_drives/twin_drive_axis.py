@@ -196,7 +196,8 @@ def _step_impl(s, p, q_ref, v, load, dt):  # type: ignore[no-untyped-def]
     psi = s[PSI]
     wpsi = s[OMEGA_PSI]
 
-    # servo: direction memory, one compensator + P + PI per motor, same axis command
+    # servo: expected motion direction, one compensator (with backlash acceleration) +
+    # friction feed-forward + P + PI per motor, same axis command
     motion_direction(s, V_M, S_DIR, v, p.K_pp, dt)
     sd = s[S_DIR]
     d1o = s[DELTA_BC1]
