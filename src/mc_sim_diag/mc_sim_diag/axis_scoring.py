@@ -34,8 +34,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from mc_sim_core.errors import ConfigError
-from mc_sim_diag.detector import Alarm, MachineInfo, class_name, undeclared_channel
-from mc_sim_diag.scoring import LAMBDAS, _clean, _f, _nanmax, _ratio, bag_of, rate_with_bound, stats
+from mc_sim_diag.detector import Alarm, MachineInfo, class_name
+from mc_sim_diag.scoring import LAMBDAS, _clean, _f, _nanmax, _ratio, bag_of, rate_with_bound, stats, stream
 
 #: the share of detected runs the magnitude figure asks for
 DETECT_SHARE = 0.9
@@ -88,25 +88,7 @@ class AxisRunResult:
 def evaluate(detector: Any, t: np.ndarray, signals: Mapping[str, np.ndarray], truth: AxisTruth,
              lambdas: Sequence[float] = LAMBDAS, *, source: str = "", where: str = "") -> AxisRunResult:
     """Stream one run through a fresh ``detector`` and score it against ``truth``."""
-    keys = [k for k in (*detector.requires, *detector.optional) if k in signals]
-    missing = [k for k in detector.requires if k not in signals]
-    if missing:
-        raise KeyError(f"signals lack {', '.join(missing)}")
-    tt = np.asarray(t, dtype=float)
-    cols = [np.asarray(signals[k], dtype=float).tolist() for k in keys]
-    score = np.full(tt.size, np.nan)
-    ti, sample = math.nan, {}
-    try:
-        for i, ti in enumerate(tt.tolist()):
-            sample = {k: c[i] for k, c in zip(keys, cols)}
-            detector.update(ti, sample)
-            score[i] = detector.score
-    except KeyError as exc:
-        err = undeclared_channel(exc, detector, sample, ti, source or class_name(type(detector)), where)
-        if err is None:
-            raise
-        raise err from None
-    alarms = list(detector.alarms())
+    tt, score, alarms = stream(detector, t, signals, source, where)
     t_ok = truth.t_onset if truth.broken else math.inf
     false = [a for a in alarms if a.t < t_ok]
     healthy_s = max(0.0, min(float(tt[-1]) if tt.size else 0.0, t_ok) - (float(tt[0]) if tt.size else 0.0))

@@ -213,21 +213,17 @@ def spindle_angle(t: np.ndarray, signals: Mapping[str, np.ndarray]) -> np.ndarra
     raise KeyError("signals lack a spindle angle or speed (spindle.phi_SH, spindle.omega_S or spindle.omega_SH)")
 
 
-def evaluate_run(detector: Detector, t: Sequence[float] | np.ndarray, signals: Mapping[str, np.ndarray],
-                 truth: RunTruth, lambdas: Sequence[float] = LAMBDAS, *, source: str = "",
-                 where: str = "") -> RunResult:
-    """Stream one run through a fresh ``detector`` and score it against ``truth``.
 
-    Args:
-        detector: a fresh detector (non-latching, so that every alarm counts).
-        t: sample times, s, shape (n,).
-        signals: arrays (n,) holding the detector's ``requires`` (and ``optional``) channels
-            and a spindle angle or speed.
-        truth: the run's ground truth.
-        lambdas: thresholds of the ROC sweep (factors on the detector's own threshold).
-        source, where: the detector as given (``--detector``) and the run (``run 3 (bag)``),
-            named by the ConfigError raised when the detector reads a channel it did not
-            declare (:func:`~mc_sim_diag.detector.undeclared_channel`).
+def stream(detector: Any, t: np.ndarray, signals: Mapping[str, np.ndarray], source: str = "",
+           where: str = "") -> tuple[np.ndarray, np.ndarray, list]:
+    """Feed one run, sample by sample, to ``detector`` (each sample holds the channels it
+    declares: ``requires`` and the ``optional`` ones present). Returns the times (n,), its
+    score after each sample (n,) and its alarms.
+
+    Raises:
+        KeyError: ``signals`` lack a required channel.
+        ConfigError: the detector read a channel it did not declare (naming ``source``, the
+            detector as given, and ``where``, the run; :func:`~mc_sim_diag.detector.undeclared_channel`).
     """
     keys = [k for k in (*detector.requires, *detector.optional) if k in signals]
     missing = [k for k in detector.requires if k not in signals]
@@ -248,6 +244,26 @@ def evaluate_run(detector: Detector, t: Sequence[float] | np.ndarray, signals: M
             raise
         raise err from None
     alarms = list(detector.alarms())
+    return tt, score, alarms
+
+
+def evaluate_run(detector: Detector, t: Sequence[float] | np.ndarray, signals: Mapping[str, np.ndarray],
+                 truth: RunTruth, lambdas: Sequence[float] = LAMBDAS, *, source: str = "",
+                 where: str = "") -> RunResult:
+    """Stream one run through a fresh ``detector`` and score it against ``truth``.
+
+    Args:
+        detector: a fresh detector (non-latching, so that every alarm counts).
+        t: sample times, s, shape (n,).
+        signals: arrays (n,) holding the detector's ``requires`` (and ``optional``) channels
+            and a spindle angle or speed.
+        truth: the run's ground truth.
+        lambdas: thresholds of the ROC sweep (factors on the detector's own threshold).
+        source, where: the detector as given (``--detector``) and the run (``run 3 (bag)``),
+            named by the ConfigError raised when the detector reads a channel it did not
+            declare (:func:`~mc_sim_diag.detector.undeclared_channel`).
+    """
+    tt, score, alarms = stream(detector, t, signals, source, where)
     phi = spindle_angle(tt, signals)
 
     def angle(x: float) -> float:
